@@ -1,0 +1,80 @@
+#pragma once
+// One scene's occupancy sequence (.occseq files) in memory, and its reader and writer.
+//
+// Reading verifies the buffer with the FlatBuffers verifier and then checks its meaning: file
+// identifier, supported version, grid spec, per-frame sizes, label range and rigid finite
+// transforms. Any failure throws FormatError naming the file and the problem. Writing is
+// atomic: a temporary file in the target directory, renamed over the target when complete.
+#include <cstdint>
+#include <filesystem>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "occwm/geometry.h"
+#include "occwm/grid.h"
+
+namespace occwm {
+
+inline constexpr std::uint16_t kSequenceVersionMajor = 1;
+inline constexpr std::uint16_t kSequenceVersionMinor = 0;
+inline constexpr const char* kSequenceExtension = ".occseq";
+
+struct Intrinsics {
+  float fx = 577.0f;
+  float fy = 577.0f;
+  float cx = 319.5f;
+  float cy = 239.5f;
+  int width = 640;
+  int height = 480;
+  bool operator==(const Intrinsics&) const = default;
+};
+
+struct Frame {
+  std::uint32_t index = 0;
+  std::vector<std::uint8_t> labels;   // grid.voxel_count() values
+  std::vector<std::uint8_t> in_view;  // empty (absent) or grid.voxel_count() values of 0/1
+  Mat4 cam_to_world = identity4();
+  Mat4 grid_to_world = identity4();
+  Intrinsics intrinsics;
+  bool operator==(const Frame&) const = default;
+};
+
+struct ClassInfo {
+  std::uint8_t id = 0;
+  std::string name;
+  std::array<std::uint8_t, 3> rgb{};
+  bool operator==(const ClassInfo&) const = default;
+};
+
+struct Sequence {
+  std::string scene_id;
+  std::string split;
+  std::string source;
+  GridSpec grid;
+  std::vector<ClassInfo> classes;  // defaults to the standard class table
+  std::vector<Frame> frames;
+  bool operator==(const Sequence&) const = default;
+};
+
+std::vector<ClassInfo> default_classes();
+
+struct WriteOptions {
+  int zstd_level = 19;
+};
+
+// Serialise to bytes / parse from bytes. `name` labels error messages (a path or "<memory>").
+std::vector<std::uint8_t> encode_sequence(const Sequence& seq, const WriteOptions& opts = {});
+Sequence decode_sequence(std::span<const std::uint8_t> bytes, const std::string& name = "<memory>");
+
+Sequence read_sequence(const std::filesystem::path& path);
+void write_sequence(const std::filesystem::path& path, const Sequence& seq,
+                    const WriteOptions& opts = {});
+
+// Checks an in-memory sequence the way the reader checks a file; throws FormatError.
+void validate_sequence(const Sequence& seq, const std::string& name = "<memory>");
+
+// Sorted list of *.occseq files under dir (non-recursive), or dir itself if it is a file.
+std::vector<std::filesystem::path> list_sequence_files(const std::filesystem::path& dir);
+
+}  // namespace occwm

@@ -1,0 +1,4 @@
+add_subdirectory(synth)
+add_subdirectory(render)
+add_subdirectory(eval)
+add_subdirectory(cli)

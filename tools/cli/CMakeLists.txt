@@ -1,0 +1,8 @@
+add_executable(occwm
+  main.cpp
+  cmd_synth.cpp
+  cmd_stats.cpp
+  cmd_render.cpp
+  cmd_eval.cpp)
+target_link_libraries(occwm PRIVATE occwm_project_options occwm::runtime occwm::synth occwm::render
+  occwm::eval CLI11::CLI11 nlohmann_json::nlohmann_json spdlog::spdlog fmt::fmt OpenMP::OpenMP_CXX)
