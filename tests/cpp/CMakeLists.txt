@@ -9,3 +9,7 @@ occwm_gtest(test_sequence test_sequence.cpp)
 target_link_libraries(test_sequence PRIVATE occwm::runtime)
 occwm_gtest(test_metrics test_metrics.cpp)
 target_link_libraries(test_metrics PRIVATE occwm::runtime)
+
+# Each component keeps its own test list.
+include(${CMAKE_CURRENT_SOURCE_DIR}/synth.cmake OPTIONAL)
+include(${CMAKE_CURRENT_SOURCE_DIR}/render_eval.cmake OPTIONAL)

@@ -1,0 +1,1 @@
+"""occwm's Python side: sequence files, metrics, importers and the PyTorch reference model."""
