@@ -19,3 +19,12 @@ if(OCCWM_SANITIZE)
   add_compile_options(${_san})
   add_link_options(${_san})
 endif()
+
+if(OCCWM_BUILD_FUZZERS)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "OCCWM_BUILD_FUZZERS needs clang (libFuzzer); use the `fuzz` preset")
+  endif()
+  # Instrument every project library for coverage feedback; the fuzz targets add the driver.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()

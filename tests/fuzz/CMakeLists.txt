@@ -1,0 +1,9 @@
+# libFuzzer targets, one per file parser. Build with the `fuzz` preset (clang).
+function(occwm_fuzzer name)
+  add_executable(${name} ${ARGN})
+  target_compile_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined)
+  target_link_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined)
+  target_link_libraries(${name} PRIVATE occwm_project_options occwm::runtime)
+endfunction()
+
+occwm_fuzzer(fuzz_sequence fuzz_sequence.cpp)
