@@ -1,10 +1,84 @@
+// occwm render: shaded voxel views of sequence frames as PNG.
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
 #include "commands.h"
+#include "occwm/render/render.h"
+#include "occwm/sequence.h"
 
 namespace occwm::cli {
+namespace {
+
+struct RenderArgs {
+  std::string sequence;
+  std::vector<std::size_t> frames;
+  std::size_t frame = 0;
+  std::string out = "out.png";
+  bool frustum = false;
+  bool no_legend = false;
+  bool no_labels = false;
+  int size = 480;
+  double azimuth = render::RenderOptions{}.azimuth_deg;
+  double elevation = render::RenderOptions{}.elevation_deg;
+};
+
+void run_render(const RenderArgs& a, bool frame_given, bool frames_given) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const Sequence seq = read_sequence(a.sequence);
+  std::vector<std::size_t> positions;
+  if (frames_given) {
+    positions = a.frames;
+  } else if (frame_given) {
+    positions = {a.frame};
+  } else {
+    positions = {0};
+  }
+  if (seq.frames.empty()) throw std::runtime_error(a.sequence + ": the sequence has no frames");
+  render::RenderOptions opts;
+  opts.size = a.size;
+  opts.frustum = a.frustum;
+  opts.legend = !a.no_legend;
+  opts.labels = !a.no_labels;
+  opts.azimuth_deg = a.azimuth;
+  opts.elevation_deg = a.elevation;
+  const render::Image img = render::render_frames(seq, positions, opts, a.sequence);
+  render::write_png(a.out, img);
+  const double ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  spdlog::info("wrote {} ({}x{}, {} frame(s), {:.0f} ms)", a.out, img.width, img.height,
+               positions.size(), ms);
+}
+
+}  // namespace
 
 void register_render(CLI::App& app) {
-  auto* cmd = app.add_subcommand("render", "(not yet implemented)");
-  cmd->callback([] { throw std::runtime_error("render: not implemented yet"); });
+  auto* cmd = app.add_subcommand("render", "Render sequence frames as a shaded voxel view (PNG)");
+  auto a = std::make_shared<RenderArgs>();
+  cmd->add_option("--sequence", a->sequence, "Sequence file (.occseq)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  auto* frames = cmd->add_option("--frames", a->frames,
+                                 "Frame positions (0-based, in file order), drawn side by side")
+                     ->delimiter(',');
+  auto* frame = cmd->add_option("--frame", a->frame, "One frame position (0-based; default 0)");
+  frames->excludes(frame);
+  cmd->add_option("--out", a->out, "Output PNG")->capture_default_str();
+  cmd->add_flag("--frustum", a->frustum, "Draw the camera frustum (to 1.5 m)");
+  cmd->add_option("--size", a->size, "Panel size in pixels (each frame is size x size)")
+      ->capture_default_str()
+      ->check(CLI::Range(16, 8192));
+  cmd->add_flag("--no-legend", a->no_legend, "Leave out the class legend");
+  cmd->add_flag("--no-labels", a->no_labels, "Leave out the frame labels");
+  cmd->add_option("--azimuth", a->azimuth, "Viewer azimuth around the height axis (degrees)")
+      ->capture_default_str();
+  cmd->add_option("--elevation", a->elevation, "Viewer elevation above horizontal (degrees)")
+      ->capture_default_str()
+      ->check(CLI::Range(-89.0, 90.0));
+  cmd->callback([a, frame, frames] { run_render(*a, frame->count() > 0, frames->count() > 0); });
 }
 
 }  // namespace occwm::cli
