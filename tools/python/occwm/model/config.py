@@ -1,0 +1,163 @@
+"""Configuration of the RoboOccWorld reference model: tokenizer, world model, presets, variants.
+
+A config is a plain dataclass passed whole to the module that uses it; every number the C++
+runtime needs to rebuild the graph lives here (the exporter writes `to_dict()` into the model
+file), so trainer and runtime cannot disagree.
+
+Presets are one-line factories in `PRESETS`; variants (the paper's ablations and the
+OccWorld-style baseline) are a field of WorldModelConfig, set with `with_variant`.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Callable, Dict, Tuple
+
+# World model variants. The 2 x 2 ablation grid of paper Table 4:
+#   spatio-temporal block:  HSTA (causal 3D convs)  or per-frame spatial aggregation (2D)
+#   temporal block:         CCSA (pose-conditioned) or plain causal temporal self-attention
+VARIANTS: Dict[str, Tuple[bool, bool]] = {
+    # name:        (uses HSTA, uses CCSA)
+    "roboocc": (True, True),     # the paper's model
+    "ccsa-only": (False, True),  # Table 4 row "CCSA only"
+    "hsta-only": (True, False),  # Table 4 row "HSTA only"
+    "occworld": (False, False),  # OccWorld-style baseline = Table 4 row "- -"
+}
+
+POSE_ENCODING = "rel_cam_grid_9d_x2"  # see pose.py
+POSE_DIM = 18
+
+
+@dataclass
+class TokenizerConfig:
+    """Stage 1, the occupancy scene tokenizer (VQ-VAE).
+
+    The paper fixes the grid, the 2x downsampling and the 512 x 64 codebook; widths and depths
+    are the project's choice (OccWorld-like for `paper`, narrower for `small`).
+    """
+
+    grid: Tuple[int, int, int] = (60, 60, 36)  # (X, Y, Z), Z = height
+    num_classes: int = 12  # 0 empty + 11 semantic; the decoder predicts only these
+    unknown_label: int = 255  # input label mapped to the extra "unknown" input embedding
+    class_embed_dim: int = 8  # D: per-voxel class embedding, folded with height into channels
+    decoder_voxel_dim: int = 8  # D': per-voxel feature the decoder emits before the classifier
+    channels: Tuple[int, int] = (128, 256)  # conv widths at full (60x60) and half (30x30) res
+    num_res_blocks: int = 2  # residual blocks per resolution, encoder and decoder alike
+    num_groups: int = 8  # GroupNorm groups (per-sample statistics: batch-independent)
+    codebook_size: int = 512
+    code_dim: int = 64
+    commitment_beta: float = 0.25  # VQ-VAE commitment weight
+    usage_decay: float = 0.99  # EMA decay of the per-code usage counter
+    dead_code_threshold: float = 0.03  # EMA assignments per batch below which a code is dead
+
+    @property
+    def num_input_embeddings(self) -> int:
+        return self.num_classes + 1  # + "unknown"
+
+
+@dataclass
+class WorldModelConfig:
+    """Stage 2, the world model over token embeddings O_Z (B, C, T, 30, 30)."""
+
+    variant: str = "roboocc"
+    codebook_size: int = 512  # output classes of the head = tokenizer codes
+    code_dim: int = 64  # width of the (frozen) codebook vectors fed in
+    dim: int = 64  # C: width of the stream; the paper's O_Z has the codebook's 64 channels
+    enc_layers: int = 6
+    mid_blocks: int = 2
+    dec_layers: int = 6
+    num_heads: int = 4
+    ffn_dim: int = 256
+    pose_dim: int = POSE_DIM
+    pose_hidden: int = 64  # width of the pose tokens T_P
+    pose_encoding: str = POSE_ENCODING
+    long_kernel: Tuple[int, int, int] = (7, 1, 1)  # (t, x, y) of both long-term convs
+    short_kernels: Tuple[Tuple[int, int, int], Tuple[int, int, int]] = ((3, 7, 7), (3, 3, 3))
+    attn_window: int = 16  # frames a query attends to (itself included); bounds the KV cache
+    temporal_bias: str = "alibi"  # "alibi" (causal, shift-invariant) or "none"
+    mid_groups: int = 8  # GroupNorm groups of the middle ResNet blocks
+    norm_eps: float = 1e-6
+
+    def __post_init__(self) -> None:
+        if self.variant not in VARIANTS:
+            raise ValueError(f"unknown variant {self.variant!r}; expected one of {list(VARIANTS)}")
+        if self.dim % self.num_heads:
+            raise ValueError("dim must be divisible by num_heads")
+        if self.temporal_bias not in ("alibi", "none"):
+            raise ValueError(f"unknown temporal_bias {self.temporal_bias!r}")
+        if self.attn_window < 1:
+            raise ValueError("attn_window must be >= 1")
+        self.long_kernel = tuple(self.long_kernel)
+        self.short_kernels = tuple(tuple(k) for k in self.short_kernels)
+
+    @property
+    def uses_hsta(self) -> bool:
+        return VARIANTS[self.variant][0]
+
+    @property
+    def uses_ccsa(self) -> bool:
+        return VARIANTS[self.variant][1]
+
+    @property
+    def uses_pose(self) -> bool:
+        return self.uses_ccsa
+
+
+@dataclass
+class ModelConfig:
+    """Both stages together; this is what a preset returns and what the model file records."""
+
+    name: str = "paper"
+    tokenizer: TokenizerConfig = field(default_factory=TokenizerConfig)
+    world_model: WorldModelConfig = field(default_factory=WorldModelConfig)
+
+    def __post_init__(self) -> None:
+        t, w = self.tokenizer, self.world_model
+        if (t.codebook_size, t.code_dim) != (w.codebook_size, w.code_dim):
+            raise ValueError("world model codebook shape must match the tokenizer's")
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @staticmethod
+    def from_dict(d: dict) -> "ModelConfig":
+        return ModelConfig(
+            name=d["name"],
+            tokenizer=TokenizerConfig(**_tuples(d["tokenizer"])),
+            world_model=WorldModelConfig(**_tuples(d["world_model"])),
+        )
+
+
+def _tuples(d: dict) -> dict:
+    # JSON round trips turn tuples into lists; the dataclasses want tuples back.
+    return {k: tuple(_tuples_any(x) for x in v) if isinstance(v, list) else v for k, v in d.items()}
+
+
+def _tuples_any(x):
+    return tuple(x) if isinstance(x, list) else x
+
+
+def with_variant(cfg: ModelConfig, variant: str) -> ModelConfig:
+    """The same preset with another world-model variant (tokenizer unchanged)."""
+    return dataclasses.replace(cfg, world_model=dataclasses.replace(cfg.world_model, variant=variant))
+
+
+# The paper: 6 + 2 + 6 layers, C = 64 (the codebook width; the paper's O_Z keeps it), codebook
+# 512 x 64. Heads, FFN width and tokenizer widths are not in the paper: OccWorld-like choices.
+# `small`: sized for the whole two-stage training on the `mini` benchmark in about 90 minutes on
+# two CPU cores (see docs/model.md for the measurement behind it).
+PRESETS: Dict[str, Callable[[], ModelConfig]] = {
+    "paper": lambda: ModelConfig("paper", TokenizerConfig(), WorldModelConfig()),
+    "small": lambda: ModelConfig(
+        "small",
+        TokenizerConfig(class_embed_dim=4, decoder_voxel_dim=4, channels=(32, 64), num_res_blocks=1),
+        WorldModelConfig(dim=32, enc_layers=2, mid_blocks=2, dec_layers=2, num_heads=2, ffn_dim=64,
+                         pose_hidden=32),
+    ),
+}
+
+
+def get_config(preset: str = "paper", variant: str = "roboocc") -> ModelConfig:
+    if preset not in PRESETS:
+        raise ValueError(f"unknown preset {preset!r}; expected one of {list(PRESETS)}")
+    return with_variant(PRESETS[preset](), variant)
