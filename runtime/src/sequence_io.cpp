@@ -135,9 +135,13 @@ std::vector<std::uint8_t> encode_sequence(const Sequence& seq, const WriteOption
   flatbuffers::FlatBufferBuilder fb(1 << 20);
   std::vector<flatbuffers::Offset<fbs::ClassInfo>> classes;
   const auto& table = seq.classes.empty() ? default_classes() : seq.classes;
+  // Every child object is created in its own statement, in a fixed order, so the byte layout
+  // does not depend on the compiler's argument evaluation order; occwm/sequence.py builds the
+  // same layout, and the cross-language tests compare bytes.
   for (const auto& c : table) {
-    classes.push_back(fbs::CreateClassInfo(fb, c.id, fb.CreateString(c.name),
-                                           fb.CreateVector(c.rgb.data(), c.rgb.size())));
+    const auto rgb = fb.CreateVector(c.rgb.data(), c.rgb.size());
+    const auto name = fb.CreateString(c.name);
+    classes.push_back(fbs::CreateClassInfo(fb, c.id, name, rgb));
   }
   std::vector<flatbuffers::Offset<fbs::Frame>> frames;
   for (const auto& f : seq.frames) {
@@ -150,12 +154,15 @@ std::vector<std::uint8_t> encode_sequence(const Sequence& seq, const WriteOption
     auto intr = fbs::CreateIntrinsics(fb, k.fx, k.fy, k.cx, k.cy, k.width, k.height);
     frames.push_back(fbs::CreateFrame(fb, f.index, labels, in_view, c2w, g2w, intr));
   }
-  auto grid =
-      fbs::CreateGridSpec(fb, fb.CreateVector(seq.grid.dims.data(), 3), seq.grid.voxel_size);
-  auto root = fbs::CreateSequence(fb, kSequenceVersionMajor, kSequenceVersionMinor,
-                                  fb.CreateString(seq.scene_id), fb.CreateString(seq.split),
-                                  fb.CreateString(seq.source), grid, fb.CreateVector(classes),
-                                  fb.CreateVector(frames));
+  const auto dims = fb.CreateVector(seq.grid.dims.data(), 3);
+  const auto grid = fbs::CreateGridSpec(fb, dims, seq.grid.voxel_size);
+  const auto frames_vec = fb.CreateVector(frames);
+  const auto classes_vec = fb.CreateVector(classes);
+  const auto source = fb.CreateString(seq.source);
+  const auto split = fb.CreateString(seq.split);
+  const auto scene_id = fb.CreateString(seq.scene_id);
+  const auto root = fbs::CreateSequence(fb, kSequenceVersionMajor, kSequenceVersionMinor, scene_id,
+                                        split, source, grid, classes_vec, frames_vec);
   fbs::FinishSequenceBuffer(fb, root);
   return {fb.GetBufferPointer(), fb.GetBufferPointer() + fb.GetSize()};
 }

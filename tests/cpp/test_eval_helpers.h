@@ -17,6 +17,9 @@
 
 namespace occwm::testing {
 
+// Quick compression for test files (the default level 19 is slow).
+inline const WriteOptions kFast{3};
+
 struct Box {
   double x0, y0, z0, x1, y1, z1;
   std::uint8_t label;
@@ -53,8 +56,8 @@ inline std::uint8_t room_label(double x, double y, double z) {
 // A camera at (cx, cy, 1.4) looking horizontally along yaw, tilted down by 20 degrees (OpenCV
 // axes: x right, y down, z forward). The grid is axis-aligned with the world, its centre 2.2 m
 // ahead of the camera, its floor at z = -0.08 (so layer k = 0 is the floor).
-inline Frame room_frame(const GridSpec& grid, std::uint32_t index, double cx, double cy,
-                        double yaw, bool masks) {
+inline Frame room_frame(const GridSpec& grid, std::uint32_t index, double cx, double cy, double yaw,
+                        bool masks) {
   Frame f;
   f.index = index;
   const double pitch = -20.0 * 3.14159265358979 / 180.0;
@@ -82,8 +85,8 @@ inline Frame room_frame(const GridSpec& grid, std::uint32_t index, double cx, do
   for (int i = 0; i < grid.dims[0]; ++i) {
     for (int j = 0; j < grid.dims[1]; ++j) {
       for (int k = 0; k < grid.dims[2]; ++k) {
-        const Eigen::Vector4d p = g2w_f * Eigen::Vector4d((i + 0.5) * s, (j + 0.5) * s,
-                                                          (k + 0.5) * s, 1.0);
+        const Eigen::Vector4d p =
+            g2w_f * Eigen::Vector4d((i + 0.5) * s, (j + 0.5) * s, (k + 0.5) * s, 1.0);
         const std::size_t idx = grid.index(i, j, k);
         f.labels[idx] = room_label(p.x(), p.y(), p.z());
         if (masks) {

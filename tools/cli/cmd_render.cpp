@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "commands.h"
+#include "occwm/classes.h"
 #include "occwm/render/render.h"
 #include "occwm/sequence.h"
 
@@ -24,7 +25,15 @@ struct RenderArgs {
   int size = 480;
   double azimuth = render::RenderOptions{}.azimuth_deg;
   double elevation = render::RenderOptions{}.elevation_deg;
+  std::vector<std::string> hide;
 };
+
+std::uint8_t class_by_name(const std::string& name) {
+  for (const auto& c : kClassTable) {
+    if (c.id != kEmpty && (c.name == name || std::to_string(c.id) == name)) return c.id;
+  }
+  throw std::runtime_error("render: --hide: unknown class \"" + name + "\"");
+}
 
 void run_render(const RenderArgs& a, bool frame_given, bool frames_given) {
   const auto t0 = std::chrono::steady_clock::now();
@@ -45,6 +54,7 @@ void run_render(const RenderArgs& a, bool frame_given, bool frames_given) {
   opts.labels = !a.no_labels;
   opts.azimuth_deg = a.azimuth;
   opts.elevation_deg = a.elevation;
+  for (const auto& h : a.hide) opts.hidden[class_by_name(h)] = true;
   const render::Image img = render::render_frames(seq, positions, opts, a.sequence);
   render::write_png(a.out, img);
   const double ms =
@@ -58,9 +68,9 @@ void run_render(const RenderArgs& a, bool frame_given, bool frames_given) {
 void register_render(CLI::App& app) {
   auto* cmd = app.add_subcommand("render", "Render sequence frames as a shaded voxel view (PNG)");
   auto a = std::make_shared<RenderArgs>();
-  cmd->add_option("--sequence", a->sequence, "Sequence file (.occseq)")
-      ->required()
-      ->check(CLI::ExistingFile);
+  // No CLI11 existence check: a missing file goes through the reader's IoError like every
+  // other unreadable file.
+  cmd->add_option("--sequence", a->sequence, "Sequence file (.occseq)")->required();
   auto* frames = cmd->add_option("--frames", a->frames,
                                  "Frame positions (0-based, in file order), drawn side by side")
                      ->delimiter(',');
@@ -78,6 +88,8 @@ void register_render(CLI::App& app) {
   cmd->add_option("--elevation", a->elevation, "Viewer elevation above horizontal (degrees)")
       ->capture_default_str()
       ->check(CLI::Range(-89.0, 90.0));
+  cmd->add_option("--hide", a->hide, "Classes not drawn, by name or id (e.g. ceiling,wall)")
+      ->delimiter(',');
   cmd->callback([a, frame, frames] { run_render(*a, frame->count() > 0, frames->count() > 0); });
 }
 

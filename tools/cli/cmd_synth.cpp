@@ -1,10 +1,117 @@
+// occwm synth: writes a synthetic split (DIR/train, DIR/val, DIR/index.json).
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <string>
+
 #include "commands.h"
+#include "occwm/synth/dataset.h"
 
 namespace occwm::cli {
+namespace {
+
+std::string clock_text(double seconds) {
+  const auto s = static_cast<long>(seconds + 0.5);
+  char buf[32];
+  if (s >= 3600) {
+    std::snprintf(buf, sizeof buf, "%ld:%02ld:%02ld", s / 3600, (s / 60) % 60, s % 60);
+  } else {
+    std::snprintf(buf, sizeof buf, "%02ld:%02ld", s / 60, s % 60);
+  }
+  return buf;
+}
+
+// Progress on stderr: a redrawn bar on a terminal, a line every ~10% (or minute) otherwise.
+class ProgressBar {
+ public:
+  explicit ProgressBar(bool quiet) : quiet_(quiet), tty_(::isatty(::fileno(stderr)) != 0) {}
+
+  void update(int done, int total) {
+    if (quiet_) return;
+    const double elapsed = seconds();
+    const double eta = done > 0 ? elapsed * (total - done) / done : 0.0;
+    if (tty_) {
+      constexpr int kWidth = 30;
+      const int fill = total > 0 ? done * kWidth / total : kWidth;
+      std::string bar(static_cast<std::size_t>(fill), '#');
+      bar.resize(kWidth, '.');
+      std::fprintf(stderr, "\rsynth [%s] %d/%d scenes  elapsed %s  eta %s ", bar.c_str(), done,
+                   total, clock_text(elapsed).c_str(), clock_text(eta).c_str());
+      if (done == total) std::fputc('\n', stderr);
+      std::fflush(stderr);
+      return;
+    }
+    const int step = std::max(1, total / 10);
+    if (done == total || done % step == 0 || elapsed - last_line_ >= 60.0) {
+      last_line_ = elapsed;
+      std::fprintf(stderr, "synth: %d/%d scenes, elapsed %s, eta %s\n", done, total,
+                   clock_text(elapsed).c_str(), clock_text(eta).c_str());
+    }
+  }
+
+  double seconds() const {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+  }
+
+ private:
+  bool quiet_;
+  bool tty_;
+  double last_line_ = 0.0;
+  std::chrono::steady_clock::time_point start_ = std::chrono::steady_clock::now();
+};
+
+}  // namespace
 
 void register_synth(CLI::App& app) {
-  auto* cmd = app.add_subcommand("synth", "(not yet implemented)");
-  cmd->callback([] { throw std::runtime_error("synth: not implemented yet"); });
+  auto* cmd = app.add_subcommand(
+      "synth", "Generate the synthetic benchmark: procedural rooms and exploration trajectories");
+  struct Args {
+    std::string split = "tiny";
+    std::uint64_t seed = 0;
+    std::string out;
+    int threads = 0;
+    int frames = 100;
+    std::string grid = "world";
+    int zstd_level = WriteOptions{}.zstd_level;
+    bool quiet = false;
+  };
+  auto args = std::make_shared<Args>();
+  cmd->add_option("--split", args->split, "tiny (4/2 scenes), mini (64/16) or full (537/137)")
+      ->capture_default_str();
+  cmd->add_option("--seed", args->seed, "Dataset seed")->capture_default_str();
+  cmd->add_option("--out", args->out, "Output directory (train/, val/, index.json)")->required();
+  cmd->add_option("--threads", args->threads, "Worker threads (0: all cores)")
+      ->capture_default_str();
+  cmd->add_option("--frames", args->frames, "Frames per scene")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 100000));
+  cmd->add_option("--grid", args->grid,
+                  "Local grid placement: world (axis-aligned, as the real data) or yaw (turns "
+                  "with the camera)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"world", "yaw"}));
+  cmd->add_option("--zstd-level", args->zstd_level, "Compression level of the .occseq files")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 22));
+  cmd->add_flag("--quiet", args->quiet, "No progress output");
+  cmd->callback([args] {
+    synth::DatasetOptions o;
+    o.split = args->split;
+    o.seed = args->seed;
+    o.threads = args->threads;
+    o.zstd_level = args->zstd_level;
+    o.scene.frames = args->frames;
+    o.scene.yaw_aligned_grid = args->grid == "yaw";
+    ProgressBar bar(args->quiet);
+    const auto r = synth::write_dataset(args->out, o, [&bar](int done, int total) {
+      bar.update(done, total);
+    });
+    std::fprintf(stderr, "synth: wrote %d scenes (%.1f MB) to %s in %s (%.1f s wall)\n", r.scenes,
+                 static_cast<double>(r.bytes) / 1e6, args->out.c_str(),
+                 clock_text(r.seconds).c_str(), r.seconds);
+  });
 }
 
 }  // namespace occwm::cli

@@ -28,7 +28,7 @@ constexpr Rgb kSeparator{190, 190, 190};
 const Vec3 kLight = Vec3(-0.35, -0.6, 1.0).normalized();
 constexpr double kAmbient = 0.25;
 constexpr double kDiffuse = 0.8;
-constexpr double kOutlineFactor = 0.72;
+constexpr double kOutlineFactor = 0.8;
 
 int text_scale(int size) { return std::max(1, size / 360); }
 
@@ -144,7 +144,7 @@ struct FaceDir {
 };
 
 void draw_voxels(Canvas& cv, const GridSpec& grid, std::span<const std::uint8_t> labels,
-                 const View& view, bool outlines) {
+                 const View& view, bool outlines, const std::array<bool, kNumClasses>& hidden) {
   const int nx = grid.dims[0], ny = grid.dims[1], nz = grid.dims[2];
   const double s = grid.voxel_size;
   std::array<FaceDir, 6> faces{};
@@ -195,14 +195,14 @@ void draw_voxels(Canvas& cv, const GridSpec& grid, std::span<const std::uint8_t>
   auto occupied = [&](int i, int j, int k) {
     if (i < 0 || j < 0 || k < 0 || i >= nx || j >= ny || k >= nz) return false;
     const std::uint8_t v = labels[grid.index(i, j, k)];
-    return v != kEmpty && v != kUnknown;
+    return v != kEmpty && v < kNumClasses && !hidden[v];
   };
   constexpr double kEps = 1e-6;
   for (int i = 0; i < nx; ++i) {
     for (int j = 0; j < ny; ++j) {
       for (int k = 0; k < nz; ++k) {
         const std::uint8_t label = labels[grid.index(i, j, k)];
-        if (label == kEmpty || label == kUnknown || label >= kNumClasses) continue;
+        if (label == kEmpty || label >= kNumClasses || hidden[label]) continue;
         const std::array<int, 3> ijk{i, j, k};
         for (std::size_t f = 0; f < 6; ++f) {
           const FaceDir& fd = faces[f];
@@ -359,7 +359,7 @@ Image render_frame(const GridSpec& grid, const Frame& frame, const RenderOptions
       }
     }
   }
-  draw_voxels(cv, grid, frame.labels, view, opts.outlines);
+  draw_voxels(cv, grid, frame.labels, view, opts.outlines, opts.hidden);
   if (opts.frustum) {
     std::array<Vec3, 5> q{};
     for (std::size_t i = 0; i < 5; ++i) q[i] = view.project(fr[i]);

@@ -1,14 +1,96 @@
 #include "occwm/synth/generator.h"
 
+#include <cstdio>
+#include <stdexcept>
+
+#include "occwm/synth/layout.h"
+#include "occwm/synth/local_grid.h"
+#include "occwm/synth/raster.h"
+#include "occwm/synth/rng.h"
+#include "occwm/synth/room_builder.h"
+#include "occwm/synth/visibility.h"
+
 namespace occwm::synth {
 
-Sequence generate_scene(std::uint64_t, const std::string& scene_id, const std::string& split,
-                        const SynthOptions&) {
+RoomType room_type_for_seed(std::uint64_t scene_seed) {
+  // Same mix as the split planner's deck (dataset.cpp): office-heavy like ScanNet.
+  static constexpr double kWeights[kNumRoomTypes] = {2, 2, 1, 3, 1, 1};
+  Rng rng(derive_seed(scene_seed, "room_type", 0));
+  return static_cast<RoomType>(rng.weighted(kWeights));
+}
+
+SceneWorld build_world(std::uint64_t scene_seed, RoomType type, const SynthOptions& opts) {
+  SceneWorld w;
+  w.seed = scene_seed;
+  // A room too cramped to walk through is redrawn (from the next attempt's stream).
+  for (int attempt = 0; attempt < 20; ++attempt) {
+    Rng room_rng(derive_seed(scene_seed, "room", static_cast<std::uint64_t>(attempt)));
+    Rng layout_rng(derive_seed(scene_seed, "layout", static_cast<std::uint64_t>(attempt)));
+    Rng walk_rng(derive_seed(scene_seed, "trajectory", static_cast<std::uint64_t>(attempt)));
+    w.scene.room = build_room(room_rng, type);
+    w.scene.items = furnish(w.scene.room, layout_rng);
+    w.poses = make_trajectory(w.scene.room, w.scene.items, walk_rng, opts.frames);
+    if (!w.poses.empty()) break;
+  }
+  if (w.poses.empty()) {
+    throw std::runtime_error("synth: scene seed " + std::to_string(scene_seed) +
+                             " found no walkable room in 20 attempts");
+  }
+  w.world = rasterise_structure(w.scene.room);
+  rasterise_items(w.world, w.scene.items);
+  VisibilityOptions vo;
+  vo.rays_x = opts.rays_x;
+  vo.rays_y = opts.rays_y;
+  vo.max_range = opts.max_range;
+  w.observed = observe(w.world, w.poses, Intrinsics{}, vo);
+  return w;
+}
+
+Sequence make_sequence(const SceneWorld& w, const std::string& scene_id, const std::string& split,
+                       const SynthOptions& opts) {
   Sequence s;
   s.scene_id = scene_id;
   s.split = split;
+  s.source = describe(opts) + "; room " + std::string(room_type_name(w.scene.room.type)) +
+             "; scene seed " + std::to_string(w.seed);
   s.classes = default_classes();
+  GridPlacement gp;
+  gp.ahead = opts.grid_ahead;
+  gp.yaw_aligned = opts.yaw_aligned_grid;
+  gp.view_max_depth = opts.max_range;
+  const Intrinsics k{};
+  for (std::size_t f = 0; f < w.poses.size(); ++f) {
+    LocalGrid g = cut_local_grid(w.observed, w.poses[f], k, gp, s.grid);
+    Frame fr;
+    fr.index = static_cast<std::uint32_t>(f);
+    fr.labels = std::move(g.labels);
+    fr.in_view = std::move(g.in_view);
+    fr.cam_to_world = from_eigen(w.poses[f].cam_to_world());
+    fr.grid_to_world = from_eigen(g.grid_to_world);
+    fr.intrinsics = k;
+    s.frames.push_back(std::move(fr));
+  }
   return s;
+}
+
+std::string describe(const SynthOptions& opts) {
+  char buf[256];
+  std::snprintf(buf, sizeof buf,
+                "occwm-synth v%d (procedural rooms; %d frames; rays %dx%d to %.2f m; grid %s, "
+                "%.2f m ahead)",
+                kGeneratorVersion, opts.frames, opts.rays_x, opts.rays_y, opts.max_range,
+                opts.yaw_aligned_grid ? "yaw" : "world", opts.grid_ahead);
+  return buf;
+}
+
+Sequence generate_scene(std::uint64_t scene_seed, const std::string& scene_id,
+                        const std::string& split, const SynthOptions& opts) {
+  return generate_scene(scene_seed, scene_id, split, opts, room_type_for_seed(scene_seed));
+}
+
+Sequence generate_scene(std::uint64_t scene_seed, const std::string& scene_id,
+                        const std::string& split, const SynthOptions& opts, RoomType type) {
+  return make_sequence(build_world(scene_seed, type, opts), scene_id, split, opts);
 }
 
 }  // namespace occwm::synth

@@ -60,7 +60,9 @@ struct Sequence {
 std::vector<ClassInfo> default_classes();
 
 struct WriteOptions {
-  int zstd_level = 19;
+  // 9: measured on a synthetic scene, 50x faster to write than 19 for ~25% larger files
+  // (about 300 KB per 100-frame scene).
+  int zstd_level = 9;
 };
 
 // Serialise to bytes / parse from bytes. `name` labels error messages (a path or "<memory>").

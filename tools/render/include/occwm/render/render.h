@@ -18,6 +18,7 @@
 #include <string_view>
 #include <vector>
 
+#include "occwm/classes.h"
 #include "occwm/grid.h"
 #include "occwm/sequence.h"
 
@@ -49,6 +50,7 @@ struct RenderOptions {
   bool outlines = true;         // darker voxel edges
   double azimuth_deg = -120.0;  // direction of the viewer around the height axis, from +x
   double elevation_deg = 40.0;  // angle of the viewer above the horizontal
+  std::array<bool, kNumClasses> hidden{};  // classes not drawn (e.g. ceiling, to look inside)
 };
 
 // Renders one frame into a size x size panel. Throws std::invalid_argument when the frame's

@@ -1,19 +1,56 @@
 #pragma once
 // Procedural indoor scenes and exploration trajectories: the synthetic occupancy benchmark.
+//
+// One scene = one room (floor plan, walls, doors, windows, furniture) rasterised into a world
+// label volume at 0.08 m, a camera trajectory through it, the union of what every frame's rays
+// observed, and per-frame local grids cut from that observed volume (docs/synthetic-benchmark.md).
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "occwm/sequence.h"
+#include "occwm/synth/scene.h"
+#include "occwm/synth/trajectory.h"
+#include "occwm/synth/volume.h"
 
 namespace occwm::synth {
+
+inline constexpr int kGeneratorVersion = 1;
 
 struct SynthOptions {
   int frames = 100;               // frames per scene
   bool yaw_aligned_grid = false;  // default: local grid axis-aligned with the world (as real data)
+  // Visibility: rays per frame and their range.
+  int rays_x = 160;
+  int rays_y = 120;
+  double max_range = 4.0;
+  // Local grid: box centre this far ahead of the camera (horizontally).
+  double grid_ahead = 2.0;
 };
 
-// Generates one scene's sequence, deterministically from scene_seed.
+// Everything about one generated scene, before it is cut into frames.
+struct SceneWorld {
+  std::uint64_t seed = 0;
+  Scene scene;
+  LabelVolume world;     // ground-truth labels (0 empty) of the whole scene
+  LabelVolume observed;  // world labels where any frame's rays reached, 255 elsewhere
+  std::vector<CameraPose> poses;
+};
+
+// The room type a scene seed draws when none is given.
+RoomType room_type_for_seed(std::uint64_t scene_seed);
+
+SceneWorld build_world(std::uint64_t scene_seed, RoomType type, const SynthOptions& opts = {});
+Sequence make_sequence(const SceneWorld& w, const std::string& scene_id, const std::string& split,
+                       const SynthOptions& opts = {});
+
+// A description of the generator version and settings (Sequence::source).
+std::string describe(const SynthOptions& opts);
+
+// Generates one scene's sequence, deterministically from scene_seed (and the room type).
 Sequence generate_scene(std::uint64_t scene_seed, const std::string& scene_id,
                         const std::string& split, const SynthOptions& opts = {});
+Sequence generate_scene(std::uint64_t scene_seed, const std::string& scene_id,
+                        const std::string& split, const SynthOptions& opts, RoomType type);
 
 }  // namespace occwm::synth

@@ -1,0 +1,42 @@
+# Runs one occwm command line and checks how it ended.
+#   cmake -DOCCWM=<binary> -DARGS="a|b|c" -DEXPECT=fail|ok [-DREGEX=<regex>] [-DOUTFILE=<path>]
+#         [-DWORKDIR=<dir>] -P run_cli.cmake
+# EXPECT=fail: the exit code must be exactly 1 (main's error path: no crash, no CLI parse error)
+#              and stderr must start with "occwm: error:" and match REGEX.
+# EXPECT=ok:   the exit code must be 0 and stdout must match REGEX; OUTFILE, if given, must exist.
+string(REPLACE "|" ";" _args "${ARGS}")
+if(NOT WORKDIR)
+  set(WORKDIR .)
+endif()
+if(OUTFILE)
+  file(REMOVE "${OUTFILE}")
+endif()
+execute_process(COMMAND "${OCCWM}" ${_args}
+  WORKING_DIRECTORY "${WORKDIR}"
+  RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+if(EXPECT STREQUAL "fail")
+  if(NOT rc STREQUAL "1")
+    message(FATAL_ERROR "expected exit code 1, got '${rc}'\nstdout: ${out}\nstderr: ${err}")
+  endif()
+  if(NOT err MATCHES "^occwm: error: ")
+    message(FATAL_ERROR "stderr does not start with 'occwm: error: ':\n${err}")
+  endif()
+  if(REGEX AND NOT err MATCHES "${REGEX}")
+    message(FATAL_ERROR "stderr does not match '${REGEX}':\n${err}")
+  endif()
+  if(NOT out STREQUAL "")
+    message(FATAL_ERROR "a failing command printed results on stdout:\n${out}")
+  endif()
+elseif(EXPECT STREQUAL "ok")
+  if(NOT rc STREQUAL "0")
+    message(FATAL_ERROR "expected success, got '${rc}'\nstdout: ${out}\nstderr: ${err}")
+  endif()
+  if(REGEX AND NOT out MATCHES "${REGEX}")
+    message(FATAL_ERROR "stdout does not match '${REGEX}':\n${out}")
+  endif()
+  if(OUTFILE AND NOT EXISTS "${OUTFILE}")
+    message(FATAL_ERROR "${OUTFILE} was not written")
+  endif()
+else()
+  message(FATAL_ERROR "EXPECT must be fail or ok")
+endif()

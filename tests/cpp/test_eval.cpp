@@ -1,0 +1,291 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+
+#include "occwm/error.h"
+#include "occwm/eval/baselines.h"
+#include "occwm/eval/protocol.h"
+#include "occwm/eval/report.h"
+#include "test_eval_helpers.h"
+
+namespace occwm {
+namespace {
+
+namespace fs = std::filesystem;
+using eval::EvalResult;
+using eval::Region;
+using eval::Task;
+using testing::kFast;
+
+// Records every call; its forecast is a constant class that changes with each call, so fed-back
+// observations can be told apart from ground truth.
+class RecordingForecaster final : public eval::Forecaster {
+ public:
+  struct Obs {
+    std::uint32_t index;
+    bool predicted;
+    std::vector<std::uint8_t> labels;
+  };
+  std::vector<Obs> observed;
+  std::vector<std::uint32_t> forecast_for;
+  std::vector<std::vector<std::uint8_t>> outputs;
+  int resets = 0;
+
+  [[nodiscard]] std::string name() const override { return "recorder"; }
+  void reset(const GridSpec&) override {
+    ++resets;
+    observed.clear();
+  }
+  void observe(const eval::Observation& o) override {
+    observed.push_back({o.pose.index, o.predicted, {o.labels.begin(), o.labels.end()}});
+  }
+  void forecast(const eval::Pose& next, std::span<std::uint8_t> out) override {
+    forecast_for.push_back(next.index);
+    const auto v = static_cast<std::uint8_t>(1 + forecast_for.size() % 11);
+    std::fill(out.begin(), out.end(), v);
+    outputs.emplace_back(out.begin(), out.end());
+  }
+};
+
+TEST(EvalProtocol, NextStateIsSixteenTeacherForcedForecasts) {
+  const Sequence seq = testing::make_room_sequence(20);
+  RecordingForecaster f;
+  EvalResult r;
+  eval::evaluate_sequence(f, seq, eval::protocol_spec(Task::Next), Region::Whole, "room", r);
+  EXPECT_EQ(r.frames_evaluated, 16u);
+  EXPECT_EQ(r.scenes, 1u);
+  EXPECT_EQ(r.steps.size(), 16u);
+  EXPECT_EQ(f.resets, 1);
+  ASSERT_EQ(f.forecast_for.size(), 16u);
+  ASSERT_EQ(f.observed.size(), 16u);  // GT frames 0..15
+  for (std::uint32_t t = 0; t < 16; ++t) {
+    EXPECT_EQ(f.forecast_for[t], t + 1);
+    EXPECT_EQ(f.observed[t].index, t);
+    EXPECT_FALSE(f.observed[t].predicted);
+    EXPECT_EQ(f.observed[t].labels, seq.frames[t].labels);  // ground truth, not the forecast
+  }
+  // Frames 17.. are never used; every known voxel of frames 1..16 is counted once.
+  std::uint64_t known = 0;
+  for (std::size_t t = 1; t <= 16; ++t) {
+    for (auto v : seq.frames[t].labels) known += v != kUnknown;
+  }
+  EXPECT_EQ(r.pooled.total(), known);
+}
+
+TEST(EvalProtocol, AutoregressiveFeedsItsOwnForecastsBack) {
+  const Sequence seq = testing::make_room_sequence(14);
+  RecordingForecaster f;
+  EvalResult r;
+  eval::evaluate_sequence(f, seq, eval::protocol_spec(Task::Autoregressive), Region::Whole, "room",
+                          r);
+  EXPECT_EQ(r.frames_evaluated, 6u);
+  ASSERT_EQ(r.steps.size(), 6u);
+  ASSERT_EQ(f.forecast_for, (std::vector<std::uint32_t>{6, 7, 8, 9, 10, 11}));
+  ASSERT_EQ(f.observed.size(), 11u);  // GT 0..5, then forecasts of 6..10
+  for (std::uint32_t t = 0; t < 6; ++t) {
+    EXPECT_EQ(f.observed[t].index, t);
+    EXPECT_FALSE(f.observed[t].predicted);
+    EXPECT_EQ(f.observed[t].labels, seq.frames[t].labels);
+  }
+  for (std::size_t s = 0; s < 5; ++s) {
+    const auto& o = f.observed[6 + s];
+    EXPECT_EQ(o.index, 6 + s);
+    EXPECT_TRUE(o.predicted);
+    EXPECT_EQ(o.labels, f.outputs[s]);  // step s's own forecast, not ground truth
+  }
+  for (const auto& c : r.steps) EXPECT_GT(c.total(), 0u);
+}
+
+TEST(EvalProtocol, StepsPoolIntoTheTotal) {
+  const Sequence seq = testing::make_room_sequence(12);
+  eval::PoseWarpForecaster f;
+  EvalResult r;
+  eval::evaluate_sequence(f, seq, eval::protocol_spec(Task::Autoregressive), Region::Whole, "x", r);
+  Confusion sum;
+  for (const auto& c : r.steps) sum.merge(c);
+  EXPECT_EQ(sum, r.pooled);
+  // Report: iou/miou are the mean of the per-step values, in percent.
+  const auto j = eval::to_json(r);
+  double iou = 0.0, miou = 0.0;
+  ASSERT_EQ(j["steps"].size(), 6u);
+  for (const auto& s : j["steps"]) {
+    iou += s["iou"].get<double>();
+    miou += s["miou"].get<double>();
+  }
+  EXPECT_NEAR(j["iou"].get<double>(), iou / 6, 1e-9);
+  EXPECT_NEAR(j["miou"].get<double>(), miou / 6, 1e-9);
+  EXPECT_NEAR(j["pooled"]["iou"].get<double>(), 100.0 * score(r.pooled).iou, 1e-9);
+  EXPECT_EQ(j["units"], "percent");
+  EXPECT_EQ(j["steps"][0]["step"], 1);
+}
+
+TEST(EvalProtocol, TooFewFramesIsAnErrorNamingTheScene) {
+  const Sequence seq = testing::make_room_sequence(16);
+  eval::CopyLastForecaster f;
+  EvalResult r;
+  try {
+    eval::evaluate_sequence(f, seq, eval::protocol_spec(Task::Next), Region::Whole,
+                            "scene16.occseq", r);
+    FAIL();
+  } catch (const FormatError& e) {
+    EXPECT_NE(std::string(e.what()).find("scene16.occseq"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("17"), std::string::npos);
+  }
+  const Sequence ar = testing::make_room_sequence(11);
+  EvalResult r2;
+  EXPECT_THROW(eval::evaluate_sequence(f, ar, eval::protocol_spec(Task::Autoregressive),
+                                       Region::Whole, "s", r2),
+               FormatError);
+}
+
+TEST(EvalProtocol, ViewRegionNeedsMasksAndCountsOnlyInView) {
+  eval::CopyLastForecaster f;
+  const Sequence nomask = testing::make_room_sequence(17, "nomask", false);
+  EvalResult r;
+  EXPECT_THROW(eval::evaluate_sequence(f, nomask, eval::protocol_spec(Task::Next), Region::View,
+                                       "nomask.occseq", r),
+               FormatError);
+  const Sequence seq = testing::make_room_sequence(17);
+  EvalResult whole, view;
+  eval::evaluate_sequence(f, seq, eval::protocol_spec(Task::Next), Region::Whole, "a", whole);
+  eval::evaluate_sequence(f, seq, eval::protocol_spec(Task::Next), Region::View, "a", view);
+  std::uint64_t in_view_known = 0;
+  for (std::size_t t = 1; t <= 16; ++t) {
+    for (std::size_t i = 0; i < seq.grid.voxel_count(); ++i) {
+      in_view_known += seq.frames[t].in_view[i] && seq.frames[t].labels[i] != kUnknown;
+    }
+  }
+  EXPECT_EQ(view.pooled.total(), in_view_known);
+  EXPECT_LT(view.pooled.total(), whole.pooled.total());
+}
+
+TEST(EvalProtocol, StaticSceneCopyLastScoresHundred) {
+  Sequence seq = testing::make_room_sequence(1);
+  for (int t = 1; t < 17; ++t) {
+    Frame f = seq.frames[0];
+    f.index = static_cast<std::uint32_t>(t);
+    seq.frames.push_back(f);
+  }
+  eval::CopyLastForecaster f;
+  EvalResult r;
+  eval::evaluate_sequence(f, seq, eval::protocol_spec(Task::Next), Region::Whole, "s", r);
+  const Scores s = score(r.pooled);
+  EXPECT_DOUBLE_EQ(s.iou, 1.0);
+  EXPECT_DOUBLE_EQ(s.miou, 1.0);
+}
+
+class EvalFiles : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = testing::temp_dir("evalfiles");
+    fs::create_directories(dir_ / "val");
+    write_sequence(dir_ / "val" / "a.occseq", testing::make_room_sequence(17, "scene_a"), kFast);
+    write_sequence(dir_ / "val" / "b.occseq", testing::make_room_sequence(18, "scene_b"), kFast);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  fs::path dir_;
+};
+
+TEST_F(EvalFiles, EvaluatesEveryFileDeterministically) {
+  const auto files = eval::resolve_data_files(dir_, "val", false);
+  ASSERT_EQ(files.size(), 2u);
+  eval::EvalOptions one;
+  one.threads = 1;
+  eval::EvalOptions two;
+  two.threads = 2;
+  const auto f = eval::baseline_factory("pose-warp");
+  const EvalResult a = eval::evaluate_files(f, files, Task::Next, Region::Whole, one);
+  const EvalResult b = eval::evaluate_files(f, files, Task::Next, Region::Whole, two);
+  EXPECT_EQ(a.scenes, 2u);
+  EXPECT_EQ(a.frames_evaluated, 32u);
+  EXPECT_EQ(a.method, "pose-warp");
+  EXPECT_EQ(a.task, "next");
+  EXPECT_EQ(a.pooled, b.pooled);
+  const auto j = eval::to_json(a);
+  for (const char* k : {"task", "region", "method", "scenes", "frames_evaluated", "iou", "miou",
+                        "per_class_iou", "units"}) {
+    EXPECT_TRUE(j.contains(k)) << k;
+  }
+  EXPECT_FALSE(j.contains("steps"));
+  // The room never shows a TV: absent, reported as null, not as 100.
+  EXPECT_TRUE(j["per_class_iou"]["tvs"].is_null());
+  const std::string md = eval::to_markdown(a);
+  EXPECT_NE(md.find("| pose-warp |"), std::string::npos);
+  EXPECT_NE(md.find("mIoU"), std::string::npos);
+}
+
+TEST_F(EvalFiles, ResolvesSplitsAndReportsMissingOnes) {
+  EXPECT_EQ(eval::resolve_data_files(dir_ / "val", "val", false).size(), 2u);  // flat dir
+  EXPECT_EQ(eval::resolve_data_files(dir_ / "val" / "a.occseq", "val", false).size(), 1u);
+  EXPECT_THROW(eval::resolve_data_files(dir_, "train", true), IoError);
+  EXPECT_THROW(eval::resolve_data_files(dir_ / "nothing", "val", false), IoError);
+}
+
+TEST_F(EvalFiles, FailingFileIsNamed) {
+  write_sequence(dir_ / "val" / "c.occseq", testing::make_room_sequence(5, "scene_c"), kFast);
+  const auto files = eval::resolve_data_files(dir_, "val", false);
+  try {
+    eval::evaluate_files(eval::baseline_factory("copy-last"), files, Task::Next, Region::Whole);
+    FAIL();
+  } catch (const FormatError& e) {
+    EXPECT_NE(std::string(e.what()).find("c.occseq"), std::string::npos);
+  }
+}
+
+TEST_F(EvalFiles, ScoringGroundTruthAgainstItselfGivesHundred) {
+  const auto gt = eval::resolve_data_files(dir_, "val", false);
+  const EvalResult r = eval::score_prediction_files(gt, gt, Region::Whole, "gt");
+  EXPECT_EQ(r.task, "files");
+  EXPECT_EQ(r.scenes, 2u);
+  EXPECT_EQ(r.frames_evaluated, 35u);
+  const auto j = eval::to_json(r);
+  EXPECT_DOUBLE_EQ(j["iou"].get<double>(), 100.0);
+  EXPECT_DOUBLE_EQ(j["miou"].get<double>(), 100.0);
+  const EvalResult v = eval::score_prediction_files(gt, gt, Region::View, "gt");
+  EXPECT_DOUBLE_EQ(score(v.pooled).miou, 1.0);
+}
+
+TEST_F(EvalFiles, ScoresOnlyPredictedFramesMatchedBySceneAndIndex) {
+  const auto gt = eval::resolve_data_files(dir_, "val", false);
+  const Sequence b = read_sequence(dir_ / "val" / "b.occseq");
+  // Forecasts of frames 3 and 7 of scene_b, in a different order, stored under another name.
+  Sequence pred = b;
+  pred.frames = {b.frames[7], b.frames[3]};
+  pred.source = "test forecasts";
+  eval::copy_last(b.frames[2].labels, pred.frames[1].labels);  // frame 3 forecast = frame 2
+  const fs::path pdir = dir_ / "pred";
+  fs::create_directories(pdir);
+  write_sequence(pdir / "forecast.occseq", pred, kFast);
+  const EvalResult r =
+      eval::score_prediction_files({pdir / "forecast.occseq"}, gt, Region::Whole, "forecast");
+  EXPECT_EQ(r.frames_evaluated, 2u);
+  EXPECT_EQ(r.scenes, 1u);
+  Confusion want;
+  want.add(b.frames[7].labels, b.frames[7].labels);
+  std::vector<std::uint8_t> f3(b.frames[2].labels.size());
+  eval::copy_last(b.frames[2].labels, f3);
+  want.add(b.frames[3].labels, f3);
+  EXPECT_EQ(r.pooled, want);
+
+  // A frame index the ground truth lacks, and a scene it lacks, are errors naming the file.
+  Sequence bad = pred;
+  bad.frames[0].index = 99;
+  write_sequence(pdir / "bad.occseq", bad, kFast);
+  try {
+    eval::score_prediction_files({pdir / "bad.occseq"}, gt, Region::Whole, "x");
+    FAIL();
+  } catch (const FormatError& e) {
+    EXPECT_NE(std::string(e.what()).find("bad.occseq"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("99"), std::string::npos);
+  }
+  Sequence other = pred;
+  other.scene_id = "scene_zzz";
+  write_sequence(pdir / "other.occseq", other, kFast);
+  EXPECT_THROW(eval::score_prediction_files({pdir / "other.occseq"}, gt, Region::Whole, "x"),
+               FormatError);
+}
+
+}  // namespace
+}  // namespace occwm

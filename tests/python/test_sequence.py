@@ -1,0 +1,486 @@
+"""The Python .occseq reader/writer (occwm.sequence): round trips, layout, validation, atomic
+writes, generated code freshness, and agreement with the C++ reader/writer via the occwm CLI."""
+from __future__ import annotations
+
+import filecmp
+import os
+import shutil
+import struct
+import subprocess
+
+import flatbuffers
+import numpy as np
+import pytest
+import zstandard
+
+from conftest import make_sequence
+from occwm import sequence as S
+from occwm import stats as ST
+from occwm.fbs import Frame as FbFrame
+from occwm.fbs import GridSpec as FbGrid
+from occwm.fbs import Intrinsics as FbIntr
+from occwm.fbs import Sequence as FbSeq
+from occwm.fbs import VoxelBlob as FbBlob
+from occwm.fbs.Sequence import Sequence as FbSequence
+
+SMALL = (6, 5, 4)  # a small grid keeps the corruption sweeps fast
+
+
+def small_sequence(seed=0, frames=2, in_view="some"):
+    return make_sequence(seed=seed, frames=frames, dims=SMALL, in_view=in_view)
+
+
+# ------------------------------------------------------------------------------------------
+# A hand-rolled writer for files the real writer refuses to produce.
+
+
+def craft(
+    version=(1, 0),
+    dims=(2, 2, 2),
+    labels_blob=None,  # (compression, raw_size, data bytes); default: valid zstd of zeros
+    frames=1,
+    identifier=b"OCSQ",
+    with_grid=True,
+    with_frames=True,
+    c2w=None,
+):
+    n = int(np.prod(dims))
+    b = flatbuffers.Builder(1024)
+    offs = []
+    for _ in range(frames if with_frames else 0):
+        comp, raw_size, data = labels_blob or (1, n, zstandard.compress(bytes(n)))
+        d = b.CreateNumpyVector(np.frombuffer(data, dtype=np.uint8))
+        FbBlob.Start(b)
+        FbBlob.AddData(b, d)
+        FbBlob.AddRawSize(b, raw_size)
+        FbBlob.AddCompression(b, comp)
+        blob = FbBlob.End(b)
+        m = np.eye(4, dtype=np.float32).reshape(-1) if c2w is None else np.asarray(c2w, "<f4")
+        cv = b.CreateNumpyVector(m.reshape(-1))
+        gv = b.CreateNumpyVector(np.eye(4, dtype="<f4").reshape(-1))
+        FbIntr.Start(b)
+        FbIntr.AddFx(b, 500.0)
+        FbIntr.AddFy(b, 500.0)
+        FbIntr.AddCx(b, 320.0)
+        FbIntr.AddCy(b, 240.0)
+        FbIntr.AddWidth(b, 640)
+        FbIntr.AddHeight(b, 480)
+        intr = FbIntr.End(b)
+        FbFrame.Start(b)
+        FbFrame.AddLabels(b, blob)
+        FbFrame.AddCamToWorld(b, cv)
+        FbFrame.AddGridToWorld(b, gv)
+        FbFrame.AddIntrinsics(b, intr)
+        offs.append(FbFrame.End(b))
+    fv = None
+    if with_frames:
+        b.StartVector(4, len(offs), 4)
+        for o in reversed(offs):
+            b.PrependUOffsetTRelative(o)
+        fv = b.EndVector()
+    grid = None
+    if with_grid:
+        dv = b.CreateNumpyVector(np.asarray(dims, dtype="<i4"))
+        FbGrid.Start(b)
+        FbGrid.AddDims(b, dv)
+        FbGrid.AddVoxelSize(b, 0.08)
+        grid = FbGrid.End(b)
+    sid = b.CreateString("crafted")
+    FbSeq.Start(b)
+    FbSeq.AddVersionMajor(b, version[0])
+    FbSeq.AddVersionMinor(b, version[1])
+    FbSeq.AddSceneId(b, sid)
+    if grid is not None:
+        FbSeq.AddGrid(b, grid)
+    if fv is not None:
+        FbSeq.AddFrames(b, fv)
+    b.Finish(FbSeq.End(b), file_identifier=identifier)
+    return bytes(b.Output())
+
+
+def expect_error(data, *fragments, name="<memory>"):
+    with pytest.raises(S.FormatError) as ei:
+        S.decode_sequence(data, name)
+    msg = str(ei.value)
+    assert msg.startswith(name + ": "), msg
+    for f in fragments:
+        assert f in msg, msg
+    return msg
+
+
+# ------------------------------------------------------------------------------------------
+# Round trips and layout
+
+
+def test_round_trip_memory_and_file(tmp_path):
+    seq = make_sequence(seed=1, frames=3)
+    data = S.encode_sequence(seq)
+    back = S.decode_sequence(data)
+    assert back == seq
+    assert back.frames[1].in_view is None and back.frames[0].in_view.dtype == bool
+    assert back.frames[0].labels.dtype == np.uint8 and back.frames[0].labels.shape == (60, 60, 36)
+    assert back.frames[0].cam_to_world.dtype == np.float32
+    assert back.frames[0].cam_to_world.shape == (4, 4)
+    p = tmp_path / "a.occseq"
+    S.write_sequence(p, seq)
+    assert S.read_sequence(p) == seq
+    assert p.read_bytes() == data
+    assert os.listdir(tmp_path) == ["a.occseq"]  # no temporaries left
+    assert S.list_sequence_files(tmp_path) == [p]
+    assert S.list_sequence_files(p) == [p]
+
+
+def test_empty_class_table_is_written_as_the_standard_one():
+    seq = small_sequence()
+    seq.classes = []
+    back = S.decode_sequence(S.encode_sequence(seq))
+    assert back.classes == S.default_classes()
+    assert [c.name for c in back.classes][:3] == ["empty", "ceiling", "floor"]
+    assert back.classes[2].rgb == (43, 160, 4)
+
+
+def test_same_input_same_bytes(tmp_path):
+    a = S.encode_sequence(make_sequence(seed=4, frames=2))
+    b = S.encode_sequence(make_sequence(seed=4, frames=2))
+    assert a == b
+    S.write_sequence(tmp_path / "x.occseq", make_sequence(seed=4, frames=2))
+    assert (tmp_path / "x.occseq").read_bytes() == a
+    assert a != S.encode_sequence(make_sequence(seed=5, frames=2))
+
+
+def test_label_layout_is_k_fastest_and_bits_are_lsb_first():
+    dims = (3, 4, 5)
+    i, j, k = np.meshgrid(*(np.arange(d) for d in dims), indexing="ij")
+    labels = ((i * 4 + j) * 5 + k).astype(np.uint8) % 12  # value encodes the flat index
+    mask = np.zeros(dims, dtype=bool)
+    mask[0, 0, 0] = mask[0, 0, 3] = mask[0, 1, 4] = True  # flat 0, 3, 9
+    seq = S.Sequence("s", "val", "t", S.GridSpec(dims), [], [S.Frame(0, labels, in_view=mask)])
+    data = S.encode_sequence(seq)
+    fb = FbSequence.GetRootAs(data, 0).Frames(0)
+    raw = zstandard.ZstdDecompressor().decompress(fb.Labels().DataAsNumpy().tobytes())
+    assert raw == bytes((np.arange(60) % 12).astype(np.uint8))
+    bits = zstandard.ZstdDecompressor().decompress(fb.InView().DataAsNumpy().tobytes())
+    assert bits == bytes([0b00001001, 0b00000010] + [0] * 6)
+    assert fb.Labels().RawSize() == 60 and fb.InView().RawSize() == 8
+    assert S.pack_bits(mask) == bits
+    assert np.array_equal(S.unpack_bits(bits, 60).reshape(dims), mask)
+    assert np.array_equal(S.decode_sequence(data).frames[0].labels, labels)
+
+
+def test_uncompressed_blobs_are_read():
+    n = 8
+    raw = bytes([0, 1, 2, 255, 11, 0, 3, 0])
+    seq = S.decode_sequence(craft(labels_blob=(0, n, raw)))
+    assert seq.frames[0].labels.reshape(-1).tolist() == list(raw)
+
+
+# ------------------------------------------------------------------------------------------
+# Refusals
+
+
+def test_short_and_wrong_identifier():
+    expect_error(b"", "truncated: 0 bytes")
+    expect_error(b"OCSQ", "truncated: 4 bytes")
+    data = S.encode_sequence(small_sequence())
+    expect_error(data[:4] + b"XXXX" + data[8:], 'file identifier is not "OCSQ"')
+    expect_error(craft(identifier=b"NOPE"), "not an occwm sequence file")
+
+
+def test_truncated_files_are_refused_at_every_offset():
+    seq = small_sequence(frames=2)
+    data = S.encode_sequence(seq)
+    refused = 0
+    for cut in range(len(data)):
+        try:
+            back = S.decode_sequence(data[:cut], "f.occseq")
+        except S.FormatError:
+            refused += 1
+            continue
+        # Only cutting alignment padding at the very end can leave a readable file (the C++
+        # verifier accepts those too), and then nothing is lost.
+        assert cut >= len(data) - 3 and back == seq, cut
+    assert refused >= len(data) - 3
+    # Corruption detected structurally names the problem generically.
+    expect_error(data[: len(data) // 2], "corrupt or truncated", name="f.occseq")
+
+
+def test_bit_flips_never_escape_as_other_exceptions():
+    data = S.encode_sequence(small_sequence(frames=2))
+    rng = np.random.default_rng(0)
+    accepted = 0
+    for _ in range(600):
+        d = bytearray(data)
+        for _ in range(int(rng.integers(1, 3))):
+            d[int(rng.integers(len(d)))] ^= 1 << int(rng.integers(8))
+        try:
+            seq = S.decode_sequence(bytes(d), "f.occseq")
+        except S.FormatError as e:
+            assert str(e).startswith("f.occseq: ")
+            continue
+        accepted += 1
+        S.validate_sequence(seq)  # whatever is accepted is valid
+    assert accepted < 600
+
+
+def test_newer_major_version_is_refused_naming_both_versions():
+    msg = expect_error(craft(version=(2, 3)), "version 2.3 is newer than this reader (1.0)")
+    assert "upgrade" in msg
+    expect_error(craft(version=(0, 0)), "missing format version")
+    # A newer minor version of the same major is read.
+    assert S.decode_sequence(craft(version=(1, 7))).scene_id == "crafted"
+
+
+def test_structural_problems_name_the_problem():
+    expect_error(craft(with_grid=False), "missing grid spec")
+    expect_error(craft(dims=(2, 2)), "grid spec must have 3 dimensions")
+    expect_error(craft(dims=(2, 0, 2)), "grid dimension 0 outside 1..1024")
+    expect_error(craft(with_frames=False), "no frames table")
+    expect_error(craft(labels_blob=(1, 7, zstandard.compress(bytes(8)))), "declares 7 bytes")
+    expect_error(craft(labels_blob=(0, 8, bytes(7))), "holds 7 bytes, expected 8")
+    expect_error(craft(labels_blob=(5, 8, bytes(8))), "unknown compression 5")
+    expect_error(craft(labels_blob=(1, 8, b"notzstd!")), "frame 0 labels: not a zstd frame")
+    expect_error(
+        craft(labels_blob=(1, 8, zstandard.compress(bytes(9)))), "zstd frame declares 9 bytes"
+    )
+    expect_error(craft(labels_blob=(0, 8, bytes([0, 1, 2, 12, 0, 0, 0, 0]))), "label 12 at voxel 3")
+    bad = np.eye(4, dtype=np.float32)
+    bad[0, 0] = 2
+    expect_error(craft(c2w=bad), "frame 0: cam_to_world is not a rigid transform", "orthonormal")
+    bad = np.eye(4, dtype=np.float32)
+    bad[1, 3] = np.nan
+    expect_error(craft(c2w=bad), "element 7 is not finite")
+
+
+def zstd_variants(n=8):
+    """(name, blob data, accepted by ZSTD_decompress into an n-byte buffer)."""
+    raw = bytes(range(n))
+    frame = zstandard.compress(raw)
+    nosize = zstandard.ZstdCompressor(write_content_size=False).compress(raw)
+    half = zstandard.ZstdCompressor(write_content_size=False).compress(raw[: n // 2])
+    rest = zstandard.compress(raw[n // 2 :])
+    skippable = struct.pack("<II", 0x184D2A50, 3) + b"abc"
+    return [
+        ("one frame", frame, True),
+        ("no content size", nosize, True),
+        ("two frames", half + rest, True),
+        ("frame + skippable", frame + skippable, True),
+        ("trailing 2 bytes", frame + b"\0\0", False),
+        ("trailing garbage", frame + b"garbage!", False),
+        ("truncated", frame[:-1], False),
+        ("too much output", nosize + zstandard.compress(b"x"), False),
+        ("too little output", half, False),
+    ]
+
+
+@pytest.mark.parametrize("name,data,ok", zstd_variants(), ids=[v[0] for v in zstd_variants()])
+def test_zstd_blob_semantics_follow_zstd_decompress(name, data, ok):
+    f = craft(labels_blob=(1, 8, data))
+    if ok:
+        assert S.decode_sequence(f).frames[0].labels.reshape(-1).tolist() == list(range(8))
+    else:
+        expect_error(f, "frame 0 labels")
+
+
+def test_writer_refuses_invalid_sequences_and_writes_nothing(tmp_path):
+    def bad(mutate, *fragments):
+        seq = small_sequence()
+        mutate(seq)
+        p = tmp_path / "bad.occseq"
+        with pytest.raises(S.FormatError) as ei:
+            S.write_sequence(p, seq)
+        for f in fragments:
+            assert f in str(ei.value), str(ei.value)
+        assert not p.exists() and os.listdir(tmp_path) == []
+
+    def set_label(s, v):
+        s.frames[1].labels[1, 2, 3] = v
+
+    bad(lambda s: set_label(s, 12), "frame 1: label 12 at voxel", "not 0..11 or 255")
+    bad(lambda s: set_label(s, 254), "label 254")
+    bad(lambda s: setattr(s.frames[0], "labels", s.frames[0].labels[:, :, :3]), "labels have")
+    bad(lambda s: setattr(s.frames[0], "labels", s.frames[0].labels.astype(np.int32)), "uint8")
+    bad(lambda s: setattr(s.frames[0], "in_view", np.ones((2, 2), bool)), "in-view mask has 4")
+    bad(lambda s: s.frames[0].grid_to_world.__setitem__((3, 0), 0.5), "grid_to_world", "last row")
+    bad(lambda s: s.frames[0].cam_to_world.__setitem__((0, 0), -1.0), "cam_to_world")
+    bad(lambda s: setattr(s.frames[0], "intrinsics", S.Intrinsics(fx=-1)), "intrinsics")
+    bad(lambda s: setattr(s.frames[0], "intrinsics", S.Intrinsics(width=0)), "pinhole")
+    bad(lambda s: setattr(s, "grid", S.GridSpec((6, 5, 4), 0.0)), "voxel size")
+    bad(lambda s: s.classes.append(S.ClassInfo(3, "dup", (0, 0, 0))), "class id 3 repeated")
+
+
+def test_rigid_transform_problem_wording():
+    m = np.eye(4, dtype=np.float32)
+    assert S.rigid_transform_problem(m) == ""
+    m2 = m.copy()
+    m2[:3, :3] = np.diag([1, 1, -1])
+    assert "determinant" in S.rigid_transform_problem(m2)
+    m3 = m.copy()
+    m3[0, 1] = 0.01
+    assert "orthonormal" in S.rigid_transform_problem(m3)
+    m4 = m.copy()
+    m4[3, 3] = 2
+    assert S.rigid_transform_problem(m4) == "last row is not 0 0 0 1"
+
+
+# ------------------------------------------------------------------------------------------
+# Atomic writes
+
+
+def test_atomic_write_keeps_the_old_file_on_failure(tmp_path, monkeypatch):
+    p = tmp_path / "a.occseq"
+    S.write_sequence(p, small_sequence(seed=1))
+    old = p.read_bytes()
+
+    # Invalid content: refused before anything is written.
+    seq = small_sequence(seed=2)
+    seq.frames[0].labels[0, 0, 0] = 99
+    with pytest.raises(S.FormatError):
+        S.write_sequence(p, seq)
+    assert p.read_bytes() == old
+
+    # Failure while writing / syncing / renaming: the old file stays, no temporary remains.
+    for target in ("fsync", "replace"):
+        def boom(*a, **k):
+            raise OSError(28, "No space left on device (simulated)")
+
+        with monkeypatch.context() as m:
+            m.setattr(S.os, target, boom)
+            with pytest.raises(OSError, match="simulated"):
+                S.write_sequence(p, small_sequence(seed=3))
+        assert p.read_bytes() == old
+        assert sorted(os.listdir(tmp_path)) == ["a.occseq"]
+
+    S.write_sequence(p, small_sequence(seed=3))
+    assert S.read_sequence(p) == small_sequence(seed=3)
+
+
+def test_read_errors_name_the_file(tmp_path):
+    p = tmp_path / "junk.occseq"
+    p.write_bytes(b"\x00" * 64)
+    with pytest.raises(S.FormatError, match=str(p)):
+        S.read_sequence(p)
+    with pytest.raises(FileNotFoundError):
+        S.read_sequence(tmp_path / "missing.occseq")
+
+
+# ------------------------------------------------------------------------------------------
+# Generated code
+
+
+def test_committed_flatc_python_code_is_current(repo_root, tmp_path):
+    flatc = shutil.which("flatc")
+    if flatc is None:
+        pytest.skip("flatc not on PATH")
+    r = subprocess.run(
+        [flatc, "--python", "-o", str(tmp_path), str(repo_root / "schema" / "occseq.fbs")],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 0, r.stderr
+    fresh = tmp_path / "occwm" / "fbs"
+    committed = repo_root / "tools" / "python" / "occwm" / "fbs"
+    names = sorted(p.name for p in fresh.glob("*.py"))
+    assert names == sorted(p.name for p in committed.glob("*.py")), (
+        "regenerate: flatc --python -o tools/python schema/occseq.fbs "
+        "(then restore tools/python/occwm/__init__.py)"
+    )
+    version = subprocess.run([flatc, "--version"], capture_output=True, text=True).stdout.strip()
+    for n in names:
+        assert filecmp.cmp(fresh / n, committed / n, shallow=False), (
+            f"tools/python/occwm/fbs/{n} is stale for schema/occseq.fbs ({version}); regenerate "
+            "with `flatc --python -o tools/python schema/occseq.fbs` and restore "
+            "tools/python/occwm/__init__.py"
+        )
+
+
+# ------------------------------------------------------------------------------------------
+# Cross-language: the C++ reader/writer through the occwm CLI
+
+
+def _cpp_stats(run_occwm_json, path):
+    return run_occwm_json("stats", path, "--json")
+
+
+def _compare_stats(cpp: dict, py: dict):
+    for key in ("sequences", "frames", "voxels", "classes_missing"):
+        assert cpp[key] == py[key], key
+    for key in ("unknown_fraction", "empty_fraction_of_known", "occupied_fraction_of_known"):
+        assert cpp[key] == pytest.approx(py[key], abs=1e-12), key
+    assert cpp["class_share_of_occupied"].keys() == py["class_share_of_occupied"].keys()
+    for name, v in py["class_share_of_occupied"].items():
+        w = cpp["class_share_of_occupied"][name]
+        assert (v is None and w is None) or w == pytest.approx(v, abs=1e-12), name
+    if py["in_view"] is None:
+        assert cpp["in_view"] is None
+    else:
+        for key, v in py["in_view"].items():
+            assert cpp["in_view"][key] == pytest.approx(v, abs=1e-12), key
+    for key in ("mean_translation_m", "mean_rotation_deg"):
+        if py[key] is None:
+            assert cpp[key] is None
+        else:
+            assert cpp[key] == pytest.approx(py[key], rel=1e-9, abs=1e-9), key
+
+
+def test_cpp_reads_python_files_with_identical_content(tmp_path, run_occwm_json):
+    # Absent classes (no tvs, no window), masks on some frames, structured unknown.
+    seq = make_sequence(seed=7, frames=4, classes=(1, 2, 3, 5, 6, 7, 8, 10, 11))
+    p = tmp_path / "py.occseq"
+    S.write_sequence(p, seq)
+    cpp = _cpp_stats(run_occwm_json, p)
+    py = ST.compute_stats(seq).to_json()
+    assert cpp["frames"] == 4
+    assert set(cpp["classes_missing"]) == {"window", "tvs"}
+    _compare_stats(cpp, py)
+
+
+def test_cpp_and_python_agree_on_which_corrupt_files_to_refuse(tmp_path, run_occwm):
+    """The same verdict (accept / refuse) from both readers on damaged copies of one file."""
+    data = S.encode_sequence(small_sequence(frames=2))
+    rng = np.random.default_rng(11)
+    cases = [data[:c] for c in range(0, len(data), max(1, len(data) // 40))]
+    for _ in range(80):
+        d = bytearray(data)
+        d[int(rng.integers(len(d)))] ^= 1 << int(rng.integers(8))
+        cases.append(bytes(d))
+    cases += [craft(labels_blob=(1, 8, blob)) for _, blob, _ in zstd_variants()]
+    cases += [craft(version=(2, 0)), craft(version=(1, 9)), craft(with_grid=False)]
+    p = tmp_path / "case.occseq"
+    disagreements = []
+    for i, d in enumerate(cases):
+        p.write_bytes(d)
+        cpp_ok = run_occwm("stats", p, "--json", check=False).returncode == 0
+        try:
+            S.decode_sequence(d, str(p))
+            py_ok = True
+        except S.FormatError:
+            py_ok = False
+        if cpp_ok != py_ok:
+            disagreements.append((i, cpp_ok, py_ok))
+    assert not disagreements, f"(case, C++ accepts, Python accepts): {disagreements}"
+
+
+def test_python_reads_cpp_files_identically(tmp_path, run_occwm, run_occwm_json):
+    """Files written by the C++ writer (occwm synth) are decoded by Python to content whose
+    Python encoding is byte-identical to the C++ file, and their statistics agree."""
+    out = tmp_path / "synth"
+    level = 5
+    run_occwm("synth", "--out", out, "--split", "tiny", "--frames", 3, "--seed", 5,
+              "--threads", 1, "--zstd-level", level, "--quiet")
+    files = sorted(out.rglob("*.occseq"))
+    assert files, f"occwm synth wrote no .occseq under {out}"
+    for f in files:
+        data = f.read_bytes()
+        seq = S.decode_sequence(data, str(f))
+        assert len(seq.frames) == 3
+        assert S.encode_sequence(seq, zstd_level=level) == data, (
+            f"{f}: Python re-encoding differs from the C++ bytes"
+        )
+    _compare_stats(_cpp_stats(run_occwm_json, files[0]), ST.compute_stats(S.read_sequence(files[0])).to_json())
+    cpp_all = run_occwm_json("stats", out, "--json")
+    py_all = ST.compute_stats_files(files_in_split_order(out)).to_json()
+    _compare_stats(cpp_all, py_all)
+
+
+def files_in_split_order(out):
+    return [f for split in ("train", "val") for f in S.list_sequence_files(out / split)]

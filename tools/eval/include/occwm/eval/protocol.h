@@ -1,0 +1,88 @@
+#pragma once
+// The evaluation protocols (docs/metrics.md):
+// - next (paper, next-state): the first 17 frames of each scene, 16 teacher-forced forecasts:
+//   frame t+1 from the ground-truth frames 0..t and the pose of t+1, t = 0..15.
+// - autoregressive: the first 6 ground-truth frames (0..5) are observed, then 6 steps forecast
+//   frames 6..11, each step's forecast fed back as the newest history frame.
+// - files: forecasts stored as sequence files, scored against ground-truth files matched by
+//   scene_id and Frame::index.
+// Confusion counts are accumulated over the whole set (per step too) and scored with
+// occwm::score(); region "view" counts only voxels inside the target frame's in_view mask.
+// Frames are taken in file order (the sequence's frames vector).
+#include <cstddef>
+#include <filesystem>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "occwm/eval/forecaster.h"
+#include "occwm/metrics.h"
+#include "occwm/sequence.h"
+
+namespace occwm::eval {
+
+enum class Task { Next, Autoregressive, Files };
+enum class Region { Whole, View };
+
+std::string_view task_name(Task t);
+std::string_view region_name(Region r);
+Task parse_task(std::string_view s);      // "next" | "autoregressive"; throws invalid_argument
+Region parse_region(std::string_view s);  // "whole" | "view"; throws invalid_argument
+
+// History frames observed from ground truth before the first forecast, forecast steps, and
+// whether each forecast is fed back (autoregressive) or replaced by ground truth (teacher forcing).
+struct ProtocolSpec {
+  int history = 1;
+  int steps = 16;
+  bool feedback = false;
+  [[nodiscard]] int frames_needed() const { return history + steps; }
+};
+
+ProtocolSpec protocol_spec(Task t);  // Next: {1, 16, false}; Autoregressive: {6, 6, true}
+
+struct EvalResult {
+  std::string task;    // "next" | "autoregressive" | "files"
+  std::string region;  // "whole" | "view"
+  std::string method;  // forecaster name, or what was scored for "files"
+  std::size_t scenes = 0;
+  std::size_t frames_evaluated = 0;
+  Confusion pooled;                     // all forecasts
+  std::vector<Confusion> steps;         // per forecast step (size spec.steps); empty for "files"
+  void merge(const EvalResult& other);  // adds counts; steps sizes must match
+};
+
+struct EvalOptions {
+  int threads = 0;  // 0: OpenMP default
+};
+
+// Runs the protocol on one in-memory sequence with the given forecaster and adds the counts to
+// `into` (whose steps must have spec.steps entries, or be empty to be sized here; an empty task,
+// region or method is filled in). `name` labels
+// errors (a file path). Throws FormatError when the scene has too few frames or (region view) a
+// target frame has no in-view mask.
+void evaluate_sequence(Forecaster& f, const Sequence& seq, const ProtocolSpec& spec, Region region,
+                       const std::string& name, EvalResult& into);
+
+// Reads and evaluates each file (in parallel, one forecaster per scene from the factory).
+// Errors (unreadable file, too few frames, missing masks) propagate naming the file; when several
+// files fail, the first in the given order is reported.
+EvalResult evaluate_files(const ForecasterFactory& make,
+                          const std::vector<std::filesystem::path>& files, Task task, Region region,
+                          const EvalOptions& opts = {});
+
+// Scores forecast files against ground-truth files: each predicted sequence is matched to the
+// ground-truth sequence with the same scene_id and each predicted frame to the ground-truth frame
+// with the same Frame::index; only predicted frames are scored. Throws (naming the files) when
+// a scene or frame has no ground truth, a scene_id or frame index is repeated, the grids differ,
+// or region view finds a ground-truth frame without a mask.
+EvalResult score_prediction_files(const std::vector<std::filesystem::path>& pred,
+                                  const std::vector<std::filesystem::path>& gt, Region region,
+                                  const std::string& method, const EvalOptions& opts = {});
+
+// Files to evaluate for `--data DIR [--split S]`: DIR/S/*.occseq when DIR/S is a directory;
+// otherwise DIR's own *.occseq (or DIR itself, a file) -- unless split_given, in which case a
+// missing DIR/S is an error. Throws when no file is found.
+std::vector<std::filesystem::path> resolve_data_files(const std::filesystem::path& dir,
+                                                      const std::string& split, bool split_given);
+
+}  // namespace occwm::eval

@@ -1,0 +1,1 @@
+"""Importers that convert external occupancy data sets to .occseq files."""

@@ -1,0 +1,192 @@
+"""Dataset statistics of occupancy sequences, the Python twin of `occwm stats` (tools/eval/stats.cpp).
+
+    /usr/bin/python3 -m occwm.stats DIR_OR_FILE... [--json]
+
+Fractions are 0..1 (None where the denominator is zero); camera motion is measured between
+consecutive frames (file order) within each sequence. The JSON keys are those of
+`occwm stats --json`.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from occwm.classes import NUM_CLASSES, SEMANTIC_NAMES, UNKNOWN
+from occwm.sequence import FormatError, Sequence, list_sequence_files, read_sequence
+
+# The real Occ-ScanNet statistics (docs/real-data-facts.md), fractions.
+REAL_UNKNOWN_FRACTION = 0.599
+REAL_EMPTY_FRACTION_OF_KNOWN = 0.941
+REAL_CLASS_SHARE = dict(
+    zip(
+        SEMANTIC_NAMES,
+        (0.004, 0.223, 0.204, 0.017, 0.109, 0.053, 0.069, 0.117, 0.001, 0.154, 0.049),
+    )
+)
+
+
+def _ratio(a: int, b: int) -> float:
+    return math.nan if b == 0 else float(a) / float(b)
+
+
+def _none_if_nan(v: float):
+    return None if math.isnan(v) else v
+
+
+@dataclass
+class DatasetStats:
+    sequences: int = 0
+    frames: int = 0
+    voxels: int = 0
+    class_voxels: list[int] = field(default_factory=lambda: [0] * NUM_CLASSES)
+    unknown: int = 0
+    masked_frames: int = 0
+    masked_voxels: int = 0
+    in_view: int = 0
+    in_view_known: int = 0
+    motion_pairs: int = 0
+    translation_sum_m: float = 0.0
+    rotation_sum_deg: float = 0.0
+
+    def merge(self, o: "DatasetStats") -> "DatasetStats":
+        self.sequences += o.sequences
+        self.frames += o.frames
+        self.voxels += o.voxels
+        self.class_voxels = [a + b for a, b in zip(self.class_voxels, o.class_voxels)]
+        self.unknown += o.unknown
+        self.masked_frames += o.masked_frames
+        self.masked_voxels += o.masked_voxels
+        self.in_view += o.in_view
+        self.in_view_known += o.in_view_known
+        self.motion_pairs += o.motion_pairs
+        self.translation_sum_m += o.translation_sum_m
+        self.rotation_sum_deg += o.rotation_sum_deg
+        return self
+
+    @property
+    def known(self) -> int:
+        return self.voxels - self.unknown
+
+    @property
+    def occupied(self) -> int:
+        return sum(self.class_voxels[1:])
+
+    def unknown_fraction(self) -> float:
+        return _ratio(self.unknown, self.voxels)
+
+    def empty_fraction_of_known(self) -> float:
+        return _ratio(self.class_voxels[0], self.known)
+
+    def class_share_of_occupied(self, c: int) -> float:
+        return _ratio(self.class_voxels[c], self.occupied)
+
+    def classes_missing(self) -> list[str]:
+        return [SEMANTIC_NAMES[c - 1] for c in range(1, NUM_CLASSES) if self.class_voxels[c] == 0]
+
+    def to_json(self) -> dict:
+        return {
+            "sequences": self.sequences,
+            "frames": self.frames,
+            "voxels": self.voxels,
+            "unknown_fraction": _none_if_nan(self.unknown_fraction()),
+            "empty_fraction_of_known": _none_if_nan(self.empty_fraction_of_known()),
+            "occupied_fraction_of_known": _none_if_nan(_ratio(self.occupied, self.known)),
+            "class_share_of_occupied": {
+                SEMANTIC_NAMES[c - 1]: _none_if_nan(self.class_share_of_occupied(c))
+                for c in range(1, NUM_CLASSES)
+            },
+            "classes_missing": self.classes_missing(),
+            "in_view": (
+                {
+                    "frames_with_mask": self.masked_frames,
+                    "in_view_fraction": _none_if_nan(_ratio(self.in_view, self.masked_voxels)),
+                    "known_fraction_in_view": _none_if_nan(
+                        _ratio(self.in_view_known, self.in_view)
+                    ),
+                }
+                if self.masked_frames > 0
+                else None
+            ),
+            "mean_translation_m": _none_if_nan(
+                math.nan if self.motion_pairs == 0 else self.translation_sum_m / self.motion_pairs
+            ),
+            "mean_rotation_deg": _none_if_nan(
+                math.nan if self.motion_pairs == 0 else self.rotation_sum_deg / self.motion_pairs
+            ),
+            "units": "fractions (0..1); translation in metres, rotation in degrees, "
+            "per consecutive frame pair",
+        }
+
+
+def compute_stats(seq: Sequence) -> DatasetStats:
+    s = DatasetStats(sequences=1)
+    prev = None
+    for f in seq.frames:
+        s.frames += 1
+        s.voxels += int(f.labels.size)
+        hist = np.bincount(f.labels.reshape(-1), minlength=256)
+        for c in range(NUM_CLASSES):
+            s.class_voxels[c] += int(hist[c])
+        s.unknown += int(hist[UNKNOWN])
+        if f.in_view is not None:
+            s.masked_frames += 1
+            s.masked_voxels += int(f.in_view.size)
+            iv = f.in_view.reshape(-1)
+            s.in_view += int(iv.sum())
+            s.in_view_known += int((iv & (f.labels.reshape(-1) != UNKNOWN)).sum())
+        if prev is not None:
+            a = prev.cam_to_world.astype(np.float64)
+            b = f.cam_to_world.astype(np.float64)
+            s.translation_sum_m += float(np.linalg.norm(b[:3, 3] - a[:3, 3]))
+            rel = a[:3, :3].T @ b[:3, :3]
+            cosang = min(max((float(np.trace(rel)) - 1.0) / 2.0, -1.0), 1.0)
+            s.rotation_sum_deg += math.acos(cosang) * 180.0 / math.pi
+            s.motion_pairs += 1
+        prev = f
+    return s
+
+
+def compute_stats_files(paths) -> DatasetStats:
+    total = DatasetStats()
+    for p in paths:
+        total.merge(compute_stats(read_sequence(p)))
+    return total
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python3 -m occwm.stats", description=__doc__.split("\n")[0])
+    ap.add_argument("paths", nargs="+", help=".occseq files or directories of them")
+    ap.add_argument("--json", action="store_true", help="print JSON (default: a short summary)")
+    args = ap.parse_args(argv)
+    try:
+        files = [f for p in args.paths for f in list_sequence_files(p)]
+        st = compute_stats_files(files)
+    except (FormatError, OSError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+    j = st.to_json()
+    if args.json:
+        print(json.dumps(j, indent=2))
+        return 0
+
+    def pct(v):
+        return "-" if v is None else f"{100 * v:.1f}"
+
+    print(f"sequences {st.sequences}, frames {st.frames}, voxels {st.voxels}")
+    print(f"unknown % of all voxels: {pct(j['unknown_fraction'])} (real {pct(REAL_UNKNOWN_FRACTION)})")
+    print(
+        f"empty % of known: {pct(j['empty_fraction_of_known'])} "
+        f"(real {pct(REAL_EMPTY_FRACTION_OF_KNOWN)})"
+    )
+    for name, v in j["class_share_of_occupied"].items():
+        print(f"  {name:10s} % of occupied: {pct(v):>5s} (real {pct(REAL_CLASS_SHARE[name])})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
