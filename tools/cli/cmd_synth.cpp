@@ -105,9 +105,8 @@ void register_synth(CLI::App& app) {
     o.scene.frames = args->frames;
     o.scene.yaw_aligned_grid = args->grid == "yaw";
     ProgressBar bar(args->quiet);
-    const auto r = synth::write_dataset(args->out, o, [&bar](int done, int total) {
-      bar.update(done, total);
-    });
+    const auto r = synth::write_dataset(args->out, o,
+                                        [&bar](int done, int total) { bar.update(done, total); });
     std::fprintf(stderr, "synth: wrote %d scenes (%.1f MB) to %s in %s (%.1f s wall)\n", r.scenes,
                  static_cast<double>(r.bytes) / 1e6, args->out.c_str(),
                  clock_text(r.seconds).c_str(), r.seconds);

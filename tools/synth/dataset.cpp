@@ -3,6 +3,7 @@
 #include <omp.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <exception>
 #include <mutex>
@@ -26,10 +27,9 @@ SplitSizes split_sizes(const std::string& split) {
 
 std::vector<ScenePlan> plan_split(const std::string& split, std::uint64_t seed) {
   const SplitSizes sizes = split_sizes(split);
-  static constexpr RoomType kDeck[10] = {RoomType::Office,  RoomType::Office,  RoomType::Office,
-                                         RoomType::Bedroom, RoomType::Bedroom, RoomType::Living,
-                                         RoomType::Living,  RoomType::Dining,  RoomType::Kitchen,
-                                         RoomType::Meeting};
+  static constexpr RoomType kDeck[10] = {
+      RoomType::Office, RoomType::Office, RoomType::Bedroom, RoomType::Bedroom, RoomType::Living,
+      RoomType::Living, RoomType::Dining, RoomType::Kitchen, RoomType::Meeting, RoomType::Lounge};
   std::vector<ScenePlan> out;
   int number = 0;
   for (const std::string part : {"train", "val"}) {
@@ -121,7 +121,8 @@ DatasetResult write_dataset(const fs::path& out, const DatasetOptions& opts,
                        {"grid_ahead_m", opts.scene.grid_ahead},
                        {"rays", {opts.scene.rays_x, opts.scene.rays_y}},
                        {"max_range_m", opts.scene.max_range},
-                       {"voxel_size_m", static_cast<double>(kVoxelSize)},
+                       {"max_incidence_deg", opts.scene.max_incidence_deg},
+                       {"voxel_size_m", std::round(static_cast<double>(kVoxelSize) * 1e6) / 1e6},
                        {"grid_dims", {kGridX, kGridY, kGridZ}},
                        {"zstd_level", opts.zstd_level}};
   for (const char* part : {"train", "val"}) {

@@ -36,8 +36,7 @@ void box(Model& m, double cx, double cy, double z0, double sx, double sy, double
   m.parts.push_back(p);
 }
 
-void cylinder(Model& m, double cx, double cy, double z0, double r, double h,
-              std::uint8_t label) {
+void cylinder(Model& m, double cx, double cy, double z0, double r, double h, std::uint8_t label) {
   Part p;
   p.shape = Part::Shape::Cylinder;
   p.centre = {cx, cy, z0 + 0.5 * h};
@@ -106,9 +105,9 @@ Model make_office_chair(Rng& rng) {
   const double w = rng.uniform(0.58, 0.66);
   const double seat = rng.uniform(0.45, 0.52), top = rng.uniform(0.9, 1.1);
   Model m = start("office_chair", kChair, w, w, top);
-  cylinder(m, 0, 0, 0.0, 0.5 * w - 0.01, 0.1, kChair);           // star base and casters
-  cylinder(m, 0, 0, 0.1, 0.035, seat - 0.16, kChair);            // gas column
-  box(m, 0, 0.02, seat - 0.08, 0.5, 0.48, 0.08, kChair);         // seat
+  cylinder(m, 0, 0, 0.0, 0.5 * w - 0.01, 0.1, kChair);    // star base and casters
+  cylinder(m, 0, 0, 0.1, 0.035, seat - 0.16, kChair);     // gas column
+  box(m, 0, 0.02, seat - 0.08, 0.5, 0.48, 0.08, kChair);  // seat
   box(m, 0, -0.5 * w + 0.06, seat + 0.05, 0.46, 0.07, top - seat - 0.05, kChair);  // back
   if (rng.chance(0.6)) {
     for (int s = -1; s <= 1; s += 2) box(m, s * 0.26, 0.02, seat + 0.12, 0.05, 0.3, 0.05, kChair);
@@ -157,9 +156,9 @@ Model make_bed(Rng& rng, bool double_bed) {
   const double frame_h = rng.uniform(0.25, 0.35), mattress = rng.uniform(0.2, 0.28);
   const double head_h = rng.uniform(0.9, 1.25);
   Model m = start("bed", kBed, w, len, head_h);
-  box(m, 0, 0.04, 0.0, w, len - 0.08, frame_h, kBed);                            // frame
-  box(m, 0, 0.05, frame_h, w - 0.04, len - 0.14, mattress, kBed);                 // mattress
-  box(m, 0, -0.5 * len + 0.04, 0.0, w, 0.08, head_h, kBed);  // headboard
+  box(m, 0, 0.04, 0.0, w, len - 0.08, frame_h, kBed);              // frame
+  box(m, 0, 0.05, frame_h, w - 0.04, len - 0.14, mattress, kBed);  // mattress
+  box(m, 0, -0.5 * len + 0.04, 0.0, w, 0.08, head_h, kBed);        // headboard
   const double top = frame_h + mattress;
   if (rng.chance(0.6)) {  // duvet over the lower two thirds, hanging over the sides
     box(m, 0, 0.05 + 0.12 * len, top, w - 0.02, 0.7 * len, 0.05, kBed);
@@ -281,9 +280,9 @@ Model make_bookshelf(Rng& rng, double max_width) {
   Model m = start("bookshelf", kFurn, w, d, h);
   const double t = 0.02;
   for (int s = -1; s <= 1; s += 2) box(m, s * (0.5 * w - 0.5 * t), 0, 0, t, d, h, kFurn);
-  box(m, 0, -0.5 * d + 0.5 * t, 0, w, t, h, kFurn);      // back
-  box(m, 0, 0, 0.0, w, d, 0.08, kFurn);                  // plinth
-  box(m, 0, 0, h - t, w, d, t, kFurn);                   // top
+  box(m, 0, -0.5 * d + 0.5 * t, 0, w, t, h, kFurn);  // back
+  box(m, 0, 0, 0.0, w, d, 0.08, kFurn);              // plinth
+  box(m, 0, 0, h - t, w, d, t, kFurn);               // top
   const double pitch = rng.uniform(0.32, 0.4);
   for (double z = 0.08; z < h - 0.2; z += pitch) {
     if (z > 0.08) box(m, 0, 0, z - t, w, d, t, kFurn);

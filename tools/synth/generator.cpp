@@ -13,8 +13,8 @@
 namespace occwm::synth {
 
 RoomType room_type_for_seed(std::uint64_t scene_seed) {
-  // Same mix as the split planner's deck (dataset.cpp): office-heavy like ScanNet.
-  static constexpr double kWeights[kNumRoomTypes] = {2, 2, 1, 3, 1, 1};
+  // Same mix as the split planner's deck (dataset.cpp).
+  static constexpr double kWeights[kNumRoomTypes] = {2, 2, 1, 2, 1, 1, 1};
   Rng rng(derive_seed(scene_seed, "room_type", 0));
   return static_cast<RoomType>(rng.weighted(kWeights));
 }
@@ -42,6 +42,8 @@ SceneWorld build_world(std::uint64_t scene_seed, RoomType type, const SynthOptio
   vo.rays_x = opts.rays_x;
   vo.rays_y = opts.rays_y;
   vo.max_range = opts.max_range;
+  vo.max_incidence_deg = opts.max_incidence_deg;
+  vo.grazing_keeps_free = opts.grazing_keeps_free;
   w.observed = observe(w.world, w.poses, Intrinsics{}, vo);
   return w;
 }
@@ -74,11 +76,12 @@ Sequence make_sequence(const SceneWorld& w, const std::string& scene_id, const s
 }
 
 std::string describe(const SynthOptions& opts) {
-  char buf[256];
+  char buf[320];
   std::snprintf(buf, sizeof buf,
-                "occwm-synth v%d (procedural rooms; %d frames; rays %dx%d to %.2f m; grid %s, "
-                "%.2f m ahead)",
+                "occwm-synth v%d (procedural rooms; %d frames; rays %dx%d to %.2f m, max "
+                "incidence %.0f deg%s; grid %s, %.2f m ahead)",
                 kGeneratorVersion, opts.frames, opts.rays_x, opts.rays_y, opts.max_range,
+                opts.max_incidence_deg, opts.grazing_keeps_free ? "" : " (no free space)",
                 opts.yaw_aligned_grid ? "yaw" : "world", opts.grid_ahead);
   return buf;
 }

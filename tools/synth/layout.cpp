@@ -25,7 +25,8 @@ struct KeepOut {
 };
 
 ORect part_rect(const Part& p) {
-  if (p.shape == Part::Shape::Cylinder) return ORect{{p.centre.x(), p.centre.y()}, {p.half.x(), p.half.x()}, 0.0};
+  if (p.shape == Part::Shape::Cylinder)
+    return ORect{{p.centre.x(), p.centre.y()}, {p.half.x(), p.half.x()}, 0.0};
   return ORect{{p.centre.x(), p.centre.y()}, {p.half.x(), p.half.y()}, p.yaw};
 }
 
@@ -36,8 +37,8 @@ class Planner {
       zones_.push_back({wall_rect(d.wall, d.t0 - 0.15, d.t1 + 0.15, 0.0, 1.0), -1.0, 1e9, -2});
     }
     for (const auto& w : room.windows) {
-      zones_.push_back({wall_rect(w.wall, w.t0 - 0.05, w.t1 + 0.05, 0.0, 0.7), w.z0 - 0.02,
-                        w.z1, -2});
+      zones_.push_back(
+          {wall_rect(w.wall, w.t0 - 0.05, w.t1 + 0.05, 0.0, 0.7), w.z0 - 0.02, w.z1, -2});
     }
   }
 
@@ -166,6 +167,24 @@ class Planner {
     return false;
   }
 
+  // A free-standing piece somewhere in the room, turned to one of the room's axes (with a few
+  // degrees of slack); returns its index or -1.
+  int try_free(const Model& m, double front_clear, int attempts = 20) {
+    const Box2 bb = room_.bounds();
+    for (int a = 0; a < attempts; ++a) {
+      const Eigen::Vector2d c(rng_.uniform(bb.x0, bb.x1), rng_.uniform(bb.y0, bb.y1));
+      const double yaw = rng_.uniform_int(0, 3) * 0.5 * kPi + rng_.uniform(-5, 5) * kDeg;
+      Item it = place(m, c, yaw);
+      const int g = next_group_;
+      if (!fits(it, g)) continue;
+      std::vector<ORect> fronts;
+      if (front_clear > 0) fronts.push_back(front_zone(it, front_clear));
+      commit({it}, new_group(), fronts);
+      return static_cast<int>(items_.size()) - 1;
+    }
+    return -1;
+  }
+
   // Adds `it` standing on item `host` (or on a wall, host = -1) if it collides with nothing
   // but its host. The item joins the host's group.
   bool add_supported(Item it, int host) {
@@ -205,11 +224,11 @@ bool place_table_group(Planner& P, const Model& table, int min_chairs, int max_c
     Eigen::Vector2d c;
     if (centred) {
       // Near the middle of the larger rectangle of the room.
-      const Box2& r = P.room().rects.size() > 1 && P.room().rects[1].width() *
-                                                          P.room().rects[1].depth() >
-                                                      room_rect.width() * room_rect.depth()
-                          ? P.room().rects[1]
-                          : room_rect;
+      const Box2& r =
+          P.room().rects.size() > 1 && P.room().rects[1].width() * P.room().rects[1].depth() >
+                                           room_rect.width() * room_rect.depth()
+              ? P.room().rects[1]
+              : room_rect;
       c = {0.5 * (r.x0 + r.x1) + rng.uniform(-0.25, 0.25) * r.width(),
            0.5 * (r.y0 + r.y1) + rng.uniform(-0.25, 0.25) * r.depth()};
     } else {
@@ -247,12 +266,14 @@ bool place_table_group(Planner& P, const Model& table, int min_chairs, int max_c
         }
       }
       if (d >= 0.75) {
-        for (int s = -1; s <= 1; s += 2) seats.push_back({{s * 0.5 * w, 0.0}, {static_cast<double>(s), 0.0}});
+        for (int s = -1; s <= 1; s += 2)
+          seats.push_back({{s * 0.5 * w, 0.0}, {static_cast<double>(s), 0.0}});
       }
     }
     // Random subset in random order, up to max_chairs.
     for (std::size_t i = seats.size(); i > 1; --i) {
-      std::swap(seats[i - 1], seats[static_cast<std::size_t>(rng.uniform_int(0, static_cast<int>(i) - 1))]);
+      std::swap(seats[i - 1],
+                seats[static_cast<std::size_t>(rng.uniform_int(0, static_cast<int>(i) - 1))]);
     }
     const Model chair_model = office_chairs ? make_office_chair(rng) : make_chair(rng);
     int placed = 0;
@@ -261,8 +282,8 @@ bool place_table_group(Planner& P, const Model& table, int min_chairs, int max_c
       const double pull = rng.uniform(0.08, 0.3);
       const double jitter = rng.uniform(-10, 10) * kDeg;
       // Chair half-diagonal grows with jitter; push out far enough to clear the table.
-      const double reach = 0.5 * chair_model.depth + pull +
-                           0.5 * chair_model.width * std::abs(std::sin(jitter));
+      const double reach =
+          0.5 * chair_model.depth + pull + 0.5 * chair_model.width * std::abs(std::sin(jitter));
       const Eigen::Vector2d pos_local = seat.local + seat.out * reach;
       const Eigen::Vector2d pos = c + rotate2(pos_local, yaw);
       const Eigen::Vector2d facing = rotate2(-seat.out, yaw);
@@ -308,14 +329,52 @@ int place_desk_group(Planner& P, double monitor_p) {
       const Item& d = P.items()[static_cast<std::size_t>(idx)];
       const Model mon = make_monitor(rng);
       const double off = rng.uniform(-0.25, 0.25) * d.footprint.half.x();
-      Item m = place(mon, d.footprint.c + d.footprint.axis_x() * off +
-                              d.footprint.axis_y() * (-d.footprint.half.y() + 0.14),
+      Item m = place(mon,
+                     d.footprint.c + d.footprint.axis_x() * off +
+                         d.footprint.axis_y() * (-d.footprint.half.y() + 0.14),
                      d.footprint.yaw, d.z1);
       P.add_supported(m, idx);
     }
     return idx;
   }
   return -1;
+}
+
+// Two desks back to back in the open room, each with a chair.
+bool place_desk_island(Planner& P) {
+  Rng& rng = P.rng();
+  const Model desk = make_desk(rng);
+  const Model chair = make_office_chair(rng);
+  const Box2 bb = P.room().bounds();
+  for (int a = 0; a < 25; ++a) {
+    const Eigen::Vector2d c(rng.uniform(bb.x0, bb.x1), rng.uniform(bb.y0, bb.y1));
+    const double yaw = rng.uniform_int(0, 3) * 0.5 * kPi + rng.uniform(-3, 3) * kDeg;
+    const Eigen::Vector2d ay = rotate2({0.0, 1.0}, yaw);
+    const int g = -55;
+    std::vector<Item> group;
+    bool ok = true;
+    for (int side = -1; side <= 1 && ok; side += 2) {
+      // Desk fronts face away from the island's spine.
+      Item d = place(desk, c + ay * side * (0.5 * desk.depth + 0.01), yaw + (side < 0 ? kPi : 0.0));
+      ok = P.fits(d, g, group);
+      if (ok) group.push_back(d);
+    }
+    if (!ok) continue;
+    for (int side = -1; side <= 1; side += 2) {
+      if (!rng.chance(0.85)) continue;
+      const double jitter = rng.uniform(-20, 20) * kDeg;
+      const double reach = desk.depth + 0.5 * chair.depth + rng.uniform(0.08, 0.3) +
+                           0.5 * chair.width * std::abs(std::sin(jitter));
+      Item ch = place(chair, c + ay * side * reach, yaw + (side > 0 ? kPi : 0.0) + jitter);
+      if (P.fits(ch, g, group)) group.push_back(ch);
+    }
+    std::vector<ORect> zones;
+    for (int s2 = 0; s2 < 2; ++s2)
+      zones.push_back(Planner::front_zone(group[static_cast<std::size_t>(s2)], 0.9));
+    P.commit(group, P.new_group(), zones);
+    return true;
+  }
+  return false;
 }
 
 // ---- Room programs -----------------------------------------------------------------------------
@@ -386,15 +445,15 @@ bool place_sofa_group(Planner& P, double tv_p, double min_w, double max_w, bool 
         const Eigen::Vector2d pos =
             t.footprint.c +
             t.footprint.axis_x() * side * (t.footprint.half.x() + 0.45 + 0.5 * ac.depth);
-        Item c = place(ac, pos,
-                       yaw_facing(-t.footprint.axis_x() * side) + rng.uniform(-15, 15) * kDeg);
+        Item c =
+            place(ac, pos, yaw_facing(-t.footprint.axis_x() * side) + rng.uniform(-15, 15) * kDeg);
         if (P.fits(c, g, group)) group.push_back(c);
       }
       zone = t.footprint.expanded(0.45);
     }
     // Side tables at the sofa's ends.
     for (int side = -1; side <= 1; side += 2) {
-      if (!rng.chance(0.35)) continue;
+      if (!rng.chance(0.5)) continue;
       const Model st = make_side_table(rng);
       const double ss = s + side * (0.5 * width + 0.08 + 0.5 * st.width);
       if (ss < 0.5 * st.width || ss > P.wall(wi).length() - 0.5 * st.width) continue;
@@ -441,7 +500,7 @@ void extra_chairs(Planner& P, int n) {
 
 void furnish_bedroom(Planner& P) {
   Rng& rng = P.rng();
-  const bool dbl = P.room().area() > 11.0 && rng.chance(0.75);
+  const bool dbl = P.room().area() > 11.0 && rng.chance(0.85);
   const Model bed = make_bed(rng, dbl);
   for (int a = 0; a < 40; ++a) {
     auto spot = P.random_wall_spot(bed.width + 0.1, 0.15);
@@ -466,29 +525,44 @@ void furnish_bedroom(Planner& P) {
     const ORect& f = b.footprint;
     ORect zone{f.c + f.axis_y() * 0.3, {f.half.x() + 0.5, f.half.y() + 0.3}, f.yaw};
     P.commit(group, P.new_group(), {zone});
-    if (rng.chance(0.12)) place_tv_facing(P, f.c, f.axis_y(), 1.8);
+    if (rng.chance(0.1)) place_tv_facing(P, f.c, f.axis_y(), 1.8);
     break;
+  }
+  // Hotel and dorm rooms: a second bed.
+  if (P.room().area() > 14.0 && rng.chance(0.4)) {
+    const Model bed2 = make_bed(rng, rng.chance(0.4));
+    for (int a = 0; a < 20; ++a) {
+      auto spot = P.random_wall_spot(bed2.width + 0.1, 0.3);
+      if (!spot) break;
+      Item b = P.on_wall(bed2, spot->first, spot->second);
+      if (!P.fits(b, -61)) continue;
+      const ORect& f = b.footprint;
+      P.commit({b}, P.new_group(),
+               {ORect{f.c + f.axis_y() * 0.3, {f.half.x() + 0.5, f.half.y() + 0.3}, f.yaw}});
+      break;
+    }
   }
   if (rng.chance(0.85)) P.try_wall_piece(make_wardrobe(rng), 0.7, 30, 0.5);
   if (rng.chance(0.3)) P.try_wall_piece(make_wardrobe(rng), 0.7, 30, 0.5);
   if (rng.chance(0.7)) P.try_wall_piece(make_dresser(rng), 0.5);
-  if (rng.chance(0.5)) place_desk_group(P, 0.3);
+  if (rng.chance(0.6)) place_desk_group(P, 0.2);
   if (rng.chance(0.15)) place_sofa_group(P, 0.0, 1.2, 1.7, false);
   storage_pieces(P, rng.uniform_int(0, 2), 0.5);
-  extra_chairs(P, rng.uniform_int(0, 1));
+  extra_chairs(P, rng.uniform_int(1, 3));
 }
 
 void furnish_living(Planner& P) {
   Rng& rng = P.rng();
-  place_sofa_group(P, 0.55, 1.7, 2.5, true);
-  if (rng.chance(0.4)) place_sofa_group(P, 0.0, 1.4, 2.2, false);
-  if (rng.chance(0.35)) {
-    place_table_group(P, make_table(rng, "dining_table", rng.uniform(1.0, 1.6),
-                                    rng.uniform(0.75, 0.95), rng.uniform(0.72, 0.77)),
+  place_sofa_group(P, 0.4, 1.7, 2.5, true);
+  if (rng.chance(0.55)) place_sofa_group(P, 0.0, 1.4, 2.2, false);
+  if (rng.chance(0.5)) {
+    place_table_group(P,
+                      make_table(rng, "dining_table", rng.uniform(1.0, 1.6),
+                                 rng.uniform(0.75, 0.95), rng.uniform(0.72, 0.77)),
                       2, 4, false, 20, false);
   }
   storage_pieces(P, rng.uniform_int(1, 4), 0.4);
-  extra_chairs(P, rng.uniform_int(0, 2));
+  extra_chairs(P, rng.uniform_int(1, 3));
   if (rng.chance(0.4)) P.try_floor(make_floor_lamp(rng), true);
 }
 
@@ -513,20 +587,21 @@ void furnish_dining(Planner& P) {
   }
   if (rng.chance(0.3)) place_sofa_group(P, 0.3, 1.5, 2.2, false);
   storage_pieces(P, rng.uniform_int(0, 2), 0.4);
-  extra_chairs(P, rng.uniform_int(0, 2));
+  extra_chairs(P, rng.uniform_int(1, 3));
 }
 
 void furnish_office(Planner& P) {
   Rng& rng = P.rng();
   const int desks =
-      std::clamp(static_cast<int>(P.room().area() / 4.5) + rng.uniform_int(-1, 1), 1, 7);
-  for (int i = 0; i < desks; ++i) place_desk_group(P, 0.45);
+      std::clamp(static_cast<int>(P.room().area() / 3.5) + rng.uniform_int(-1, 1), 1, 9);
+  if (P.room().area() > 20.0 && rng.chance(0.5)) place_desk_island(P);
+  for (int i = 0; i < desks; ++i) place_desk_group(P, 0.3);
   if (P.room().area() > 16.0 && rng.chance(0.35)) {
     place_table_group(P, make_round_table(rng, rng.uniform(0.9, 1.1)), 2, 4, false, 20, true);
   }
   if (rng.chance(0.3)) place_sofa_group(P, 0.0, 1.5, 2.1, rng.chance(0.5));
   storage_pieces(P, rng.uniform_int(1, 4), 0.45);
-  extra_chairs(P, rng.uniform_int(0, 2));
+  extra_chairs(P, rng.uniform_int(1, 3));
 }
 
 void furnish_kitchen(Planner& P) {
@@ -551,6 +626,24 @@ void furnish_kitchen(Planner& P) {
     }
   }
   if (rng.chance(0.8)) P.try_wall_piece(make_fridge(rng), 0.7, 30, 0.6, 0.0, 0.04);
+  if (P.room().area() > 14.0 && rng.chance(0.4)) {
+    // Island with bar stools along its front.
+    const int isl = P.try_free(make_counter(rng, rng.uniform(1.2, 2.0)), 0.9);
+    if (isl >= 0) {
+      const Item is = P.items()[static_cast<std::size_t>(isl)];
+      const int stools = rng.uniform_int(0, 3);
+      for (int i = 0; i < stools; ++i) {
+        const Model st = make_chair(rng);
+        const double x =
+            (stools == 1 ? 0.0 : -0.5 + i / (stools - 1.0)) * (is.footprint.half.x() * 1.4);
+        const Eigen::Vector2d pos =
+            is.footprint.c + is.footprint.axis_x() * x +
+            is.footprint.axis_y() * (is.footprint.half.y() + 0.1 + 0.5 * st.depth);
+        Item c = place(st, pos, is.footprint.yaw + kPi + rng.uniform(-15, 15) * kDeg);
+        if (P.fits(c, -91)) P.commit({c}, P.new_group(), {});
+      }
+    }
+  }
   if (rng.chance(0.8)) {
     const bool round = rng.chance(0.4);
     const Model t = round ? make_round_table(rng, rng.uniform(0.8, 1.0))
@@ -559,6 +652,36 @@ void furnish_kitchen(Planner& P) {
     place_table_group(P, t, 2, 4, false, 30, true);
   }
   storage_pieces(P, rng.uniform_int(0, 2), 0.3);
+}
+
+void furnish_lounge(Planner& P) {
+  Rng& rng = P.rng();
+  const int clusters = rng.uniform_int(1, 3);
+  for (int i = 0; i < clusters; ++i)
+    place_sofa_group(P, i == 0 ? 0.25 : 0.0, 1.5, 2.6, rng.chance(0.7));
+  // Armchairs around a coffee table in the open.
+  if (rng.chance(0.6)) {
+    const int ct = P.try_free(make_coffee_table(rng), 0.0);
+    if (ct >= 0) {
+      const Item t = P.items()[static_cast<std::size_t>(ct)];
+      for (int side = -1; side <= 1; side += 2) {
+        const Model ac =
+            rng.chance(0.5) ? make_armchair(rng) : make_sofa(rng, rng.uniform(1.2, 1.6));
+        const Eigen::Vector2d pos =
+            t.footprint.c +
+            t.footprint.axis_y() * side * (t.footprint.half.y() + 0.4 + 0.5 * ac.depth);
+        Item c =
+            place(ac, pos, yaw_facing(-t.footprint.axis_y() * side) + rng.uniform(-8, 8) * kDeg);
+        if (P.fits(c, -90)) P.commit({c}, P.new_group(), {});
+      }
+    }
+  }
+  const int tables = rng.uniform_int(1, 2);
+  for (int i = 0; i < tables; ++i) {
+    place_table_group(P, make_round_table(rng, rng.uniform(0.8, 1.1)), 2, 4, false, 20, false);
+  }
+  storage_pieces(P, rng.uniform_int(0, 2), 0.4);
+  extra_chairs(P, rng.uniform_int(1, 3));
 }
 
 void furnish_meeting(Planner& P) {
@@ -571,10 +694,18 @@ void furnish_meeting(Planner& P) {
   if (!place_table_group(P, table, 4, 12, rng.chance(0.6), 50, true)) {
     place_table_group(P, make_table(rng, "meeting_table", 1.6, 0.9, 0.74), 3, 6, true, 40, false);
   }
-  if (rng.chance(0.35)) {
+  if (rng.chance(0.2)) {
     P.try_wall_piece(make_tv(rng, false), 0.0, 30, 0.0, rng.uniform(1.0, 1.3), 0.02);
   }
   if (rng.chance(0.2)) place_sofa_group(P, 0.0, 1.5, 2.2, false);
+  // Classrooms and big meeting rooms: more tables with chairs.
+  const int more = P.room().area() > 25.0 ? rng.uniform_int(0, 3) : 0;
+  for (int i = 0; i < more; ++i) {
+    place_table_group(P,
+                      make_table(rng, "table", rng.uniform(1.2, 1.8), rng.uniform(0.6, 0.8),
+                                 rng.uniform(0.72, 0.76)),
+                      1, 3, rng.chance(0.5), 15, false);
+  }
   storage_pieces(P, rng.uniform_int(1, 3), 0.3);
   extra_chairs(P, rng.uniform_int(0, 4));
 }
@@ -611,15 +742,16 @@ void scatter_objects(Planner& P) {
       } else {
         density = 3.0;
       }
-      const double mean = density * area;
-      const int n = std::max(0, static_cast<int>(std::floor(mean * rng.uniform(0.4, 1.6) + rng.uniform())));
+      const double mean = 1.5 * density * area;
+      const int n =
+          std::max(0, static_cast<int>(std::floor(mean * rng.uniform(0.4, 1.6) + rng.uniform())));
       for (int i = 0; i < n; ++i) {
         Model m = make_small_object(rng, where);
         P.try_on_surface(static_cast<int>(h), s, m);
       }
     }
   }
-  const int floor_objects = rng.uniform_int(1, 2 + static_cast<int>(P.room().area() / 8.0));
+  const int floor_objects = rng.uniform_int(2, 3 + static_cast<int>(P.room().area() / 4.0));
   for (int i = 0; i < floor_objects; ++i) {
     P.try_floor(make_small_object(rng, "floor"), rng.chance(0.75), 10);
   }
@@ -638,7 +770,7 @@ double coverage(Planner& P) {
 // cluttered: floor and walls are largely hidden behind furniture) or attempts run out.
 void fill_room(Planner& P, double target) {
   Rng& rng = P.rng();
-  for (int attempt = 0; attempt < 30 && coverage(P) < target; ++attempt) {
+  for (int attempt = 0; attempt < 60 && coverage(P) < target; ++attempt) {
     const double r = rng.uniform();
     switch (P.room().type) {
       case RoomType::Office:
@@ -650,32 +782,38 @@ void fill_room(Planner& P, double target) {
         } else if (r < 0.8) {
           extra_chairs(P, 1);
         } else {
-          place_table_group(P, make_table(rng, "table", rng.uniform(0.8, 1.6),
-                                          rng.uniform(0.6, 0.9), rng.uniform(0.7, 0.76)),
+          place_table_group(P,
+                            make_table(rng, "table", rng.uniform(0.8, 1.6), rng.uniform(0.6, 0.9),
+                                       rng.uniform(0.7, 0.76)),
                             1, 3, true, 10, false);
         }
         break;
       case RoomType::Bedroom:
-        if (r < 0.4) {
+        if (r < 0.35) {
           storage_pieces(P, 1, 0.3);
-        } else if (r < 0.6) {
+        } else if (r < 0.5) {
           P.try_wall_piece(make_dresser(rng), 0.5);
-        } else if (r < 0.8) {
+        } else if (r < 0.7) {
           extra_chairs(P, 1);
+        } else if (r < 0.8) {
+          P.try_floor(make_side_table(rng), true);
         } else {
-          place_desk_group(P, 0.2);
+          place_desk_group(P, 0.15);
         }
         break;
       default:
-        if (r < 0.45) {
+        if (r < 0.1) {
+          place_sofa_group(P, 0.0, 1.2, 2.0, false);
+        } else if (r < 0.4) {
           storage_pieces(P, 1, 0.35);
-        } else if (r < 0.7) {
+        } else if (r < 0.65) {
           extra_chairs(P, 1);
-        } else if (r < 0.85) {
+        } else if (r < 0.8) {
           P.try_floor(make_side_table(rng), rng.chance(0.5));
         } else {
-          place_table_group(P, make_table(rng, "table", rng.uniform(0.8, 1.4),
-                                          rng.uniform(0.6, 0.9), rng.uniform(0.7, 0.76)),
+          place_table_group(P,
+                            make_table(rng, "table", rng.uniform(0.8, 1.4), rng.uniform(0.6, 0.9),
+                                       rng.uniform(0.7, 0.76)),
                             1, 4, false, 10, false);
         }
         break;
@@ -718,8 +856,11 @@ std::vector<Item> furnish(const Room& room, Rng& rng) {
     case RoomType::Meeting:
       furnish_meeting(P);
       break;
+    case RoomType::Lounge:
+      furnish_lounge(P);
+      break;
   }
-  fill_room(P, rng.uniform(0.35, 0.5));
+  fill_room(P, rng.uniform(0.4, 0.55));
   if (rng.chance(0.5)) P.try_floor(make_plant(rng, true), true);
   scatter_objects(P);
   return std::move(P.items());

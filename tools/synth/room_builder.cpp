@@ -32,6 +32,8 @@ SizeRange side_range(RoomType t) {
       return {3.2, 6.0};
     case RoomType::Meeting:
       return {4.4, 8.0};
+    case RoomType::Lounge:
+      return {4.4, 8.0};
   }
   return {3.0, 6.0};
 }
@@ -104,11 +106,11 @@ void add_windows(Rng& rng, Room& room) {
   int placed = 0;
   for (int wi : candidates) {
     if (placed >= 3) break;
-    if (placed > 0 && !rng.chance(0.45)) continue;
+    if (placed > 0 && !rng.chance(0.2)) continue;
     const double len = room.walls[static_cast<std::size_t>(wi)].length();
     Opening win;
     win.wall = wi;
-    const double width = snap(rng.uniform(0.8, std::min(2.2, len - 0.64)));
+    const double width = snap(rng.uniform(0.8, std::min(1.6, len - 0.64)));
     win.t0 = snap(rng.uniform(0.32, len - width - 0.32));
     win.t1 = win.t0 + width;
     win.z0 = snap(rng.uniform(0.8, 1.2));
@@ -116,6 +118,23 @@ void add_windows(Rng& rng, Room& room) {
     room.windows.push_back(win);
     ++placed;
   }
+}
+
+// A bulkhead along a wall, above its doors and windows and above tall furniture (<= 2.2 m).
+void add_soffit(Rng& rng, Room& room) {
+  const int wi = rng.uniform_int(0, static_cast<int>(room.walls.size()) - 1);
+  double lo = 2.24;
+  for (const auto& d : room.doors)
+    if (d.wall == wi) lo = std::max(lo, d.z1 + kVox);
+  for (const auto& w : room.windows)
+    if (w.wall == wi) lo = std::max(lo, w.z1 + kVox);
+  const double z0 = snap(rng.uniform(lo, lo + 0.16));
+  if (z0 > room.height - 2 * kVox) return;
+  Soffit s;
+  s.wall = wi;
+  s.depth = snap(rng.uniform(0.4, 0.9));
+  s.z0 = z0;
+  room.soffits.push_back(s);
 }
 
 double segment_distance(const Eigen::Vector2d& p, const Eigen::Vector2d& a,
@@ -141,6 +160,8 @@ std::string_view room_type_name(RoomType t) {
       return "kitchen";
     case RoomType::Meeting:
       return "meeting";
+    case RoomType::Lounge:
+      return "lounge";
   }
   return "unknown";
 }
@@ -240,7 +261,8 @@ Room build_room(Rng& rng, RoomType type) {
   const SizeRange sr = side_range(type);
   const double w = snap(rng.uniform(sr.lo, sr.hi));
   const double d = snap(rng.uniform(sr.lo, sr.hi));
-  room.height = snap(rng.uniform(2.4, 3.2));
+  // Most rooms are 2.4-2.7 m high, some up to 3.2 m.
+  room.height = snap(rng.chance(0.6) ? rng.uniform(2.4, 2.72) : rng.uniform(2.72, 3.2));
   room.wall_thickness = 3 * kVox;  // 0.24 m: the lattice value inside the 0.2-0.3 m range
   if (w >= 4.0 && d >= 4.0 && rng.chance(0.3)) {
     // L-shape: the bounding box minus one corner, stored as two disjoint rectangles.
@@ -260,6 +282,7 @@ Room build_room(Rng& rng, RoomType type) {
   add_door(rng, room);
   if (rng.chance(0.35)) add_door(rng, room);
   add_windows(rng, room);
+  if (rng.chance(0.2)) add_soffit(rng, room);
   return room;
 }
 
@@ -277,7 +300,7 @@ LabelVolume rasterise_structure(const Room& room) {
   LabelVolume vol(dims, base, kEmpty);
   const auto floor_l = to_u8(Label::Floor), ceil_l = to_u8(Label::Ceiling);
   const auto wall_l = to_u8(Label::Wall), win_l = to_u8(Label::Window);
-  const int k_floor = -base[2];              // first voxel above the floor surface
+  const int k_floor = -base[2];                     // first voxel above the floor surface
   const int k_ceil = cells(room.height) - base[2];  // first voxel of the ceiling slab
   for (int i = 0; i < dims[0]; ++i) {
     for (int j = 0; j < dims[1]; ++j) {
@@ -288,6 +311,14 @@ LabelVolume rasterise_structure(const Room& room) {
       if (room.inside(p) || room.inside_annex(p)) {
         for (int k = 0; k < k_floor; ++k) column[k] = floor_l;
         for (int k = k_ceil; k < dims[2]; ++k) column[k] = ceil_l;
+        for (const auto& s : room.soffits) {
+          const WallSegment& w = room.walls[static_cast<std::size_t>(s.wall)];
+          const Eigen::Vector2d wc = wall_coords(w, p);
+          if (room.inside(p) && wc.x() > 0 && wc.x() < w.length() && wc.y() > 0 &&
+              wc.y() < s.depth) {
+            for (int k = cells(s.z0) - base[2]; k < k_ceil; ++k) column[k] = ceil_l;
+          }
+        }
         continue;
       }
       bool near = false;

@@ -8,6 +8,8 @@
 
 #include <Eigen/Geometry>
 
+#include "occwm/classes.h"
+
 namespace occwm::synth {
 namespace {
 
@@ -142,9 +144,7 @@ double FreeSpace::clearance(const Eigen::Vector2d& p) const {
   return static_cast<double>(clearance_[static_cast<std::size_t>(c)]);
 }
 
-double FreeSpace::area() const {
-  return static_cast<double>(free_cells_.size()) * cell_ * cell_;
-}
+double FreeSpace::area() const { return static_cast<double>(free_cells_.size()) * cell_ * cell_; }
 
 bool FreeSpace::line_free(const Eigen::Vector2d& a, const Eigen::Vector2d& b) const {
   const double len = (b - a).norm();
@@ -245,6 +245,7 @@ class Walker {
       in.z = 0.6 * (it.z0 + it.z1);
       in.radius = it.footprint.half.norm();
       in.weight = std::sqrt(4.0 * it.footprint.half.x() * it.footprint.half.y());
+      if (it.label == to_u8(Label::Bed) || it.label == to_u8(Label::Sofa)) in.weight *= 1.5;
       interests_.push_back(in);
     }
   }
@@ -273,7 +274,8 @@ class Walker {
     Eigen::Vector2d best = fs_.centre(cells.front());
     double best_score = -1.0;
     for (int k = 0; k < 30; ++k) {
-      const int c = cells[static_cast<std::size_t>(rng_.uniform_int(0, static_cast<int>(cells.size()) - 1))];
+      const int c =
+          cells[static_cast<std::size_t>(rng_.uniform_int(0, static_cast<int>(cells.size()) - 1))];
       const Eigen::Vector2d p = fs_.centre(c);
       const double score = std::min(fs_.clearance(p), 0.8) + rng_.uniform(0.0, 0.3);
       if (score > best_score) {
@@ -323,8 +325,11 @@ class Walker {
           }
         }
         look_period_ = rng_.uniform(8, 14);
-        if (target_ < 0) {
-          pitch_target_ = random_pitch();
+        if (target_ < 0) pitch_target_ = random_pitch();
+        // Sometimes the scan sweeps the upper walls: the shallowest pitch allowed.
+        if (rng_.chance(o_.look_up_p)) {
+          pitch_target_ = rng_.uniform(o_.min_pitch_deg, o_.min_pitch_deg + 3) * kDeg;
+          pitch_timer_ = look_frames_;
         }
         break;
     }
@@ -342,8 +347,8 @@ class Walker {
     double best_score = -1e9;
     std::vector<Eigen::Vector2d> best_path;
     for (int k = 0; k < 40; ++k) {
-      const Eigen::Vector2d g =
-          fs_.centre(cells[static_cast<std::size_t>(rng_.uniform_int(0, static_cast<int>(cells.size()) - 1))]);
+      const Eigen::Vector2d g = fs_.centre(
+          cells[static_cast<std::size_t>(rng_.uniform_int(0, static_cast<int>(cells.size()) - 1))]);
       const double d = (g - in.c).norm() - in.radius;
       if (d < 0.8 || d > 3.5 || (g - pos_).norm() < 0.8) continue;
       const double score = -std::abs(d - view_dist_) + rng_.uniform(0, 0.5);
@@ -358,20 +363,20 @@ class Walker {
     seg_ = 0;
     target_ = static_cast<int>(t);
     ++interests_[t].visits;
-    view_dist_ = rng_.uniform(1.2, 3.0);
+    view_dist_ = rng_.uniform(1.0, 2.6);
     return true;
   }
 
   // Picks a goal far from here and from where we have been, and a path to it.
   bool plan() {
-    if (rng_.chance(0.75) && plan_view()) return true;
+    if (rng_.chance(0.9) && plan_view()) return true;
     target_ = -1;
     const auto& cells = fs_.cells();
     double best_score = -1.0;
     std::vector<Eigen::Vector2d> best_path;
     for (int k = 0; k < 24; ++k) {
-      const Eigen::Vector2d g =
-          fs_.centre(cells[static_cast<std::size_t>(rng_.uniform_int(0, static_cast<int>(cells.size()) - 1))]);
+      const Eigen::Vector2d g = fs_.centre(
+          cells[static_cast<std::size_t>(rng_.uniform_int(0, static_cast<int>(cells.size()) - 1))]);
       const double d = (g - pos_).norm();
       if (d < 1.0) continue;
       double novelty = 1e9;
@@ -427,7 +432,7 @@ class Walker {
 
   // A free-looking pitch: mostly shallow (walls, furniture across the room), sometimes steep.
   double random_pitch() {
-    const double lo = o_.min_pitch_deg + 1, hi = o_.max_pitch_deg - 1;
+    const double lo = o_.min_pitch_deg + 0.5, hi = o_.max_pitch_deg - 1;
     const double mid = lo + o_.shallow_share_span * (hi - lo);
     return (rng_.chance(0.7) ? rng_.uniform(lo, mid) : rng_.uniform(mid, hi)) * kDeg;
   }
@@ -508,8 +513,7 @@ class Walker {
       }
       case Mode::Look: {
         ++look_t_;
-        const double want =
-            look_centre_ + look_amp_ * std::sin(2 * kPi * look_t_ / look_period_);
+        const double want = look_centre_ + look_amp_ * std::sin(2 * kPi * look_t_ / look_period_);
         yaw_ += std::clamp(wrap(want - yaw_), -max_yaw, max_yaw);
         jitter();
         if (look_t_ >= look_frames_) {
@@ -547,8 +551,8 @@ class Walker {
 
 }  // namespace
 
-std::vector<CameraPose> make_trajectory(const Room& room, const std::vector<Item>& items,
-                                        Rng& rng, int frames, const TrajectoryOptions& opts) {
+std::vector<CameraPose> make_trajectory(const Room& room, const std::vector<Item>& items, Rng& rng,
+                                        int frames, const TrajectoryOptions& opts) {
   const FreeSpace fs(room, items, opts.agent_radius);
   if (fs.area() < 1.5) return {};
   Walker w(room, items, fs, rng, opts);

@@ -28,8 +28,8 @@ struct ScenePlan {
 };
 
 // Scene seeds come from derive_seed(seed, part, i): train and val streams are disjoint. Room
-// types are dealt from a shuffled deck of 10 per block of 10 scenes (office 3, bedroom 2,
-// living 2, dining, kitchen, meeting 1 each), so every 10 consecutive scenes hold every type.
+// types are dealt from a shuffled deck of 10 per block of 10 scenes (office, bedroom, living 2
+// each; dining, kitchen, meeting, lounge 1 each), so every block of 10 holds every type.
 std::vector<ScenePlan> plan_split(const std::string& split, std::uint64_t seed);
 
 struct DatasetOptions {

@@ -23,7 +23,12 @@ struct SynthOptions {
   // Visibility: rays per frame and their range.
   int rays_x = 160;
   int rays_y = 120;
-  double max_range = 4.0;
+  double max_range = 5.0;
+  // Optional depth-sensor model: hits steeper than this (ray vs surface normal) return no depth
+  // (90: off, the default). grazing_keeps_free: the free space in front of such a hit still
+  // counts as observed.
+  double max_incidence_deg = 90.0;
+  bool grazing_keeps_free = true;
   // Local grid: box centre this far ahead of the camera (horizontally).
   double grid_ahead = 2.0;
 };

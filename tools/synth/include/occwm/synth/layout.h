@@ -2,8 +2,8 @@
 // Placement rules: furnishing a room according to its type.
 //
 // Big pieces first (bed; sofa + coffee table + TV facing it; table with chairs facing it;
-// desks with chairs), then storage against walls, then small objects on surfaces and the
-// floor. Rules: backs against walls with a 2-5 cm gap; keep-out zones in front of doors (all
+// desks with chairs), then storage against walls, a fill phase, then small objects on surfaces and
+// the floor. Rules: backs against walls with a 1-5 cm gap; keep-out zones in front of doors (all
 // items), in front of windows (items taller than the sill) and in front of wall pieces (items of
 // other groups); no two items overlap in 3D (footprint overlap test with clearance where their
 // height ranges overlap); floor items lie inside the room.

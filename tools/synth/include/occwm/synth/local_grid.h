@@ -20,8 +20,8 @@
 namespace occwm::synth {
 
 struct GridPlacement {
-  double ahead = 2.0;     // metres from the camera to the box centre, horizontally
-  int below_floor = 1;    // voxels of box below the floor surface
+  double ahead = 2.0;   // metres from the camera to the box centre, horizontally
+  int below_floor = 1;  // voxels of box below the floor surface
   bool yaw_aligned = false;
   double view_min_depth = 0.1;  // in-view depth range along the optical axis (metres)
   double view_max_depth = 4.0;
@@ -38,7 +38,7 @@ Eigen::Matrix4d grid_pose(const CameraPose& pose, const GridPlacement& gp, doubl
 
 // In-view is a frustum test without occlusion: the voxel centre lies at a depth between
 // view_min_depth and view_max_depth and projects inside the image.
-LocalGrid cut_local_grid(const LabelVolume& observed, const CameraPose& pose,
-                         const Intrinsics& k, const GridPlacement& gp, const GridSpec& spec = {});
+LocalGrid cut_local_grid(const LabelVolume& observed, const CameraPose& pose, const Intrinsics& k,
+                         const GridPlacement& gp, const GridSpec& spec = {});
 
 }  // namespace occwm::synth

@@ -25,8 +25,7 @@ constexpr std::uint64_t splitmix64(std::uint64_t& state) {
 // A seed for an independent stream named by (seed, tag, index): FNV-1a of the tag mixed with
 // the seed and the index through splitmix64. Used for per-scene seeds ("train"/"val" streams are
 // disjoint) and for per-subsystem streams inside a scene.
-constexpr std::uint64_t derive_seed(std::uint64_t seed, std::string_view tag,
-                                    std::uint64_t index) {
+constexpr std::uint64_t derive_seed(std::uint64_t seed, std::string_view tag, std::uint64_t index) {
   std::uint64_t h = 0xCBF29CE484222325ull;
   for (char c : tag) {
     h ^= static_cast<unsigned char>(c);
@@ -91,9 +90,7 @@ class Rng {
   Rng fork(std::string_view tag) { return Rng(derive_seed(next(), tag, 0)); }
 
  private:
-  static constexpr std::uint64_t rotl(std::uint64_t x, int k) {
-    return (x << k) | (x >> (64 - k));
-  }
+  static constexpr std::uint64_t rotl(std::uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
   std::uint64_t s_[4]{};
 };
 

@@ -15,8 +15,8 @@
 
 namespace occwm::synth {
 
-enum class RoomType : int { Bedroom = 0, Living, Dining, Office, Kitchen, Meeting };
-inline constexpr int kNumRoomTypes = 6;
+enum class RoomType : int { Bedroom = 0, Living, Dining, Office, Kitchen, Meeting, Lounge };
+inline constexpr int kNumRoomTypes = 7;
 std::string_view room_type_name(RoomType t);
 
 // One straight piece of the main room's inner wall face, from a to b, with the unit normal
@@ -37,6 +37,14 @@ struct Opening {
   double z0 = 0, z1 = 0;
 };
 
+// A dropped ceiling section (bulkhead over a kitchen run, a duct box) along one wall: from the
+// wall face `depth` metres into the room, from z0 up to the ceiling, labelled ceiling.
+struct Soffit {
+  int wall = 0;
+  double depth = 0.5;
+  double z0 = 2.3;
+};
+
 struct Room {
   RoomType type = RoomType::Bedroom;
   std::vector<Box2> rects;    // floor area of the main room: a union of 1 or 2 rectangles
@@ -46,6 +54,7 @@ struct Room {
   std::vector<WallSegment> walls;
   std::vector<Opening> doors;
   std::vector<Opening> windows;  // labelled window; glass is treated as a solid surface
+  std::vector<Soffit> soffits;
 
   [[nodiscard]] bool inside(const Eigen::Vector2d& p) const {
     for (const auto& r : rects)
@@ -84,9 +93,9 @@ struct Surface {
 };
 
 struct Item {
-  std::string kind;       // "chair", "dining_table", "book", ...
+  std::string kind;        // "chair", "dining_table", "book", ...
   std::uint8_t label = 0;  // main class (parts may carry others, e.g. a TV on its stand)
-  ORect footprint;        // world
+  ORect footprint;         // world
   double z0 = 0.0, z1 = 0.0;
   std::vector<Part> parts;
   std::vector<Surface> surfaces;

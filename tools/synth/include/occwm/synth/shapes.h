@@ -50,9 +50,7 @@ struct ORect {
     const Eigen::Vector2d ax = axis_x() * half.x(), ay = axis_y() * half.y();
     return {c - ax - ay, c + ax - ay, c + ax + ay, c - ax + ay};
   }
-  [[nodiscard]] ORect expanded(double m) const {
-    return {c, {half.x() + m, half.y() + m}, yaw};
-  }
+  [[nodiscard]] ORect expanded(double m) const { return {c, {half.x() + m, half.y() + m}, yaw}; }
   // Axis-aligned bounds.
   [[nodiscard]] Box2 bounds() const {
     const Eigen::Vector2d ax = axis_x() * half.x(), ay = axis_y() * half.y();
@@ -75,10 +73,10 @@ inline bool overlaps(const ORect& a, const ORect& b, double tol = 1e-9) {
   const std::array<Eigen::Vector2d, 4> axes{a.axis_x(), a.axis_y(), b.axis_x(), b.axis_y()};
   const Eigen::Vector2d d = b.c - a.c;
   for (const auto& n : axes) {
-    const double ra = a.half.x() * std::abs(a.axis_x().dot(n)) +
-                      a.half.y() * std::abs(a.axis_y().dot(n));
-    const double rb = b.half.x() * std::abs(b.axis_x().dot(n)) +
-                      b.half.y() * std::abs(b.axis_y().dot(n));
+    const double ra =
+        a.half.x() * std::abs(a.axis_x().dot(n)) + a.half.y() * std::abs(a.axis_y().dot(n));
+    const double rb =
+        b.half.x() * std::abs(b.axis_x().dot(n)) + b.half.y() * std::abs(b.axis_y().dot(n));
     if (std::abs(d.dot(n)) >= ra + rb - tol) return false;
   }
   return true;

@@ -17,7 +17,7 @@ namespace occwm::synth {
 
 struct CameraPose {
   Eigen::Vector3d position{0, 0, 0};
-  double yaw = 0.0, pitch = 0.0, roll = 0.0;  // radians
+  double yaw = 0.0, pitch = 0.0, roll = 0.0;       // radians
   [[nodiscard]] Eigen::Matrix3d rotation() const;  // columns: camera x, y, z in world axes
   [[nodiscard]] Eigen::Matrix4d cam_to_world() const;
   [[nodiscard]] Eigen::Vector2d heading() const;  // unit (cos yaw, sin yaw)
@@ -27,13 +27,14 @@ struct CameraPose {
 double rotation_angle(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b);
 
 struct TrajectoryOptions {
-  double agent_radius = 0.3;                 // free-space clearance from walls and furniture
+  double agent_radius = 0.3;                  // free-space clearance from walls and furniture
   double min_height = 1.1, max_height = 1.6;  // camera height above the floor
   double min_pitch_deg = 5.0, max_pitch_deg = 35.0;
-  double max_speed = 0.3;     // metres per frame while walking (plus a few cm of hand motion)
+  double max_speed = 0.3;          // metres per frame while walking (plus a few cm of hand motion)
   double max_yaw_rate_deg = 20.0;  // degrees per frame
   // Free-looking pitch: 70% drawn from the lower part of the range up to this fraction of it.
-  double shallow_share_span = 0.45;
+  double shallow_share_span = 0.35;
+  double look_up_p = 0.2;  // chance that a look-around sweeps the upper walls (min pitch)
 };
 
 // The floor cells an agent of the given radius can stand on: 0.08 m cells over the room,
@@ -43,7 +44,7 @@ class FreeSpace {
   FreeSpace(const Room& room, const std::vector<Item>& items, double radius);
   [[nodiscard]] bool free(const Eigen::Vector2d& p) const;
   [[nodiscard]] double clearance(const Eigen::Vector2d& p) const;  // 0 outside free cells
-  [[nodiscard]] double area() const;  // m^2 of free cells
+  [[nodiscard]] double area() const;                               // m^2 of free cells
   [[nodiscard]] bool line_free(const Eigen::Vector2d& a, const Eigen::Vector2d& b) const;
   [[nodiscard]] int cell_of(const Eigen::Vector2d& p) const;  // -1 outside the grid
   [[nodiscard]] Eigen::Vector2d centre(int cell) const;
@@ -57,13 +58,13 @@ class FreeSpace {
   double cell_ = 0.08;
   double x0_ = 0, y0_ = 0;
   int nx_ = 0, ny_ = 0;
-  std::vector<float> clearance_;   // per cell, metres to the nearest obstacle
-  std::vector<std::uint8_t> ok_;   // per cell: in the largest free component
+  std::vector<float> clearance_;  // per cell, metres to the nearest obstacle
+  std::vector<std::uint8_t> ok_;  // per cell: in the largest free component
   std::vector<int> free_cells_;
 };
 
 // `frames` poses; empty when the room leaves too little free floor (under 1.5 m^2).
-std::vector<CameraPose> make_trajectory(const Room& room, const std::vector<Item>& items,
-                                        Rng& rng, int frames, const TrajectoryOptions& opts = {});
+std::vector<CameraPose> make_trajectory(const Room& room, const std::vector<Item>& items, Rng& rng,
+                                        int frames, const TrajectoryOptions& opts = {});
 
 }  // namespace occwm::synth

@@ -49,8 +49,7 @@ struct LabelVolume {
     return {base[0] * voxel, base[1] * voxel, base[2] * voxel};
   }
   [[nodiscard]] Eigen::Vector3d centre(int i, int j, int k) const {
-    return {(base[0] + i + 0.5) * voxel, (base[1] + j + 0.5) * voxel,
-            (base[2] + k + 0.5) * voxel};
+    return {(base[0] + i + 0.5) * voxel, (base[1] + j + 0.5) * voxel, (base[2] + k + 0.5) * voxel};
   }
   // Index (possibly outside the volume) of the voxel containing world point p.
   [[nodiscard]] std::array<int, 3> voxel_of(const Eigen::Vector3d& p) const {

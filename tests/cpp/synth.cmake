@@ -1,0 +1,3 @@
+# Synthetic benchmark generator (tools/synth).
+occwm_gtest(test_synth test_synth.cpp)
+target_link_libraries(test_synth PRIVATE occwm::synth occwm::runtime nlohmann_json::nlohmann_json)
