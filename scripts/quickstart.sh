@@ -21,5 +21,7 @@ for task in next autoregressive; do
     "$occwm" eval --baseline "$baseline" --task "$task" --data "$data"
   done
 done
-"$occwm" render --sequence "$data/val/scene_0000.occseq" --frames 0,8,16 --frustum --out "$data/render_val_scene_0000.png"
-echo "== render written to $data/render_val_scene_0000.png"
+first_val="$(ls "$data"/val/*.occseq | head -n 1)"
+render="$data/render_$(basename "$first_val" .occseq).png"
+"$occwm" render --sequence "$first_val" --frames 0,8,16 --frustum --out "$render"
+echo "== render of $first_val written to $render"

@@ -62,6 +62,7 @@ DatasetResult write_dataset(const fs::path& out, const DatasetOptions& opts,
   const auto t0 = std::chrono::steady_clock::now();
   const std::vector<ScenePlan> plans = plan_split(opts.split, opts.seed);
   if (opts.scene.frames < 1) throw std::runtime_error("synth: --frames must be at least 1");
+  scene_voxel_size(opts.scene);  // throws on a scene voxel that does not divide 0.08 m
   // Fail early, before any work, when the output directory cannot be written.
   for (const char* part : {"train", "val"}) {
     std::error_code ec;
@@ -118,6 +119,8 @@ DatasetResult write_dataset(const fs::path& out, const DatasetOptions& opts,
   index["seed"] = opts.seed;
   index["settings"] = {{"frames", opts.scene.frames},
                        {"grid", opts.scene.yaw_aligned_grid ? "yaw" : "world"},
+                       {"lattice", opts.scene.shared_lattice ? "shared" : "frame"},
+                       {"scene_voxel_m", std::round(opts.scene.scene_voxel * 1e6) / 1e6},
                        {"grid_ahead_m", opts.scene.grid_ahead},
                        {"rays", {opts.scene.rays_x, opts.scene.rays_y}},
                        {"max_range_m", opts.scene.max_range},

@@ -1,5 +1,6 @@
 #include "occwm/synth/generator.h"
 
+#include <cmath>
 #include <cstdio>
 #include <stdexcept>
 
@@ -11,6 +12,17 @@
 #include "occwm/synth/visibility.h"
 
 namespace occwm::synth {
+
+double scene_voxel_size(const SynthOptions& opts) {
+  const double v = static_cast<double>(kVoxelSize);
+  const double n = std::round(v / opts.scene_voxel);
+  if (!(opts.scene_voxel > 0.0) || n < 1.0 || n > 8.0 ||
+      std::abs(n * opts.scene_voxel - v) > 1e-4 * v) {
+    throw std::runtime_error("synth: scene voxel " + std::to_string(opts.scene_voxel) +
+                             " m does not divide the 0.08 m grid voxel into 1..8 parts");
+  }
+  return v / n;
+}
 
 RoomType room_type_for_seed(std::uint64_t scene_seed) {
   // Same mix as the split planner's deck (dataset.cpp).
@@ -36,7 +48,7 @@ SceneWorld build_world(std::uint64_t scene_seed, RoomType type, const SynthOptio
     throw std::runtime_error("synth: scene seed " + std::to_string(scene_seed) +
                              " found no walkable room in 20 attempts");
   }
-  w.world = rasterise_structure(w.scene.room);
+  w.world = rasterise_structure(w.scene.room, scene_voxel_size(opts));
   rasterise_items(w.world, w.scene.items);
   VisibilityOptions vo;
   vo.rays_x = opts.rays_x;
@@ -59,6 +71,7 @@ Sequence make_sequence(const SceneWorld& w, const std::string& scene_id, const s
   GridPlacement gp;
   gp.ahead = opts.grid_ahead;
   gp.yaw_aligned = opts.yaw_aligned_grid;
+  gp.shared_lattice = opts.shared_lattice;
   gp.view_max_depth = opts.max_range;
   const Intrinsics k{};
   for (std::size_t f = 0; f < w.poses.size(); ++f) {
@@ -76,13 +89,15 @@ Sequence make_sequence(const SceneWorld& w, const std::string& scene_id, const s
 }
 
 std::string describe(const SynthOptions& opts) {
-  char buf[320];
+  char buf[400];
   std::snprintf(buf, sizeof buf,
-                "occwm-synth v%d (procedural rooms; %d frames; rays %dx%d to %.2f m, max "
-                "incidence %.0f deg%s; grid %s, %.2f m ahead)",
-                kGeneratorVersion, opts.frames, opts.rays_x, opts.rays_y, opts.max_range,
-                opts.max_incidence_deg, opts.grazing_keeps_free ? "" : " (no free space)",
-                opts.yaw_aligned_grid ? "yaw" : "world", opts.grid_ahead);
+                "occwm-synth v%d (procedural rooms; %d frames; scene voxel %.3f m; rays %dx%d to "
+                "%.2f m, max incidence %.0f deg%s; grid %s, %s lattice, %.2f m ahead)",
+                kGeneratorVersion, opts.frames, opts.scene_voxel, opts.rays_x, opts.rays_y,
+                opts.max_range, opts.max_incidence_deg,
+                opts.grazing_keeps_free ? "" : " (no free space)",
+                opts.yaw_aligned_grid ? "yaw" : "world", opts.shared_lattice ? "shared" : "frame",
+                opts.grid_ahead);
   return buf;
 }
 

@@ -286,22 +286,26 @@ Room build_room(Rng& rng, RoomType type) {
   return room;
 }
 
-LabelVolume rasterise_structure(const Room& room) {
+LabelVolume rasterise_structure(const Room& room, double voxel) {
   const double t = room.wall_thickness;
+  // Whole voxels of the volume's own size (room dimensions are multiples of 0.08 m, so of any
+  // voxel that divides it).
+  const auto vcells = [voxel](double metres) { return static_cast<int>(std::lround(metres / voxel));
+  };
   Box2 bb = room.bounds();
   for (const auto& a : room.annexes) {
     bb = {std::min(bb.x0, a.x0), std::min(bb.y0, a.y0), std::max(bb.x1, a.x1),
           std::max(bb.y1, a.y1)};
   }
   bb = bb.expanded(t + kVox);
-  const std::array<int, 3> base{cells(bb.x0), cells(bb.y0), -cells(kSlab)};
-  const int top = cells(room.height + kSlab);
-  const std::array<int, 3> dims{cells(bb.x1) - base[0], cells(bb.y1) - base[1], top - base[2]};
-  LabelVolume vol(dims, base, kEmpty);
+  const std::array<int, 3> base{vcells(bb.x0), vcells(bb.y0), -vcells(kSlab)};
+  const int top = vcells(room.height + kSlab);
+  const std::array<int, 3> dims{vcells(bb.x1) - base[0], vcells(bb.y1) - base[1], top - base[2]};
+  LabelVolume vol(dims, base, kEmpty, voxel);
   const auto floor_l = to_u8(Label::Floor), ceil_l = to_u8(Label::Ceiling);
   const auto wall_l = to_u8(Label::Wall), win_l = to_u8(Label::Window);
   const int k_floor = -base[2];                     // first voxel above the floor surface
-  const int k_ceil = cells(room.height) - base[2];  // first voxel of the ceiling slab
+  const int k_ceil = vcells(room.height) - base[2];  // first voxel of the ceiling slab
   for (int i = 0; i < dims[0]; ++i) {
     for (int j = 0; j < dims[1]; ++j) {
       const Eigen::Vector3d c3 = vol.centre(i, j, 0);
@@ -316,7 +320,7 @@ LabelVolume rasterise_structure(const Room& room) {
           const Eigen::Vector2d wc = wall_coords(w, p);
           if (room.inside(p) && wc.x() > 0 && wc.x() < w.length() && wc.y() > 0 &&
               wc.y() < s.depth) {
-            for (int k = cells(s.z0) - base[2]; k < k_ceil; ++k) column[k] = ceil_l;
+            for (int k = vcells(s.z0) - base[2]; k < k_ceil; ++k) column[k] = ceil_l;
           }
         }
         continue;
@@ -330,14 +334,14 @@ LabelVolume rasterise_structure(const Room& room) {
         const Eigen::Vector2d wc = wall_coords(room.walls[static_cast<std::size_t>(d.wall)], p);
         if (wc.x() > d.t0 && wc.x() < d.t1 && wc.y() < 0.0 && wc.y() > -t) {
           for (int k = 0; k < k_floor; ++k) column[k] = floor_l;
-          const int kz = cells(d.z1) - base[2];
+          const int kz = vcells(d.z1) - base[2];
           for (int k = k_floor; k < kz; ++k) column[k] = kEmpty;
         }
       }
       for (const auto& win : room.windows) {
         const Eigen::Vector2d wc = wall_coords(room.walls[static_cast<std::size_t>(win.wall)], p);
         if (wc.x() > win.t0 && wc.x() < win.t1 && wc.y() < 0.0 && wc.y() > -t) {
-          const int k0 = cells(win.z0) - base[2], k1 = cells(win.z1) - base[2];
+          const int k0 = vcells(win.z0) - base[2], k1 = vcells(win.z1) - base[2];
           for (int k = k0; k < k1; ++k) column[k] = win_l;
         }
       }

@@ -304,11 +304,11 @@ class Walker {
           start_mode();
           return;
         }
-        speed_target_ = rng_.uniform(0.12, o_.max_speed);
+        speed_target_ = rng_.uniform(o_.min_speed, o_.max_speed);
         break;
       case Mode::Turn:
-        turn_left_ = (rng_.chance(0.5) ? 1.0 : -1.0) * rng_.uniform(50, 200) * kDeg;
-        turn_rate_ = rng_.uniform(8, o_.max_yaw_rate_deg) * kDeg;
+        turn_left_ = (rng_.chance(0.5) ? 1.0 : -1.0) * rng_.uniform(40, 160) * kDeg;
+        turn_rate_ = rng_.uniform(9, o_.max_yaw_rate_deg) * kDeg;
         break;
       case Mode::Look:
         look_frames_ = rng_.uniform_int(6, 14);
@@ -443,30 +443,38 @@ class Walker {
     pitch_target_ = std::clamp(p, (o_.min_pitch_deg + 1) * kDeg, (o_.max_pitch_deg - 1) * kDeg);
   }
 
-  // A few centimetres of hand motion, kept on free floor.
-  void jitter() {
-    const double ang = rng_.uniform(0, 2 * kPi);
-    const double r = rng_.uniform(0.03, 0.07);
-    const Eigen::Vector2d q = pos_ + Eigen::Vector2d(std::cos(ang), std::sin(ang)) * r;
-    if (fs_.free(q) && fs_.line_free(pos_, q)) pos_ = q;
+  // Some centimetres of hand and body motion (over a gap of dt), kept on free floor: up to
+  // three random directions are tried.
+  void jitter(double dt) {
+    const double r = rng_.uniform(o_.hand_min, o_.hand_max) * dt;
+    for (int attempt = 0; attempt < 3; ++attempt) {
+      const double ang = rng_.uniform(0, 2 * kPi);
+      const Eigen::Vector2d q = pos_ + Eigen::Vector2d(std::cos(ang), std::sin(ang)) * r;
+      if (fs_.free(q) && fs_.line_free(pos_, q)) {
+        pos_ = q;
+        return;
+      }
+    }
   }
 
   void step() {
+    // This frame's time gap (nominal gaps): every motion below scales with it.
+    const double dt = rng_.uniform(o_.min_gap, o_.max_gap);
     // Slow drifts shared by all modes: pitch, height, roll.
     if (--pitch_timer_ <= 0) {
       pitch_target_ = random_pitch();
       pitch_timer_ = rng_.uniform_int(8, 25);
     }
-    pitch_ = step_towards(pitch_, pitch_target_, 2.5 * kDeg) + rng_.normal() * 0.4 * kDeg;
+    pitch_ = step_towards(pitch_, pitch_target_, 2.5 * kDeg * dt) + rng_.normal() * 0.4 * kDeg;
     pitch_ = std::clamp(pitch_, o_.min_pitch_deg * kDeg, o_.max_pitch_deg * kDeg);
     if (--height_timer_ <= 0) {
       height_target_ = base_height_ + rng_.uniform(-0.12, 0.12);
       height_timer_ = rng_.uniform_int(10, 30);
     }
-    height_ = std::clamp(step_towards(height_, height_target_, 0.015) + rng_.normal() * 0.003,
+    height_ = std::clamp(step_towards(height_, height_target_, 0.015 * dt) + rng_.normal() * 0.003,
                          o_.min_height, o_.max_height);
     roll_ = std::clamp(0.85 * roll_ + rng_.normal() * 0.5 * kDeg, -4 * kDeg, 4 * kDeg);
-    const double max_yaw = o_.max_yaw_rate_deg * kDeg;
+    const double max_yaw = std::min(o_.max_yaw_rate_deg * dt, o_.max_yaw_step_deg) * kDeg;
 
     switch (mode_) {
       case Mode::Walk: {
@@ -474,7 +482,7 @@ class Walker {
           gaze_target_ = rng_.uniform(-55, 55) * kDeg;
           gaze_timer_ = rng_.uniform_int(6, 18);
         }
-        gaze_ = step_towards(gaze_, gaze_target_, 4 * kDeg);
+        gaze_ = step_towards(gaze_, gaze_target_, 4 * kDeg * dt);
         const Eigen::Vector2d ahead = along(0.6) - pos_;
         const double heading = ahead.norm() > 1e-6 ? std::atan2(ahead.y(), ahead.x()) : yaw_;
         double want = heading + gaze_;
@@ -489,9 +497,9 @@ class Walker {
         }
         yaw_ += std::clamp(wrap(want - yaw_), -max_yaw, max_yaw);
         // Slow down while the camera looks away from the walking direction.
-        const double facing = std::max(0.35, std::cos(wrap(heading - yaw_)));
-        speed_ = std::min(speed_ + 0.06, speed_target_ * facing);
-        advance(std::max(speed_, 0.05));
+        const double facing = std::max(0.5, std::cos(wrap(heading - yaw_)));
+        speed_ = std::min(speed_ + 0.06 * dt, speed_target_ * facing);
+        advance(std::clamp(speed_ * dt, 0.05, o_.max_step));
         if (at_end()) {
           const double r = rng_.uniform();
           mode_ = r < 0.5 ? Mode::Turn : (r < 0.8 ? Mode::Look : Mode::Walk);
@@ -501,10 +509,11 @@ class Walker {
         break;
       }
       case Mode::Turn: {
-        const double d = std::clamp(turn_left_, -turn_rate_, turn_rate_);
+        const double rate = std::min(turn_rate_ * dt, max_yaw);
+        const double d = std::clamp(turn_left_, -rate, rate);
         yaw_ += d;
         turn_left_ -= d;
-        jitter();
+        jitter(dt);
         if (std::abs(turn_left_) < 1e-6) {
           mode_ = rng_.chance(0.75) ? Mode::Walk : Mode::Look;
           start_mode();
@@ -512,10 +521,10 @@ class Walker {
         break;
       }
       case Mode::Look: {
-        ++look_t_;
+        look_t_ += dt;
         const double want = look_centre_ + look_amp_ * std::sin(2 * kPi * look_t_ / look_period_);
         yaw_ += std::clamp(wrap(want - yaw_), -max_yaw, max_yaw);
-        jitter();
+        jitter(dt);
         if (look_t_ >= look_frames_) {
           mode_ = rng_.chance(0.8) ? Mode::Walk : Mode::Turn;
           start_mode();
@@ -539,7 +548,8 @@ class Walker {
   int gaze_timer_ = 0;
   double speed_ = 0.05, speed_target_ = 0.2;
   double turn_left_ = 0, turn_rate_ = 0.2;
-  int look_frames_ = 0, look_t_ = 0;
+  int look_frames_ = 0;
+  double look_t_ = 0;
   double look_amp_ = 0, look_centre_ = 0, look_period_ = 10;
   std::vector<Eigen::Vector2d> path_;
   std::size_t seg_ = 0;

@@ -7,60 +7,121 @@
 namespace occwm::synth {
 namespace {
 
-// Walks one ray through the volume (voxels in order, Amanatides-Woo) up to the first occupied
-// voxel, max_range or the volume's edge, and marks what it observed in `seen`. The hit's
-// surface normal is taken as the face the ray entered through; a hit at incidence steeper than
-// acos(min_cos) returns no depth, so the surface stays unobserved and, unless keep_free, so
-// does the free space in front of it.
-void cast(const LabelVolume& world, std::vector<std::uint8_t>& seen, const Eigen::Vector3d& o,
-          const Eigen::Vector3d& d, double max_range, double min_cos, bool keep_free,
-          std::vector<std::size_t>& trail) {
+// One ray's traversal state (Amanatides-Woo) in voxel units of the volume.
+struct Ray {
+  int idx[3] = {0, 0, 0};  // current voxel
+  int step[3] = {0, 0, 0};
+  double t_max[3] = {0, 0, 0};    // ray parameter (voxels) at the next face along each axis
+  double t_delta[3] = {0, 0, 0};  // ray parameter per voxel along each axis
+  double range = 0.0;             // ray length in voxels
+};
+
+Ray start_ray(const LabelVolume& world, const Eigen::Vector3d& o, const Eigen::Vector3d& d,
+              double max_range) {
   const double inv_v = 1.0 / world.voxel;
   // Ray in voxel units relative to the volume's first voxel.
   const Eigen::Vector3d g(o.x() * inv_v - world.base[0], o.y() * inv_v - world.base[1],
                           o.z() * inv_v - world.base[2]);
-  int idx[3] = {static_cast<int>(std::floor(g.x())), static_cast<int>(std::floor(g.y())),
-                static_cast<int>(std::floor(g.z()))};
-  int step[3];
-  double t_max[3], t_delta[3];
+  Ray r;
   const double inf = std::numeric_limits<double>::infinity();
   for (int a = 0; a < 3; ++a) {
+    r.idx[a] = static_cast<int>(std::floor(g[a]));
     const double da = d[a];
     if (da > 0) {
-      step[a] = 1;
-      t_delta[a] = 1.0 / da;
-      t_max[a] = (idx[a] + 1 - g[a]) / da;
+      r.step[a] = 1;
+      r.t_delta[a] = 1.0 / da;
+      r.t_max[a] = (r.idx[a] + 1 - g[a]) / da;
     } else if (da < 0) {
-      step[a] = -1;
-      t_delta[a] = -1.0 / da;
-      t_max[a] = (idx[a] - g[a]) / da;
+      r.step[a] = -1;
+      r.t_delta[a] = -1.0 / da;
+      r.t_max[a] = (r.idx[a] - g[a]) / da;
     } else {
-      step[a] = 0;
-      t_delta[a] = inf;
-      t_max[a] = inf;
+      r.step[a] = 0;
+      r.t_delta[a] = inf;
+      r.t_max[a] = inf;
     }
   }
-  const double range = max_range * inv_v;
+  r.range = max_range * inv_v;
+  return r;
+}
+
+int next_axis(const double* t) {
+  return t[0] < t[1] ? (t[0] < t[2] ? 0 : 2) : (t[1] < t[2] ? 1 : 2);
+}
+
+// The common case (no incidence dropout, or dropout that keeps the free space): every voxel
+// the ray passes is marked at once; the hit voxel only when it returns (incidence within
+// acos(min_cos); its normal is taken as the face the ray entered through). The axis choice is
+// branch-free (a data-dependent branch there mispredicts about every other step), with linear
+// indices and per-axis countdowns to the volume's faces instead of bounds checks.
+void cast_marking(const LabelVolume& world, std::uint8_t* seen, const Eigen::Vector3d& o,
+                  const Eigen::Vector3d& d, double max_range, double min_cos) {
+  const Ray r = start_ray(world, o, d, max_range);
+  if (!world.contains(r.idx[0], r.idx[1], r.idx[2])) return;
+  const std::ptrdiff_t sy = world.dims[2];
+  const std::ptrdiff_t sx = static_cast<std::ptrdiff_t>(world.dims[1]) * sy;
+  const std::ptrdiff_t step_x = r.step[0] * sx, step_y = r.step[1] * sy, step_z = r.step[2];
+  // Steps left along each axis before the ray leaves the volume.
+  const auto left_of = [&](int a) {
+    return r.step[a] > 0 ? world.dims[a] - 1 - r.idx[a] : (r.step[a] < 0 ? r.idx[a] : 0);
+  };
+  int left_x = left_of(0), left_y = left_of(1), left_z = left_of(2);
+  double tx = r.t_max[0], ty = r.t_max[1], tz = r.t_max[2];
+  const double dx = r.t_delta[0], dy = r.t_delta[1], dz = r.t_delta[2];
+  const std::uint8_t* labels = world.labels.data();
+  std::ptrdiff_t vi = static_cast<std::ptrdiff_t>(world.index(r.idx[0], r.idx[1], r.idx[2]));
+  int entry_axis = -1;
+  for (;;) {
+    if (labels[vi] != kEmpty) {
+      if (entry_axis < 0 || std::abs(d[entry_axis]) >= min_cos) seen[vi] = 1;
+      return;
+    }
+    seen[vi] = 1;
+    // Same choice as next_axis(): x if tx < ty and tx < tz, else y if ty < tz, else z.
+    const bool x_lt_y = tx < ty;
+    const int mx = static_cast<int>(x_lt_y & (tx < tz));
+    const int my = static_cast<int>(!x_lt_y & (ty < tz));
+    const int mz = 1 - mx - my;
+    const double t_next = mx ? tx : (my ? ty : tz);
+    if (t_next > r.range) return;
+    left_x -= mx;
+    left_y -= my;
+    left_z -= mz;
+    if ((left_x | left_y | left_z) < 0) return;
+    vi += (mx ? step_x : 0) + (my ? step_y : 0) + (mz ? step_z : 0);
+    tx += mx ? dx : 0.0;
+    ty += my ? dy : 0.0;
+    tz += mz ? dz : 0.0;
+    entry_axis = my + 2 * mz;
+  }
+}
+
+// With dropout that also drops the free space in front of a grazing hit: the voxels are
+// collected and committed only when the ray ends without such a hit.
+void cast_trail(const LabelVolume& world, std::vector<std::uint8_t>& seen,
+                const Eigen::Vector3d& o, const Eigen::Vector3d& d, double max_range,
+                double min_cos, std::vector<std::size_t>& trail) {
+  Ray r = start_ray(world, o, d, max_range);
   trail.clear();
   int entry_axis = -1;
   const auto commit = [&] {
     for (std::size_t v : trail) seen[v] = 1;
   };
   for (;;) {
-    if (!world.contains(idx[0], idx[1], idx[2])) return commit();
-    const std::size_t vi = world.index(idx[0], idx[1], idx[2]);
+    if (!world.contains(r.idx[0], r.idx[1], r.idx[2])) return commit();
+    const std::size_t vi = world.index(r.idx[0], r.idx[1], r.idx[2]);
     if (world.labels[vi] != kEmpty) {
-      const bool returns = entry_axis < 0 || std::abs(d[entry_axis]) >= min_cos;
-      if (returns) trail.push_back(vi);
-      if (returns || keep_free) commit();
+      if (entry_axis < 0 || std::abs(d[entry_axis]) >= min_cos) {
+        trail.push_back(vi);
+        commit();
+      }
       return;
     }
     trail.push_back(vi);
-    const int a =
-        t_max[0] < t_max[1] ? (t_max[0] < t_max[2] ? 0 : 2) : (t_max[1] < t_max[2] ? 1 : 2);
-    if (t_max[a] > range) return commit();
-    idx[a] += step[a];
-    t_max[a] += t_delta[a];
+    const int a = next_axis(r.t_max);
+    if (r.t_max[a] > r.range) return commit();
+    r.idx[a] += r.step[a];
+    r.t_max[a] += r.t_delta[a];
     entry_axis = a;
   }
 }
@@ -72,6 +133,7 @@ LabelVolume observe(const LabelVolume& world, const std::vector<CameraPose>& pos
   std::vector<std::uint8_t> seen(world.count(), 0);
   std::vector<std::size_t> trail;
   const double min_cos = std::cos(opts.max_incidence_deg * std::numbers::pi / 180.0);
+  const bool marking = opts.grazing_keeps_free || opts.max_incidence_deg >= 90.0;
   const double sx = static_cast<double>(k.width) / opts.rays_x;
   const double sy = static_cast<double>(k.height) / opts.rays_y;
   for (const CameraPose& pose : poses) {
@@ -82,12 +144,16 @@ LabelVolume observe(const LabelVolume& world, const std::vector<CameraPose>& pos
         const double px = (u + 0.5) * sx - 0.5;
         const Eigen::Vector3d dc((px - static_cast<double>(k.cx)) / static_cast<double>(k.fx),
                                  (py - static_cast<double>(k.cy)) / static_cast<double>(k.fy), 1.0);
-        cast(world, seen, pose.position, (r * dc).normalized(), opts.max_range, min_cos,
-             opts.grazing_keeps_free, trail);
+        const Eigen::Vector3d d = (r * dc).normalized();
+        if (marking) {
+          cast_marking(world, seen.data(), pose.position, d, opts.max_range, min_cos);
+        } else {
+          cast_trail(world, seen, pose.position, d, opts.max_range, min_cos, trail);
+        }
       }
     }
   }
-  LabelVolume out(world.dims, world.base, kUnknown);
+  LabelVolume out(world.dims, world.base, kUnknown, world.voxel);
   for (std::size_t i = 0; i < seen.size(); ++i) {
     if (seen[i]) out.labels[i] = world.labels[i];
   }

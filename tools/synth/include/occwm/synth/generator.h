@@ -2,8 +2,9 @@
 // Procedural indoor scenes and exploration trajectories: the synthetic occupancy benchmark.
 //
 // One scene = one room (floor plan, walls, doors, windows, furniture) rasterised into a world
-// label volume at 0.08 m, a camera trajectory through it, the union of what every frame's rays
-// observed, and per-frame local grids cut from that observed volume (docs/synthetic-benchmark.md).
+// label volume at 0.04 m, a camera trajectory through it, the union of what every frame's rays
+// observed, and per-frame local grids voxelised from that observed volume, each on its own
+// lattice (docs/synthetic-benchmark.md).
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -15,14 +16,21 @@
 
 namespace occwm::synth {
 
-inline constexpr int kGeneratorVersion = 1;
+inline constexpr int kGeneratorVersion = 2;
 
 struct SynthOptions {
   int frames = 100;               // frames per scene
   bool yaw_aligned_grid = false;  // default: local grid axis-aligned with the world (as real data)
+  // Default: every frame's grid on its own (unsnapped, camera-derived) lattice, as the real data.
+  // true: origins rounded to the world's 0.08 m lattice, every frame an exact crop of one
+  // scene-wide volume (the generator's version-1 behaviour; for tests and comparisons).
+  bool shared_lattice = false;
+  // Voxel of the scene's world and observed volumes (metres): 0.08 m must be a whole multiple
+  // of it. 0.04: every output voxel owns 2 x 2 x 2 scene voxels (local_grid.h).
+  double scene_voxel = 0.04;
   // Visibility: rays per frame and their range.
-  int rays_x = 160;
-  int rays_y = 120;
+  int rays_x = 320;
+  int rays_y = 240;
   double max_range = 5.0;
   // Optional depth-sensor model: hits steeper than this (ray vs surface normal) return no depth
   // (90: off, the default). grazing_keeps_free: the free space in front of such a hit still
@@ -41,6 +49,10 @@ struct SceneWorld {
   LabelVolume observed;  // world labels where any frame's rays reached, 255 elsewhere
   std::vector<CameraPose> poses;
 };
+
+// The scene volumes' voxel: 0.08 m / round(0.08 / opts.scene_voxel), exactly. Throws
+// std::runtime_error when scene_voxel does not divide 0.08 m into 1..8 parts.
+double scene_voxel_size(const SynthOptions& opts);
 
 // The room type a scene seed draws when none is given.
 RoomType room_type_for_seed(std::uint64_t scene_seed);

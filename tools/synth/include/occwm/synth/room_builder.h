@@ -18,7 +18,8 @@ std::vector<WallSegment> boundary_segments(const std::vector<Box2>& rects);
 
 // The world label volume holding the room structure: floor slab below z = 0, ceiling slab above
 // the room height, walls around the main room and the annexes, doorways open up to the door
-// height and windows labelled in their wall. Everything else is empty (0).
-LabelVolume rasterise_structure(const Room& room);
+// height and windows labelled in their wall. Everything else is empty (0). `voxel` is the
+// volume's voxel size; 0.08 m divided by a whole number (the scene volumes use 0.04 m).
+LabelVolume rasterise_structure(const Room& room, double voxel = static_cast<double>(kVoxelSize));
 
 }  // namespace occwm::synth

@@ -26,12 +26,21 @@ struct CameraPose {
 // Geodesic angle (radians) between two rotations.
 double rotation_angle(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b);
 
+// Rates are per nominal frame gap. Like Occ-ScanNet's 100 frames drawn from a whole recording
+// (on average about half a second of handheld motion apart, the spacing varying), every frame
+// step lasts a random gap of min_gap..max_gap nominal gaps (mean 1) and every motion (walking,
+// turning, sweeping, hand motion, pitch and height drift) scales with it.
 struct TrajectoryOptions {
   double agent_radius = 0.3;                  // free-space clearance from walls and furniture
   double min_height = 1.1, max_height = 1.6;  // camera height above the floor
   double min_pitch_deg = 5.0, max_pitch_deg = 35.0;
-  double max_speed = 0.3;          // metres per frame while walking (plus a few cm of hand motion)
-  double max_yaw_rate_deg = 20.0;  // degrees per frame
+  double min_gap = 0.55, max_gap = 1.45;  // time between frames, in nominal gaps
+  double min_speed = 0.22;                // walking speed range, metres per nominal gap
+  double max_speed = 0.38;
+  double max_step = 0.38;              // metres per frame at most while walking
+  double max_yaw_rate_deg = 22.0;      // degrees per nominal gap
+  double max_yaw_step_deg = 26.0;      // degrees of yaw per frame at most
+  double hand_min = 0.08, hand_max = 0.2;  // hand motion while turning / looking (m per gap)
   // Free-looking pitch: 70% drawn from the lower part of the range up to this fraction of it.
   double shallow_share_span = 0.35;
   double look_up_p = 0.2;  // chance that a look-around sweeps the upper walls (min pitch)

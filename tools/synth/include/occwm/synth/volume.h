@@ -1,7 +1,8 @@
 #pragma once
-// A dense label volume on the world voxel lattice (z up). Voxel (i, j, k) spans
-// [(base + idx) * voxel, (base + idx + 1) * voxel) per axis, so lattices of different volumes
-// line up exactly and a local grid can be an exact crop without resampling.
+// A dense label volume on a world voxel lattice (z up). Voxel (i, j, k) spans
+// [(base + idx) * voxel, (base + idx + 1) * voxel) per axis, so volumes of the same voxel size
+// line up exactly. The scene volumes (world, observed) use a finer voxel than the local grids
+// (SynthOptions::scene_voxel, 0.04 m by default); local_grid.h voxelises them per frame.
 #include <array>
 #include <cmath>
 #include <cstddef>
@@ -22,8 +23,9 @@ struct LabelVolume {
   std::vector<std::uint8_t> labels;
 
   LabelVolume() = default;
-  LabelVolume(std::array<int, 3> d, std::array<int, 3> b, std::uint8_t fill)
-      : dims(d), base(b), labels(count(), fill) {}
+  LabelVolume(std::array<int, 3> d, std::array<int, 3> b, std::uint8_t fill,
+              double voxel_size = static_cast<double>(kVoxelSize))
+      : dims(d), base(b), voxel(voxel_size), labels(count(), fill) {}
 
   [[nodiscard]] std::size_t count() const {
     return static_cast<std::size_t>(dims[0]) * static_cast<std::size_t>(dims[1]) *
