@@ -33,6 +33,7 @@ import numpy as np
 import torch
 
 from occwm import classes as occ_classes
+from occwm.fileio import write_bytes_atomic
 from occwm.model.config import ModelConfig
 from occwm.model.pose import POSE_DIM, POSE_ENCODING
 from occwm.model.tokenizer import OccTokenizer
@@ -89,9 +90,8 @@ def safetensors_bytes(tensors: Dict[str, torch.Tensor], metadata: Optional[Dict[
 
 
 def save_safetensors(path, tensors: Dict[str, torch.Tensor], metadata: Optional[Dict[str, str]] = None) -> bytes:
-    from occwm.train.common import atomic_write_bytes
     data = safetensors_bytes(tensors, metadata)
-    atomic_write_bytes(path, data)
+    write_bytes_atomic(path, data)
     return data
 
 

@@ -18,9 +18,8 @@ Writing is atomic: a temporary file in the target directory renamed over the tar
 """
 from __future__ import annotations
 
-import os
 import struct
-import tempfile
+
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -29,6 +28,7 @@ import numpy as np
 import zstandard
 
 from occwm import classes as _cls
+from occwm.fileio import write_bytes_atomic
 from occwm.fbs import ClassInfo as _fb_class
 from occwm.fbs import Frame as _fb_frame
 from occwm.fbs import GridSpec as _fb_grid
@@ -841,37 +841,6 @@ def encode_sequence(seq: Sequence, zstd_level: int = DEFAULT_ZSTD_LEVEL) -> byte
     root = _fb_seq.End(b)
     b.Finish(root, file_identifier=FILE_IDENTIFIER)
     return bytes(b.Output())
-
-
-def _read_umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
-_UMASK = _read_umask()
-
-
-def write_bytes_atomic(path, data: bytes) -> None:
-    """Writes data to path atomically: a temporary file in the same directory, flushed and
-    fsynced, then renamed over path. On failure the old file (if any) is left untouched and the
-    temporary file is removed."""
-    p = Path(path)
-    directory = p.parent if str(p.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".tmp-{p.name}-", dir=directory)
-    try:
-        os.fchmod(fd, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the usual permissions
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, p)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
 
 
 def write_sequence(path, seq: Sequence, zstd_level: int = DEFAULT_ZSTD_LEVEL) -> None:

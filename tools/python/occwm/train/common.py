@@ -24,11 +24,9 @@ import hashlib
 import io
 import json
 import math
-import os
 import platform
 import random
 import sys
-import tempfile
 import time
 import typing
 from dataclasses import dataclass, field
@@ -39,6 +37,7 @@ import numpy as np
 import torch
 import torch.nn as nn
 
+from occwm.fileio import write_bytes_atomic
 from occwm.model.config import ModelConfig, get_config
 
 CKPT_NAME = "ckpt.pt"
@@ -234,31 +233,8 @@ def grad_norm_clip(model: nn.Module, max_norm: float) -> float:
 # Files: atomic writes, model files, checkpoints
 
 
-def _read_umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
-_UMASK = _read_umask()
-
-
-def atomic_write_bytes(path, data: bytes) -> None:
-    """Write to a temporary file in the same directory, fsync, rename over the target: a
-    crash leaves either the old file or the new one, never a torn one."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".tmp-{path.name}-", dir=path.parent)
-    try:
-        os.fchmod(fd, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the usual permissions
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+# One implementation of atomic writes for the whole package.
+atomic_write_bytes = write_bytes_atomic
 
 
 def atomic_torch_save(obj, path) -> None:
