@@ -344,7 +344,7 @@ def test_atomic_write_keeps_the_old_file_on_failure(tmp_path, monkeypatch):
             raise OSError(28, "No space left on device (simulated)")
 
         with monkeypatch.context() as m:
-            m.setattr(S.os, target, boom)
+            m.setattr(os, target, boom)  # occwm.fileio calls os.fsync / os.replace
             with pytest.raises(OSError, match="simulated"):
                 S.write_sequence(p, small_sequence(seed=3))
         assert p.read_bytes() == old
