@@ -1,9 +1,11 @@
 // Tests of the synthetic benchmark generator: determinism, shapes, trajectories, layout,
-// visibility, local grids and the split writer.
+// visibility, per-frame voxelisation of the local grids and the split writer.
 #include <gtest/gtest.h>
 
 #include <unistd.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -37,23 +39,74 @@ fs::path temp_dir(const std::string& name) {
   return p;
 }
 
+constexpr double kVox = static_cast<double>(kVoxelSize);
+
 SynthOptions short_opts(int frames) {
   SynthOptions o;
   o.frames = frames;
   return o;
 }
 
-// One world per room type, shared by the tests that only read it.
+// One world per room type, shared by the tests that only read it (fewer rays than the default
+// to keep the tests quick; the scene volumes are at the default 0.04 m).
 const std::vector<SceneWorld>& worlds() {
   static const std::vector<SceneWorld> w = [] {
     std::vector<SceneWorld> out;
+    SynthOptions o = short_opts(40);
+    o.rays_x = 160;
+    o.rays_y = 120;
     for (int t = 0; t < kNumRoomTypes; ++t) {
       out.push_back(build_world(derive_seed(7, "test", static_cast<std::uint64_t>(t)),
-                                static_cast<RoomType>(t), short_opts(40)));
+                                static_cast<RoomType>(t), o));
     }
     return out;
   }();
   return w;
+}
+
+// The fine labels whose centres lie inside the half-open box [lo, lo + v) per axis, found by
+// comparing every nearby fine centre with the box (independent of voxelise_aligned's indexing).
+std::vector<std::uint8_t> fine_inside(const LabelVolume& fine, const Eigen::Vector3d& lo,
+                                      double v) {
+  std::vector<std::uint8_t> out;
+  const auto a = fine.voxel_of(lo - Eigen::Vector3d::Constant(fine.voxel));
+  const auto b = fine.voxel_of(lo + Eigen::Vector3d::Constant(v + fine.voxel));
+  for (int i = a[0]; i <= b[0]; ++i)
+    for (int j = a[1]; j <= b[1]; ++j)
+      for (int k = a[2]; k <= b[2]; ++k) {
+        const Eigen::Vector3d c = fine.centre(i, j, k);
+        bool in = true;
+        for (int q = 0; q < 3; ++q) in = in && c[q] >= lo[q] && c[q] < lo[q] + v;
+        if (in) out.push_back(fine.get(i, j, k));
+      }
+  return out;
+}
+
+// Nearest-neighbour resampling of one frame into another frame's grid (the pose-warp idea):
+// the share of the target's occupied voxels, among those whose source voxel is known, that the
+// source gives the same class.
+double warp_agreement(const Frame& from, const Frame& to) {
+  const GridSpec spec;
+  const Eigen::Matrix4d m =
+      rigid_inverse(to_eigen(from.grid_to_world)) * to_eigen(to.grid_to_world);
+  std::size_t same = 0, total = 0;
+  for (int i = 0; i < 60; ++i)
+    for (int j = 0; j < 60; ++j)
+      for (int k = 0; k < 36; ++k) {
+        const std::uint8_t want = to.labels[spec.index(i, j, k)];
+        if (want == kEmpty || want == kUnknown) continue;
+        const Eigen::Vector4d q =
+            m * Eigen::Vector4d((i + 0.5) * kVox, (j + 0.5) * kVox, (k + 0.5) * kVox, 1.0);
+        const int si = static_cast<int>(std::floor(q.x() / kVox));
+        const int sj = static_cast<int>(std::floor(q.y() / kVox));
+        const int sk = static_cast<int>(std::floor(q.z() / kVox));
+        if (si < 0 || sj < 0 || sk < 0 || si >= 60 || sj >= 60 || sk >= 36) continue;
+        const std::uint8_t got = from.labels[spec.index(si, sj, sk)];
+        if (got == kUnknown) continue;
+        ++total;
+        same += got == want ? 1 : 0;
+      }
+  return total > 0 ? static_cast<double>(same) / static_cast<double>(total) : 1.0;
 }
 
 TEST(SynthRng, DeterministicAndInRange) {
@@ -106,13 +159,14 @@ TEST(SynthScene, ShapesLabelsAndMetadata) {
     EXPECT_EQ(fr.intrinsics, Intrinsics{});
     for (auto v : fr.labels) ASSERT_TRUE(is_valid_label(v));
     for (auto v : fr.in_view) ASSERT_LE(v, 1);
-    // World mode: identity rotation, origin on the 0.08 m lattice.
+    // World mode: identity rotation; the bottom 1-2 voxels below the floor, on a lattice
+    // through the camera centre.
     const Eigen::Matrix4d g = to_eigen(fr.grid_to_world);
     EXPECT_TRUE((g.topLeftCorner<3, 3>().isIdentity(1e-6)));
-    for (int a = 0; a < 3; ++a) {
-      const double q = g(a, 3) / static_cast<double>(kVoxelSize);
-      EXPECT_NEAR(q, std::round(q), 1e-3);
-    }
+    EXPECT_GT(g(2, 3), -2 * kVox - 1e-5);
+    EXPECT_LE(g(2, 3), -kVox + 1e-5);
+    const double above = (to_eigen(fr.cam_to_world)(2, 3) - g(2, 3)) / kVox;
+    EXPECT_NEAR(above, std::round(above), 1e-3);
     EXPECT_TRUE(rigid_transform_problem(fr.cam_to_world).empty());
   }
 }
@@ -153,8 +207,10 @@ TEST(SynthRoom, LShapeWallsDoorsAndStructure) {
       for (const auto& d : room.doors) EXPECT_NE(w.wall, d.wall);
     }
     lshapes += room.rects.size() == 2 ? 1 : 0;
-    if (seed == 0) {
-      const LabelVolume v = rasterise_structure(room);
+    for (const double voxel : {kVox, 0.5 * kVox}) {
+      if (seed != 0) break;
+      const LabelVolume v = rasterise_structure(room, voxel);
+      EXPECT_EQ(v.voxel, voxel);
       // A wall without a door; 0.5 m is below every window sill.
       std::size_t wi = 0;
       for (bool door = true; door; ++wi) {
@@ -247,7 +303,7 @@ TEST(SynthTrajectory, HeightPitchMotionAndNoCollision) {
       }
       if (f > 0) {
         const CameraPose& q = w.poses[f - 1];
-        EXPECT_LE((p.position - q.position).norm(), 0.42);
+        EXPECT_LE((p.position - q.position).norm(), 0.40);
         EXPECT_LE(rotation_angle(p.rotation(), q.rotation()) / kDeg, 30.0);
       }
     }
@@ -264,10 +320,12 @@ TEST(SynthTrajectory, MovesLikeAScan) {
       ++n;
     }
   }
-  EXPECT_GT(trans / n, 0.05);
-  EXPECT_LT(trans / n, 0.3);
-  EXPECT_GT(rot / n, 2.0);
-  EXPECT_LT(rot / n, 20.0);
+  // Sub-sampled handheld capture: about 0.15-0.2 m and 10-15 deg per frame on average
+  // (docs/synthetic-benchmark.md gives the measured mini numbers).
+  EXPECT_GT(trans / n, 0.12);
+  EXPECT_LT(trans / n, 0.22);
+  EXPECT_GT(rot / n, 9.0);
+  EXPECT_LT(rot / n, 16.0);
 }
 
 TEST(SynthVisibility, RayStopsAtFirstHit) {
@@ -310,26 +368,201 @@ TEST(SynthVisibility, RayStopsAtFirstHit) {
       }
 }
 
-TEST(SynthLocalGrid, WorldModeIsAnExactCrop) {
+TEST(SynthLocalGrid, VoteRule) {
+  using V = std::vector<std::uint8_t>;
+  const std::uint8_t U = kUnknown, E = kEmpty;
+  const std::uint8_t wall = to_u8(Label::Wall), chair = to_u8(Label::Chair);
+  const std::uint8_t floor_l = to_u8(Label::Floor), tvs = to_u8(Label::Tvs);
+  EXPECT_EQ(vote_label(V{U, U, U, U, U, U, U, U}), U);
+  EXPECT_EQ(vote_label(V{E, E, E, E, E, E, E, E}), E);
+  EXPECT_EQ(vote_label(V{U, U, U, U, U, U, U, E}), E);        // any observed empty
+  EXPECT_EQ(vote_label(V{E, E, E, E, E, E, E, wall}), wall);  // any occupied
+  EXPECT_EQ(vote_label(V{U, U, U, U, U, U, U, wall}), wall);
+  EXPECT_EQ(vote_label(V{wall, wall, chair, E, E, E, U, U}), wall);  // most frequent
+  EXPECT_EQ(vote_label(V{wall, chair, E, E, E, E, E, E}), chair);    // tie: kVoteOrder
+  EXPECT_EQ(vote_label(V{floor_l, wall, E, E, E, E, E, E}), wall);
+  EXPECT_EQ(vote_label(V{floor_l, tvs, wall, E, E, E, E, E}), tvs);
+  // The tie order lists every class once.
+  std::set<int> order(kVoteOrder.begin(), kVoteOrder.end());
+  EXPECT_EQ(order.size(), 11u);
+  EXPECT_EQ(*order.begin(), 1);
+  EXPECT_EQ(*order.rbegin(), 11);
+}
+
+TEST(SynthLocalGrid, ContainmentPutsEachFineVoxelInExactlyOneOutputVoxel) {
+  // A fine volume of observed-empty space with one occupied fine voxel: whatever the grid's
+  // sub-voxel offset, exactly one output voxel is occupied, the one whose half-open interval
+  // holds the fine voxel's centre, and every other output voxel is empty.
+  const GridSpec spec;
+  const double f = 0.5 * kVox;
+  // 12 x 12 x 6.4 m around the origin: every grid below lies inside it.
+  LabelVolume fine({300, 300, 160}, {-150, -150, -80}, kEmpty, f);
+  Rng rng(99);
+  std::vector<std::uint8_t> out(spec.voxel_count());
+  for (int trial = 0; trial < 40; ++trial) {
+    const std::array<int, 3> at{rng.uniform_int(140, 160), rng.uniform_int(140, 160),
+                                rng.uniform_int(75, 85)};
+    fine.labels.assign(fine.count(), kEmpty);
+    fine.set(at[0], at[1], at[2], to_u8(Label::Tvs));
+    const Eigen::Vector3d c = fine.centre(at[0], at[1], at[2]);
+    // Origin: the fine centre lands at a random place of a random output voxel; a few trials
+    // put it exactly on an output voxel face (the interval is closed below).
+    Eigen::Vector3d o;
+    std::array<int, 3> want{};
+    for (int a = 0; a < 3; ++a) {
+      want[a] = rng.uniform_int(2, (a == 2 ? 33 : 57));
+      const double frac = trial % 8 == 0 ? 0.0 : rng.uniform();
+      o[a] = c[a] - (want[a] + frac) * kVox;
+    }
+    voxelise_aligned(fine, o, spec, out);
+    std::size_t occupied = 0;
+    for (int i = 0; i < 60; ++i)
+      for (int j = 0; j < 60; ++j)
+        for (int k = 0; k < 36; ++k) {
+          const std::uint8_t v = out[spec.index(i, j, k)];
+          if (v == kEmpty) continue;
+          ++occupied;
+          EXPECT_EQ(v, to_u8(Label::Tvs));
+          // The interval test itself, computed here from the origin.
+          const Eigen::Vector3d lo = o + Eigen::Vector3d(i, j, k) * kVox;
+          for (int a = 0; a < 3; ++a) {
+            EXPECT_GE(c[a], lo[a] - 1e-9);
+            EXPECT_LT(c[a], lo[a] + kVox + 1e-9);
+          }
+          if (trial % 8 != 0) {
+            EXPECT_EQ((std::array<int, 3>{i, j, k}), want);
+          }
+        }
+    ASSERT_EQ(occupied, 1u) << "trial " << trial << " origin " << o.transpose();
+  }
+  // Every output voxel owns exactly 2 x 2 x 2 fine voxels (checked by brute force at a few
+  // voxels of an arbitrary origin).
+  const Eigen::Vector3d o(0.0123, -0.0377, 0.0291);
+  for (int i = 0; i < 60; i += 13)
+    for (int j = 0; j < 60; j += 11)
+      for (int k = 0; k < 36; k += 7) {
+        EXPECT_EQ(fine_inside(fine, o + Eigen::Vector3d(i, j, k) * kVox, kVox).size(), 8u);
+      }
+}
+
+TEST(SynthLocalGrid, FrameLatticeVotesOverContainedFineVoxels) {
   const SceneWorld& w = worlds()[3];
+  ASSERT_NEAR(w.observed.voxel, 0.5 * kVox, 1e-12);
   GridPlacement gp;
   const GridSpec spec;
   for (std::size_t f = 0; f < w.poses.size(); f += 13) {
     const LocalGrid g = cut_local_grid(w.observed, w.poses[f], Intrinsics{}, gp, spec);
     const Eigen::Vector3d o = g.grid_to_world.topRightCorner<3, 1>();
-    // Bottom one voxel below the floor; centre about `ahead` in front of the camera.
-    EXPECT_NEAR(o.z(), -0.08, 1e-6);
+    // Centre `ahead` in front of the camera (not rounded); bottom 1-2 voxels below the floor.
     const Eigen::Vector2d centre(o.x() + 2.4, o.y() + 2.4);
     const Eigen::Vector2d cam(w.poses[f].position.x(), w.poses[f].position.y());
-    EXPECT_NEAR((centre - cam).norm(), gp.ahead, 0.06);
+    EXPECT_NEAR((centre - cam).norm(), gp.ahead, 1e-5);
+    EXPECT_GT(o.z(), -2 * kVox - 1e-6);
+    EXPECT_LE(o.z(), -kVox + 1e-6);
     for (int i = 0; i < 60; i += 7)
       for (int j = 0; j < 60; j += 5)
         for (int k = 0; k < 36; k += 3) {
-          const Eigen::Vector3d c = o + Eigen::Vector3d(i + 0.5, j + 0.5, k + 0.5) * 0.08;
-          const auto v = w.observed.voxel_of(c);
-          ASSERT_EQ(g.labels[spec.index(i, j, k)], w.observed.get(v[0], v[1], v[2]));
+          const auto owned = fine_inside(w.observed, o + Eigen::Vector3d(i, j, k) * kVox, kVox);
+          ASSERT_EQ(owned.size(), 8u);
+          ASSERT_EQ(g.labels[spec.index(i, j, k)], vote_label(owned));
         }
   }
+}
+
+TEST(SynthLocalGrid, UnsnappedOriginsAreUsed) {
+  // Frame lattice: the grid origins are not on the 0.08 m world lattice, and two frames'
+  // lattices differ by sub-voxel offsets. Shared lattice: all on the world lattice.
+  const SceneWorld& w = worlds()[1];
+  auto off_lattice = [](double x) {
+    const double q = x / kVox;
+    return std::abs(q - std::round(q)) > 1e-3;
+  };
+  for (const bool shared : {false, true}) {
+    SynthOptions o = short_opts(40);
+    o.shared_lattice = shared;
+    const Sequence s = make_sequence(w, "s", "val", o);
+    int off_xy = 0, off_z = 0;
+    std::set<long> offsets_x;  // sub-voxel offset of x in 1 mm bins
+    for (const auto& fr : s.frames) {
+      const Eigen::Matrix4d g = to_eigen(fr.grid_to_world);
+      off_xy += (off_lattice(g(0, 3)) ? 1 : 0) + (off_lattice(g(1, 3)) ? 1 : 0);
+      off_z += off_lattice(g(2, 3)) ? 1 : 0;
+      const double q = g(0, 3) / kVox;
+      offsets_x.insert(std::lround((q - std::floor(q)) * 80.0));
+    }
+    if (shared) {
+      EXPECT_EQ(off_xy, 0);
+      EXPECT_EQ(off_z, 0);
+    } else {
+      EXPECT_GE(off_xy, 76);  // of 80 coordinates
+      EXPECT_GE(off_z, 30);   // of 40: camera heights are continuous
+      EXPECT_GE(offsets_x.size(), 20u);
+    }
+  }
+}
+
+TEST(SynthLocalGrid, SharedLatticeIsAnExactCropAndFrameLatticeIsNot) {
+  const SceneWorld& w = worlds()[3];
+  SynthOptions shared = short_opts(40);
+  shared.shared_lattice = true;
+  const Sequence a = make_sequence(w, "s", "val", shared);
+  const Sequence b = make_sequence(w, "s", "val", short_opts(40));
+  const GridSpec spec;
+  // Shared: every frame is a crop of one volume, the containment vote of the world-lattice
+  // voxels; resampling one frame into the next is lossless wherever both are known.
+  for (std::size_t f = 0; f < a.frames.size(); f += 13) {
+    const Eigen::Matrix4d g = to_eigen(a.frames[f].grid_to_world);
+    EXPECT_NEAR(g(2, 3), -kVox, 1e-6);
+    for (int i = 0; i < 60; i += 7)
+      for (int j = 0; j < 60; j += 5)
+        for (int k = 0; k < 36; k += 3) {
+          const Eigen::Vector3d lo = g.topRightCorner<3, 1>() + Eigen::Vector3d(i, j, k) * kVox;
+          const Eigen::Vector3d cell = lo / kVox;
+          for (int q = 0; q < 3; ++q) ASSERT_NEAR(cell[q], std::round(cell[q]), 1e-4);
+          ASSERT_EQ(a.frames[f].labels[spec.index(i, j, k)],
+                    vote_label(fine_inside(w.observed, lo, kVox)));
+        }
+  }
+  double shared_agree = 0, frame_agree = 0;
+  int pairs = 0;
+  for (std::size_t f = 1; f < a.frames.size(); f += 3) {
+    shared_agree += warp_agreement(a.frames[f - 1], a.frames[f]);
+    frame_agree += warp_agreement(b.frames[f - 1], b.frames[f]);
+    ++pairs;
+  }
+  shared_agree /= pairs;
+  frame_agree /= pairs;
+  EXPECT_GT(shared_agree, 0.999);
+  // Per-frame lattices alias thin surfaces when one frame is resampled into the next.
+  EXPECT_LT(frame_agree, 0.9) << "shared " << shared_agree;
+}
+
+TEST(SynthLocalGrid, OneScaleSceneVoxelIsTheOldExactCrop) {
+  // scene_voxel 0.08 with the shared lattice: the labels are the observed volume itself.
+  SynthOptions o = short_opts(6);
+  o.scene_voxel = 0.08;
+  o.shared_lattice = true;
+  o.rays_x = 80;
+  o.rays_y = 60;
+  const SceneWorld w = build_world(21, RoomType::Dining, o);
+  ASSERT_NEAR(w.observed.voxel, kVox, 1e-12);
+  const Sequence s = make_sequence(w, "s", "val", o);
+  const GridSpec spec;
+  for (const auto& fr : s.frames) {
+    const Eigen::Vector3d org = to_eigen(fr.grid_to_world).topRightCorner<3, 1>();
+    for (int i = 0; i < 60; i += 3)
+      for (int j = 0; j < 60; j += 3)
+        for (int k = 0; k < 36; k += 2) {
+          const auto v =
+              w.observed.voxel_of(org + Eigen::Vector3d(i + 0.5, j + 0.5, k + 0.5) * kVox);
+          ASSERT_EQ(fr.labels[spec.index(i, j, k)], w.observed.get(v[0], v[1], v[2]));
+        }
+  }
+  SynthOptions bad = short_opts(2);
+  bad.scene_voxel = 0.05;
+  EXPECT_THROW(scene_voxel_size(bad), std::runtime_error);
+  EXPECT_THROW(build_world(21, RoomType::Dining, bad), std::runtime_error);
+  EXPECT_NEAR(scene_voxel_size(SynthOptions{}), 0.5 * kVox, 1e-15);
 }
 
 TEST(SynthLocalGrid, InViewMatchesProjection) {
@@ -385,15 +618,21 @@ TEST(SynthLocalGrid, YawModeTurnsWithTheCamera) {
     EXPECT_NEAR(gx.dot(w.poses[f].heading()), 1.0, 1e-5);
     EXPECT_NEAR(g(2, 2), 1.0, 1e-6);
     EXPECT_TRUE(rigid_transform_problem(s.frames[f].grid_to_world).empty());
-    // Nearest-neighbour samples of the observed volume.
+    // The vote over nearest-neighbour samples of the fine volume at the 8 sub-voxel centres.
     const GridSpec spec;
     for (int i = 0; i < 60; i += 9)
       for (int j = 0; j < 60; j += 9)
         for (int k = 0; k < 36; k += 5) {
-          const Eigen::Vector4d lc((i + 0.5) * 0.08, (j + 0.5) * 0.08, (k + 0.5) * 0.08, 1.0);
-          const Eigen::Vector4d wc = g * lc;
-          const auto v = w.observed.voxel_of(wc.head<3>());
-          ASSERT_EQ(s.frames[f].labels[spec.index(i, j, k)], w.observed.get(v[0], v[1], v[2]));
+          std::vector<std::uint8_t> samples;
+          for (int a = 0; a < 2; ++a)
+            for (int b = 0; b < 2; ++b)
+              for (int c = 0; c < 2; ++c) {
+                const Eigen::Vector4d lc((i + 0.25 + 0.5 * a) * kVox, (j + 0.25 + 0.5 * b) * kVox,
+                                         (k + 0.25 + 0.5 * c) * kVox, 1.0);
+                const auto v = w.observed.voxel_of((g * lc).head<3>());
+                samples.push_back(w.observed.get(v[0], v[1], v[2]));
+              }
+          ASSERT_EQ(s.frames[f].labels[spec.index(i, j, k)], vote_label(samples));
         }
   }
 }

@@ -46,9 +46,24 @@ def test_stats_json_contract_and_windows(tiny, run_occwm_json):
     assert s["frames"] == 600
     assert set(s["class_share_of_occupied"]) == set(classes.CLASS_NAMES[1:])
     assert math.isclose(sum(s["class_share_of_occupied"].values()), 1.0, abs_tol=1e-6)
-    # The real data's windows (issue contract, there on mini val; tiny is a smaller sample).
-    assert 0.45 <= s["unknown_fraction"] <= 0.75, s["unknown_fraction"]
-    assert 0.88 <= s["empty_fraction_of_known"] <= 0.97, s["empty_fraction_of_known"]
+    # Plausibility on 6 scenes; the acceptance windows are checked on mini val below.
+    assert 0.35 <= s["unknown_fraction"] <= 0.85, s["unknown_fraction"]
+    assert 0.85 <= s["empty_fraction_of_known"] <= 0.98, s["empty_fraction_of_known"]
+
+
+def test_mini_val_statistics_in_the_real_windows(tmp_path, run_occwm, run_occwm_json):
+    """The acceptance check of the benchmark: mini val (16 scenes) against the real data's
+    windows (unknown 0.45-0.75 of all voxels, empty 0.88-0.97 of known), every class present
+    in both splits. Takes about 2 minutes on 2 cores."""
+    out = tmp_path / "mini"
+    run_occwm("synth", "--split", "mini", "--seed", "1", "--out", out, "--quiet", timeout=1200)
+    s = run_occwm_json("stats", out, "--json")
+    for split in ("train", "val"):
+        shares = s["splits"][split]["class_share_of_occupied"]
+        assert all(v > 0 for v in shares.values()), (split, shares)
+    val = s["splits"]["val"]
+    assert 0.45 <= val["unknown_fraction"] <= 0.75, val["unknown_fraction"]
+    assert 0.88 <= val["empty_fraction_of_known"] <= 0.97, val["empty_fraction_of_known"]
 
 
 def test_python_reader_matches_cpp_stats(tiny, run_occwm_json):

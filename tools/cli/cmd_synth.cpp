@@ -74,6 +74,8 @@ void register_synth(CLI::App& app) {
     int threads = 0;
     int frames = 100;
     std::string grid = "world";
+    std::string lattice = "frame";
+    double scene_voxel = synth::SynthOptions{}.scene_voxel;
     int zstd_level = WriteOptions{}.zstd_level;
     bool quiet = false;
   };
@@ -92,6 +94,17 @@ void register_synth(CLI::App& app) {
                   "with the camera)")
       ->capture_default_str()
       ->check(CLI::IsMember({"world", "yaw"}));
+  cmd->add_option("--lattice", args->lattice,
+                  "Local grid lattice: frame (every frame voxelised on its own unsnapped, "
+                  "camera-derived lattice, as the real data) or shared (origins on the world's "
+                  "0.08 m lattice: every frame an exact crop of one scene-wide volume)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"frame", "shared"}));
+  cmd->add_option("--scene-voxel", args->scene_voxel,
+                  "Voxel of the scene volumes in metres (0.08 divided by 1..8; each output voxel "
+                  "owns (0.08 / v)^3 of them)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.01, 0.08));
   cmd->add_option("--zstd-level", args->zstd_level, "Compression level of the .occseq files")
       ->capture_default_str()
       ->check(CLI::Range(1, 22));
@@ -104,6 +117,8 @@ void register_synth(CLI::App& app) {
     o.zstd_level = args->zstd_level;
     o.scene.frames = args->frames;
     o.scene.yaw_aligned_grid = args->grid == "yaw";
+    o.scene.shared_lattice = args->lattice == "shared";
+    o.scene.scene_voxel = args->scene_voxel;
     ProgressBar bar(args->quiet);
     const auto r = synth::write_dataset(args->out, o,
                                         [&bar](int done, int total) { bar.update(done, total); });

@@ -3,6 +3,10 @@ add_library(occwm_synth
   furniture.cpp
   generator.cpp
   layout.cpp
+  layout_groups.cpp
+  layout_objects.cpp
+  layout_planner.cpp
+  layout_rooms.cpp
   local_grid.cpp
   raster.cpp
   room_builder.cpp

@@ -290,7 +290,8 @@ LabelVolume rasterise_structure(const Room& room, double voxel) {
   const double t = room.wall_thickness;
   // Whole voxels of the volume's own size (room dimensions are multiples of 0.08 m, so of any
   // voxel that divides it).
-  const auto vcells = [voxel](double metres) { return static_cast<int>(std::lround(metres / voxel));
+  const auto vcells = [voxel](double metres) {
+    return static_cast<int>(std::lround(metres / voxel));
   };
   Box2 bb = room.bounds();
   for (const auto& a : room.annexes) {
@@ -304,7 +305,7 @@ LabelVolume rasterise_structure(const Room& room, double voxel) {
   LabelVolume vol(dims, base, kEmpty, voxel);
   const auto floor_l = to_u8(Label::Floor), ceil_l = to_u8(Label::Ceiling);
   const auto wall_l = to_u8(Label::Wall), win_l = to_u8(Label::Window);
-  const int k_floor = -base[2];                     // first voxel above the floor surface
+  const int k_floor = -base[2];                      // first voxel above the floor surface
   const int k_ceil = vcells(room.height) - base[2];  // first voxel of the ceiling slab
   for (int i = 0; i < dims[0]; ++i) {
     for (int j = 0; j < dims[1]; ++j) {

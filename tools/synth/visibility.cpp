@@ -3,9 +3,15 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <stdexcept>
 
 namespace occwm::synth {
 namespace {
+
+// observe() works on a copy of the world labels (all < 128) and marks observed voxels in the
+// top bit: one array touched per step instead of two.
+constexpr std::uint8_t kSeenBit = 0x80;
+constexpr std::uint8_t kLabelBits = 0x7F;
 
 // One ray's traversal state (Amanatides-Woo) in voxel units of the volume.
 struct Ray {
@@ -45,16 +51,17 @@ Ray start_ray(const LabelVolume& world, const Eigen::Vector3d& o, const Eigen::V
   return r;
 }
 
+// The axis of the next voxel face a ray crosses.
 int next_axis(const double* t) {
   return t[0] < t[1] ? (t[0] < t[2] ? 0 : 2) : (t[1] < t[2] ? 1 : 2);
 }
 
 // The common case (no incidence dropout, or dropout that keeps the free space): every voxel
 // the ray passes is marked at once; the hit voxel only when it returns (incidence within
-// acos(min_cos); its normal is taken as the face the ray entered through). The axis choice is
-// branch-free (a data-dependent branch there mispredicts about every other step), with linear
-// indices and per-axis countdowns to the volume's faces instead of bounds checks.
-void cast_marking(const LabelVolume& world, std::uint8_t* seen, const Eigen::Vector3d& o,
+// acos(min_cos); its normal is taken as the face the ray entered through). Linear indices and
+// per-axis countdowns to the volume's faces replace the per-step bounds check and index
+// arithmetic of cast_trail().
+void cast_marking(const LabelVolume& world, std::uint8_t* work, const Eigen::Vector3d& o,
                   const Eigen::Vector3d& d, double max_range, double min_cos) {
   const Ray r = start_ray(world, o, d, max_range);
   if (!world.contains(r.idx[0], r.idx[1], r.idx[2])) return;
@@ -68,15 +75,14 @@ void cast_marking(const LabelVolume& world, std::uint8_t* seen, const Eigen::Vec
   int left_x = left_of(0), left_y = left_of(1), left_z = left_of(2);
   double tx = r.t_max[0], ty = r.t_max[1], tz = r.t_max[2];
   const double dx = r.t_delta[0], dy = r.t_delta[1], dz = r.t_delta[2];
-  const std::uint8_t* labels = world.labels.data();
   std::ptrdiff_t vi = static_cast<std::ptrdiff_t>(world.index(r.idx[0], r.idx[1], r.idx[2]));
   int entry_axis = -1;
   for (;;) {
-    if (labels[vi] != kEmpty) {
-      if (entry_axis < 0 || std::abs(d[entry_axis]) >= min_cos) seen[vi] = 1;
+    if ((work[vi] & kLabelBits) != kEmpty) {
+      if (entry_axis < 0 || std::abs(d[entry_axis]) >= min_cos) work[vi] |= kSeenBit;
       return;
     }
-    seen[vi] = 1;
+    work[vi] |= kSeenBit;
     // Same choice as next_axis(): x if tx < ty and tx < tz, else y if ty < tz, else z.
     const bool x_lt_y = tx < ty;
     const int mx = static_cast<int>(x_lt_y & (tx < tz));
@@ -98,14 +104,14 @@ void cast_marking(const LabelVolume& world, std::uint8_t* seen, const Eigen::Vec
 
 // With dropout that also drops the free space in front of a grazing hit: the voxels are
 // collected and committed only when the ray ends without such a hit.
-void cast_trail(const LabelVolume& world, std::vector<std::uint8_t>& seen,
-                const Eigen::Vector3d& o, const Eigen::Vector3d& d, double max_range,
-                double min_cos, std::vector<std::size_t>& trail) {
+void cast_trail(const LabelVolume& world, std::vector<std::uint8_t>& work, const Eigen::Vector3d& o,
+                const Eigen::Vector3d& d, double max_range, double min_cos,
+                std::vector<std::size_t>& trail) {
   Ray r = start_ray(world, o, d, max_range);
   trail.clear();
   int entry_axis = -1;
   const auto commit = [&] {
-    for (std::size_t v : trail) seen[v] = 1;
+    for (std::size_t v : trail) work[v] |= kSeenBit;
   };
   for (;;) {
     if (!world.contains(r.idx[0], r.idx[1], r.idx[2])) return commit();
@@ -130,32 +136,42 @@ void cast_trail(const LabelVolume& world, std::vector<std::uint8_t>& seen,
 
 LabelVolume observe(const LabelVolume& world, const std::vector<CameraPose>& poses,
                     const Intrinsics& k, const VisibilityOptions& opts) {
-  std::vector<std::uint8_t> seen(world.count(), 0);
+  std::vector<std::uint8_t> work = world.labels;
+  for (std::uint8_t v : work) {
+    if (v & kSeenBit) throw std::invalid_argument("synth: observe() needs world labels below 128");
+  }
   std::vector<std::size_t> trail;
   const double min_cos = std::cos(opts.max_incidence_deg * std::numbers::pi / 180.0);
   const bool marking = opts.grazing_keeps_free || opts.max_incidence_deg >= 90.0;
   const double sx = static_cast<double>(k.width) / opts.rays_x;
   const double sy = static_cast<double>(k.height) / opts.rays_y;
+  std::vector<Eigen::Vector3d> dirs(static_cast<std::size_t>(opts.rays_x) *
+                                    static_cast<std::size_t>(opts.rays_y));
   for (const CameraPose& pose : poses) {
     const Eigen::Matrix3d r = pose.rotation();
+    std::size_t q = 0;
     for (int v = 0; v < opts.rays_y; ++v) {
       const double py = (v + 0.5) * sy - 0.5;
       for (int u = 0; u < opts.rays_x; ++u) {
         const double px = (u + 0.5) * sx - 0.5;
         const Eigen::Vector3d dc((px - static_cast<double>(k.cx)) / static_cast<double>(k.fx),
                                  (py - static_cast<double>(k.cy)) / static_cast<double>(k.fy), 1.0);
-        const Eigen::Vector3d d = (r * dc).normalized();
-        if (marking) {
-          cast_marking(world, seen.data(), pose.position, d, opts.max_range, min_cos);
-        } else {
-          cast_trail(world, seen, pose.position, d, opts.max_range, min_cos, trail);
-        }
+        dirs[q++] = (r * dc).normalized();
+      }
+    }
+    if (marking) {
+      for (const Eigen::Vector3d& d : dirs) {
+        cast_marking(world, work.data(), pose.position, d, opts.max_range, min_cos);
+      }
+    } else {
+      for (const Eigen::Vector3d& d : dirs) {
+        cast_trail(world, work, pose.position, d, opts.max_range, min_cos, trail);
       }
     }
   }
   LabelVolume out(world.dims, world.base, kUnknown, world.voxel);
-  for (std::size_t i = 0; i < seen.size(); ++i) {
-    if (seen[i]) out.labels[i] = world.labels[i];
+  for (std::size_t i = 0; i < work.size(); ++i) {
+    if (work[i] & kSeenBit) out.labels[i] = static_cast<std::uint8_t>(work[i] & kLabelBits);
   }
   return out;
 }

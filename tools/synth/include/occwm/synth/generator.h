@@ -23,14 +23,15 @@ struct SynthOptions {
   bool yaw_aligned_grid = false;  // default: local grid axis-aligned with the world (as real data)
   // Default: every frame's grid on its own (unsnapped, camera-derived) lattice, as the real data.
   // true: origins rounded to the world's 0.08 m lattice, every frame an exact crop of one
-  // scene-wide volume (the generator's version-1 behaviour; for tests and comparisons).
+  // scene-wide volume (the generator's version-1 placement; for tests and comparisons).
   bool shared_lattice = false;
   // Voxel of the scene's world and observed volumes (metres): 0.08 m must be a whole multiple
   // of it. 0.04: every output voxel owns 2 x 2 x 2 scene voxels (local_grid.h).
   double scene_voxel = 0.04;
-  // Visibility: rays per frame and their range.
-  int rays_x = 320;
-  int rays_y = 240;
+  // Visibility: rays per frame and their range. 240 x 180 reaches 94 % of the 0.04 m surface
+  // voxels that one ray per pixel reaches at 4-5 m (160 x 120: 89 %, 320 x 240: 97 %).
+  int rays_x = 240;
+  int rays_y = 180;
   double max_range = 5.0;
   // Optional depth-sensor model: hits steeper than this (ray vs surface normal) return no depth
   // (90: off, the default). grazing_keeps_free: the free space in front of such a hit still

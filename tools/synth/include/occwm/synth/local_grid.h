@@ -72,8 +72,8 @@ Eigen::Matrix4d grid_pose(const CameraPose& pose, const GridPlacement& gp, doubl
 // Containment voxelisation of `fine` into an axis-aligned grid with minimum corner `origin`
 // (world metres). spec.voxel_size must be a whole multiple of fine.voxel. Voxels of the grid
 // that own no fine voxel of the volume are 255.
-void voxelise_aligned(const LabelVolume& fine, const Eigen::Vector3d& origin,
-                      const GridSpec& spec, std::span<std::uint8_t> out);
+void voxelise_aligned(const LabelVolume& fine, const Eigen::Vector3d& origin, const GridSpec& spec,
+                      std::span<std::uint8_t> out);
 
 // The same vote for a rotated grid, from nearest-neighbour samples at the sub-voxel centres.
 void voxelise_sampled(const LabelVolume& fine, const Eigen::Matrix4d& grid_to_world,

@@ -37,13 +37,13 @@ struct TrajectoryOptions {
   double min_gap = 0.55, max_gap = 1.45;  // time between frames, in nominal gaps
   double min_speed = 0.22;                // walking speed range, metres per nominal gap
   double max_speed = 0.38;
-  double max_step = 0.38;              // metres per frame at most while walking
-  double max_yaw_rate_deg = 22.0;      // degrees per nominal gap
-  double max_yaw_step_deg = 26.0;      // degrees of yaw per frame at most
+  double max_step = 0.38;                  // metres per frame at most while walking
+  double max_yaw_rate_deg = 22.0;          // degrees per nominal gap
+  double max_yaw_step_deg = 26.0;          // degrees of yaw per frame at most
   double hand_min = 0.08, hand_max = 0.2;  // hand motion while turning / looking (m per gap)
   // Free-looking pitch: 70% drawn from the lower part of the range up to this fraction of it.
   double shallow_share_span = 0.35;
-  double look_up_p = 0.2;  // chance that a look-around sweeps the upper walls (min pitch)
+  double look_up_p = 0.1;  // chance that a look-around sweeps the upper walls (min pitch)
 };
 
 // The floor cells an agent of the given radius can stand on: 0.08 m cells over the room,
