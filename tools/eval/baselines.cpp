@@ -57,38 +57,30 @@ void pose_warp(const GridSpec& grid, std::span<const std::uint8_t> prev,
   }
 }
 
-void CopyLastForecaster::reset(const GridSpec& grid) {
+void LastFrameForecaster::reset(const GridSpec& grid) {
   grid_ = grid;
   last_.assign(grid.voxel_count(), kFillLabel);
   have_ = false;
 }
 
-void CopyLastForecaster::observe(const Observation& obs) {
-  check_size(obs.labels.size(), grid_.voxel_count(), "copy-last: observation");
-  last_.assign(obs.labels.begin(), obs.labels.end());
-  have_ = true;
-}
-
-void CopyLastForecaster::forecast(const Pose& /*next*/, std::span<std::uint8_t> out) {
-  if (!have_) throw std::logic_error("copy-last: forecast before any observation");
-  copy_last(last_, out);
-}
-
-void PoseWarpForecaster::reset(const GridSpec& grid) {
-  grid_ = grid;
-  last_.assign(grid.voxel_count(), kFillLabel);
-  have_ = false;
-}
-
-void PoseWarpForecaster::observe(const Observation& obs) {
-  check_size(obs.labels.size(), grid_.voxel_count(), "pose-warp: observation");
+void LastFrameForecaster::observe(const Observation& obs) {
+  check_size(obs.labels.size(), grid_.voxel_count(), (name() + ": observation").c_str());
   last_.assign(obs.labels.begin(), obs.labels.end());
   last_grid_to_world_ = obs.pose.grid_to_world;
   have_ = true;
 }
 
+void LastFrameForecaster::require_observation() const {
+  if (!have_) throw std::logic_error(name() + ": forecast before any observation");
+}
+
+void CopyLastForecaster::forecast(const Pose& /*next*/, std::span<std::uint8_t> out) {
+  require_observation();
+  copy_last(last_, out);
+}
+
 void PoseWarpForecaster::forecast(const Pose& next, std::span<std::uint8_t> out) {
-  if (!have_) throw std::logic_error("pose-warp: forecast before any observation");
+  require_observation();
   pose_warp(grid_, last_, last_grid_to_world_, next.grid_to_world, out);
 }
 

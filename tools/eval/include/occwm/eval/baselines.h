@@ -33,31 +33,32 @@ void pose_warp(const GridSpec& grid, std::span<const std::uint8_t> prev,
                const Mat4& prev_grid_to_world, const Mat4& next_grid_to_world,
                std::span<std::uint8_t> out);
 
-class CopyLastForecaster final : public Forecaster {
+// The state both baselines keep: the last observed frame and where its grid sat.
+class LastFrameForecaster : public Forecaster {
  public:
-  [[nodiscard]] std::string name() const override { return "copy-last"; }
-  void reset(const GridSpec& grid) override;
-  void observe(const Observation& obs) override;
-  void forecast(const Pose& next, std::span<std::uint8_t> out) override;
+  void reset(const GridSpec& grid) final;
+  void observe(const Observation& obs) final;
 
- private:
-  GridSpec grid_;
-  std::vector<std::uint8_t> last_;
-  bool have_ = false;
-};
+ protected:
+  // Throws std::logic_error (naming the baseline) when nothing has been observed yet.
+  void require_observation() const;
 
-class PoseWarpForecaster final : public Forecaster {
- public:
-  [[nodiscard]] std::string name() const override { return "pose-warp"; }
-  void reset(const GridSpec& grid) override;
-  void observe(const Observation& obs) override;
-  void forecast(const Pose& next, std::span<std::uint8_t> out) override;
-
- private:
   GridSpec grid_;
   std::vector<std::uint8_t> last_;
   Mat4 last_grid_to_world_ = identity4();
   bool have_ = false;
+};
+
+class CopyLastForecaster final : public LastFrameForecaster {
+ public:
+  [[nodiscard]] std::string name() const override { return "copy-last"; }
+  void forecast(const Pose& next, std::span<std::uint8_t> out) override;
+};
+
+class PoseWarpForecaster final : public LastFrameForecaster {
+ public:
+  [[nodiscard]] std::string name() const override { return "pose-warp"; }
+  void forecast(const Pose& next, std::span<std::uint8_t> out) override;
 };
 
 // "copy-last" or "pose-warp"; throws std::invalid_argument naming the choices otherwise.
