@@ -79,14 +79,17 @@ int Planner::try_wall_piece(const Model& m, double front_clear, int attempts, do
     auto spot = random_wall_spot(m.width, corner);
     if (!spot) return -1;
     Item it = on_wall(m, spot->first, spot->second, gap, z);
-    const int g = next_group_;
-    if (!fits(it, g)) continue;
-    std::vector<ORect> fronts;
-    if (front_clear > 0) fronts.push_back(front_zone(it, front_clear));
-    commit({it}, new_group(), fronts);
-    return static_cast<int>(items_.size()) - 1;
+    if (const int index = commit_single(it, front_clear); index >= 0) return index;
   }
   return -1;
+}
+
+int Planner::commit_single(const Item& it, double front_clear) {
+  if (!fits(it, next_group_)) return -1;
+  std::vector<ORect> fronts;
+  if (front_clear > 0) fronts.push_back(front_zone(it, front_clear));
+  commit({it}, new_group(), fronts);
+  return static_cast<int>(items_.size()) - 1;
 }
 
 bool Planner::try_on_surface(int host, std::size_t surface_index, const Model& m, int attempts) {
@@ -134,12 +137,7 @@ int Planner::try_free(const Model& m, double front_clear, int attempts) {
     const Eigen::Vector2d c(rng_.uniform(bb.x0, bb.x1), rng_.uniform(bb.y0, bb.y1));
     const double yaw = rng_.uniform_int(0, 3) * 0.5 * kPi + rng_.uniform(-5, 5) * kDeg;
     Item it = place(m, c, yaw);
-    const int g = next_group_;
-    if (!fits(it, g)) continue;
-    std::vector<ORect> fronts;
-    if (front_clear > 0) fronts.push_back(front_zone(it, front_clear));
-    commit({it}, new_group(), fronts);
-    return static_cast<int>(items_.size()) - 1;
+    if (const int index = commit_single(it, front_clear); index >= 0) return index;
   }
   return -1;
 }

@@ -54,6 +54,9 @@ class Planner {
 
   // Commits items (all assumed to fit) and their keep-out zones.
   void commit(std::vector<Item> group_items, int group, const std::vector<ORect>& fronts);
+  // Commits `it` as a group of its own (with a keep-out zone front_clear deep in front of it
+  // when front_clear > 0) if it fits; returns its item index, or -1 when it does not fit.
+  int commit_single(const Item& it, double front_clear);
 
   // The zone of depth `depth` in front of an item (its local +y side).
   static ORect front_zone(const Item& it, double depth);
