@@ -5,6 +5,10 @@ add_library(occwm_runtime
   src/sequence_io.cpp
   src/zstd_codec.cpp)
 add_library(occwm::runtime ALIAS occwm_runtime)
+# Components add their sources: the model file loader (format.cmake) and the inference engine
+# (engine.cmake).
+include(${CMAKE_CURRENT_SOURCE_DIR}/format.cmake OPTIONAL)
+include(${CMAKE_CURRENT_SOURCE_DIR}/engine.cmake OPTIONAL)
 add_dependencies(occwm_runtime occwm_schemas)
 target_include_directories(occwm_runtime
   PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include

@@ -1,4 +1,7 @@
 add_subdirectory(synth)
 add_subdirectory(render)
 add_subdirectory(eval)
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/convert/CMakeLists.txt)
+  add_subdirectory(convert)
+endif()
 add_subdirectory(cli)

@@ -13,3 +13,6 @@ target_link_libraries(test_metrics PRIVATE occwm::runtime)
 # Each component keeps its own test list.
 include(${CMAKE_CURRENT_SOURCE_DIR}/synth.cmake OPTIONAL)
 include(${CMAKE_CURRENT_SOURCE_DIR}/render_eval.cmake OPTIONAL)
+include(${CMAKE_CURRENT_SOURCE_DIR}/model_file.cmake OPTIONAL)
+include(${CMAKE_CURRENT_SOURCE_DIR}/runtime.cmake OPTIONAL)
+include(${CMAKE_CURRENT_SOURCE_DIR}/apps.cmake OPTIONAL)

@@ -9,5 +9,9 @@ void register_synth(CLI::App& app);
 void register_stats(CLI::App& app);
 void register_render(CLI::App& app);
 void register_eval(CLI::App& app);
+void register_convert(CLI::App& app);
+void register_inspect(CLI::App& app);
+void register_predict(CLI::App& app);
+void register_bench(CLI::App& app);
 
 }  // namespace occwm::cli

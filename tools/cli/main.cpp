@@ -16,6 +16,10 @@ int main(int argc, char** argv) {
   occwm::cli::register_stats(app);
   occwm::cli::register_render(app);
   occwm::cli::register_eval(app);
+  occwm::cli::register_convert(app);
+  occwm::cli::register_inspect(app);
+  occwm::cli::register_predict(app);
+  occwm::cli::register_bench(app);
   app.parse_complete_callback(
       [&] { spdlog::set_level(verbose ? spdlog::level::debug : spdlog::level::info); });
   try {

@@ -1,0 +1,213 @@
+// The in-memory RoboOccWorld graph: what the model loader produces from a verified .occwm file
+// (model_file.h) and what the runtime executes (model.h / session.h). Plain typed blocks with
+// their hyperparameters and read-only views of their weights; no behaviour.
+//
+// Weight views point into the loaded file's buffer (kept alive by ModelGraph::storage), so a
+// graph is immutable and can be shared by any number of sessions and threads.
+//
+// Layouts (docs/export-format.md): Conv2d weight (C_out, C_in, kx, ky); causal Conv3d weight
+// (C_out, C_in, kt, kx, ky), tap kt-1 multiplies the current frame; Linear weight (out, in),
+// y = x W^T + b. Spatial axes are (X, Y) in that order.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace occwm {
+
+// A read-only float32 tensor inside the model buffer (64-byte aligned when loaded from a file).
+struct TensorView {
+  const float* data = nullptr;
+  std::vector<int64_t> shape;
+  std::string name;  // the exported tensor name (docs/export-format.md), for messages
+
+  int64_t numel() const {
+    int64_t n = 1;
+    for (int64_t d : shape) n *= d;
+    return n;
+  }
+  bool empty() const { return data == nullptr; }
+};
+
+struct Linear {  // y = x W^T + b
+  int in = 0, out = 0;
+  TensorView weight;  // (out, in)
+  TensorView bias;    // (out)
+};
+
+struct Conv2d {  // 'same'-style zero padding `pad`, square kernel
+  int in = 0, out = 0, kernel = 3, stride = 1, pad = 1;
+  TensorView weight;  // (out, in, kernel, kernel)
+  TensorView bias;    // (out)
+};
+
+struct GroupNorm {
+  int channels = 0, groups = 1;
+  float eps = 1e-6f;
+  TensorView weight, bias;  // (channels)
+};
+
+struct LayerNorm {  // over the channel vector of one cell
+  int channels = 0;
+  float eps = 1e-6f;
+  bool affine = false;
+  TensorView weight, bias;  // (channels), empty when !affine
+};
+
+// GN -> SiLU -> conv3x3 -> GN -> SiLU -> conv3x3, plus the input (tokenizer and middle blocks).
+struct ResBlock2d {
+  GroupNorm norm1;
+  Conv2d conv1;
+  GroupNorm norm2;
+  Conv2d conv2;
+};
+
+// Causal in time (k_t - 1 zero frames on the past side), 'same' zero padding in space.
+struct CausalConv3d {
+  int in = 0, out = 0;
+  std::array<int, 3> kernel{1, 1, 1};  // (kt, kx, ky), kx and ky odd
+  TensorView weight;                   // (out, in, kt, kx, ky), tap 0 = oldest frame
+  TensorView bias;                     // (out)
+};
+
+// Eval-mode BatchNorm3d as a per-channel affine y = scale * x + shift, precomputed by the
+// converter from (weight, bias, running_mean, running_var, eps). Applied before the causal
+// padding of the following conv: never folded into it (docs/model.md "HSTA").
+struct ChannelAffine {
+  int channels = 0;
+  TensorView scale, shift;  // (channels)
+};
+
+// One HSTA branch: S1 = ReLU(conv1(norm(x))), S2 = ReLU(conv2(S1) + x).
+struct HstaBranch {
+  ChannelAffine norm;
+  CausalConv3d conv1, conv2;
+};
+
+// HSTA (or its per-frame twin `spatial` when every temporal kernel is 1):
+// out = fuse(cat[long(x), short(x)]), fuse a 1x1x1 conv 2C -> C (input channels 0..C-1 = long).
+struct Hsta {
+  bool spatial = false;  // the `spatial` variant block (all kt == 1)
+  HstaBranch long_branch, short_branch;
+  Linear fuse;  // (C, 2C) per cell
+};
+
+// Multi-head causal attention per BEV cell across time, window W, ALiBi bias -slope_h * (t - s).
+struct Attention {
+  int dim = 0, heads = 1, head_dim = 0, window = 16;
+  Linear q_proj, k_proj, v_proj, out_proj;
+  std::vector<float> alibi_slopes;  // (heads); all zero when temporal_bias = "none"
+};
+
+struct Ffn {  // fc2(SiLU(fc1(x)))
+  Linear fc1, fc2;
+};
+
+// CCSA: T_P = fc2(SiLU(fc1(P))); (a1,b1,g1,a2,b2,g2) = modulation(SiLU(T_P));
+// o1 = LN(a1 * attn(x) + x) * (1 + b1) + g1; o2 = LN(a2 * ffn(o1) + o1) * (1 + b2) + g2.
+struct Ccsa {
+  Linear pose_fc1, pose_fc2;  // pose_dim -> pose_hidden -> pose_hidden
+  Linear modulation;          // pose_hidden -> 6C
+  Attention attn;
+  Ffn ffn;
+  float norm_eps = 1e-6f;  // LayerNorm without affine
+};
+
+// Pose-free twin of CCSA: o1 = norm1(attn(x) + x); o2 = norm2(ffn(o1) + o1), affine LayerNorms.
+struct TemporalAttention {
+  Attention attn;
+  Ffn ffn;
+  LayerNorm norm1, norm2;
+};
+
+// The temporal block of a layer: exactly one of the two is used (`pose_conditioned`).
+struct TemporalBlock {
+  bool pose_conditioned = true;  // true: ccsa; false: temporal_attn
+  Ccsa ccsa;
+  TemporalAttention temporal_attn;
+};
+
+// Encoder layers run spatio (hsta) then temporal; decoder layers temporal then spatio.
+struct WorldLayer {
+  Hsta hsta;
+  TemporalBlock temporal;
+};
+
+struct TokenizerGraph {
+  std::array<int, 3> grid{60, 60, 36};  // (X, Y, Z)
+  int num_classes = 12;
+  int unknown_label = 255;
+  int class_embed_dim = 0;    // D
+  int decoder_voxel_dim = 0;  // D'
+  int codebook_size = 512, code_dim = 64;
+  std::array<int, 2> token_hw{30, 30};
+
+  TensorView class_embed;  // (num_classes + 1, D); row num_classes = unknown
+  // encoder: conv_in -> res_full[] -> down -> res_half[] -> norm_out -> SiLU -> conv_out = z_e
+  Conv2d enc_conv_in;
+  std::vector<ResBlock2d> enc_res_full;
+  Conv2d enc_down;  // stride 2
+  std::vector<ResBlock2d> enc_res_half;
+  GroupNorm enc_norm_out;
+  Conv2d enc_conv_out;     // 1x1 to code_dim
+  TensorView codebook;     // (codebook_size, code_dim): nearest by squared L2, lowest index on ties
+  TensorView code_norms;   // (codebook_size): precomputed |e_k|^2 (converter)
+  // decoder: conv_in -> res_half[] -> nearest 2x -> up -> res_full[] -> norm_out -> SiLU
+  //          -> conv_out (36 * D' channels, channel = z * D' + d) -> classifier per voxel
+  Conv2d dec_conv_in;
+  std::vector<ResBlock2d> dec_res_half;
+  Conv2d dec_up;
+  std::vector<ResBlock2d> dec_res_full;
+  GroupNorm dec_norm_out;
+  Conv2d dec_conv_out;
+  Linear classifier;  // D' -> num_classes
+};
+
+struct WorldModelGraph {
+  std::string variant;  // roboocc | occworld | ccsa-only | hsta-only
+  int dim = 0;          // C
+  int codebook_size = 512, code_dim = 64;
+  int pose_dim = 18;
+  std::string pose_encoding;  // "rel_cam_grid_9d_x2"
+  int attn_window = 16;       // the history a query attends to (= max history length)
+  bool uses_hsta = true, uses_ccsa = true, uses_pose = true;
+
+  // input_embed: token -> proj(codebook[token]); the converter precomputes the (codebook_size, C)
+  // table row k = proj(codebook[k]) (same arithmetic, done once).
+  TensorView token_table;  // (codebook_size, C)
+  std::vector<WorldLayer> encoder;
+  std::vector<ResBlock2d> middle;  // per frame, GroupNorm mid_groups
+  std::vector<WorldLayer> decoder;
+  LayerNorm head_norm;  // affine
+  Linear head_proj;     // C -> codebook_size
+};
+
+struct ClassInfo {
+  int id = 0;
+  std::string name;
+  std::array<uint8_t, 3> rgb{0, 0, 0};
+};
+
+struct ModelInfo {
+  uint32_t format_major = 0, format_minor = 0;
+  std::string name, description, licence, preset;
+  std::string provenance_json;  // dataset, split, steps, commands, metrics (JSON text)
+  std::array<int, 3> grid{60, 60, 36};
+  float voxel_size = 0.08f;
+  std::vector<ClassInfo> classes;
+  uint64_t checksum = 0;  // of the weight data, as `occwm inspect` prints it
+};
+
+// A loaded, verified model. Immutable after loading.
+struct ModelGraph {
+  ModelInfo info;
+  TokenizerGraph tokenizer;
+  bool has_world_model = false;
+  WorldModelGraph world;
+  std::shared_ptr<const void> storage;  // owns the bytes every TensorView points into
+};
+
+}  // namespace occwm
