@@ -6,7 +6,7 @@
 #   scripts/train-mini.sh [DATA_DIR] [RUN_DIR]      (defaults: data/mini runs/mini)
 #
 # Schedule (chosen to fit the 2-core machine, docs/training.md "Results"): stage 1 2,400 steps
-# of batch 4; stage 2 1,600 steps of one 17-frame window per variant, two variants at a time
+# of batch 4; stage 2 1,200 steps of one 17-frame window per variant, two variants at a time
 # (one torch thread each).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -16,7 +16,7 @@ PY=/usr/bin/python3
 export PYTHONPATH=tools/python
 export OCCWM_BIN=${OCCWM_BIN:-build/tools/cli/occwm}
 TOK_STEPS=${TOK_STEPS:-2400}
-WORLD_STEPS=${WORLD_STEPS:-1600}
+WORLD_STEPS=${WORLD_STEPS:-1200}
 mkdir -p "$RUNS"
 
 stamp() { date -u +%FT%TZ; }

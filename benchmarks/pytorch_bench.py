@@ -1,0 +1,138 @@
+"""The PyTorch side of `occwm bench`: the reference executing the same weights on the same inputs
+the way a PyTorch user (and OccWorld) would, timed per operation.
+
+    PYTHONPATH=tools/python /usr/bin/python3 benchmarks/pytorch_bench.py \
+        --export models/small --sequence S.occseq --threads 1 --reps 20 --warmup 3 --json out.json
+
+Operations (the same as the runtime's, with the same inputs):
+- observe: tokenise one frame (`OccTokenizer.tokenize`, batch 1).
+- predict: forecast the next frame from a full history of `--history` frames (default: the
+  model's attention window, 16): `forward_full` over the window, argmax codes of the last frame,
+  `decode_tokens`, argmax classes. There is no streaming state in this path: every step
+  recomputes the whole window, as OccWorld's inference does.
+- rollout_step / rollout6: the autoregressive task: 6 such forecasts, each feeding its argmax
+  codes back as the newest history frame (window slides), each decoded to classes.
+
+Fairness (reported in the JSON `config`): eval mode, `torch.no_grad()`, `torch.set_num_threads`
+= the runtime's thread count, inter-op threads 1, and the caller (`occwm bench`) removes
+OPENBLAS_CORETYPE and OPENBLAS_L2_SIZE from this process's environment only; this script records
+whether they were set. A warm-up precedes every timed operation.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from occwm.export import load_export
+from occwm.train.data import read_scene
+
+
+def percentiles(samples_ms):
+    a = np.asarray(samples_ms, dtype=np.float64)
+    return {"p50": float(np.percentile(a, 50)), "p90": float(np.percentile(a, 90)),
+            "p99": float(np.percentile(a, 99)), "min": float(a.min()), "mean": float(a.mean()),
+            "n": int(a.size)}
+
+
+def timed(fn, warmup: int, reps: int):
+    for _ in range(warmup):
+        fn()
+    out = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        fn()
+        out.append((time.perf_counter() - t0) * 1e3)
+    return percentiles(out)
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--export", required=True, help="reference export dir (model.json + safetensors)")
+    ap.add_argument("--sequence", required=True, help=".occseq file with >= history + 7 frames")
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--reps", type=int, default=20)
+    ap.add_argument("--warmup", type=int, default=3)
+    ap.add_argument("--history", type=int, default=0, help="history frames (0 = attention window)")
+    ap.add_argument("--json", default="", help="write the result here (default: stdout)")
+    args = ap.parse_args(argv)
+
+    torch.set_num_threads(args.threads)
+    try:
+        torch.set_num_interop_threads(1)
+    except RuntimeError:
+        pass  # already set in this process
+    tok, world, cfg = load_export(args.export)
+    if world is None:
+        raise SystemExit(f"{args.export}: tokenizer-only export, nothing to forecast with")
+    tok.eval()
+    world.eval()
+    hist = args.history or cfg.world_model.attn_window
+    scene = read_scene(args.sequence)
+    if len(scene) < hist + 7:
+        raise SystemExit(f"{args.sequence}: {len(scene)} frames, need {hist + 7}")
+    labels = torch.from_numpy(scene.labels[: hist + 7].astype(np.int64))
+    poses = scene.poses()[: hist + 6].unsqueeze(0)  # row t: frame t -> t+1
+    uses_pose = cfg.world_model.uses_pose
+
+    with torch.no_grad():
+        tokens = tok.tokenize(labels[:hist])  # (hist, 30, 30) history of observed frames
+
+        def observe():
+            tok.tokenize(labels[hist:hist + 1])
+
+        def forecast(tok_window, pose_window):
+            logits = world.forward_full(tok_window.unsqueeze(0), pose_window if uses_pose else None)
+            codes = logits[:, :, -1].argmax(1)  # (1, 30, 30)
+            classes = tok.decode_tokens(codes).argmax(1).to(torch.uint8)
+            return codes[0], classes
+
+        def predict():
+            forecast(tokens, poses[:, :hist])
+
+        def rollout(k):
+            window = tokens
+            for i in range(k):
+                codes, _ = forecast(window[-hist:], poses[:, i:i + hist])
+                window = torch.cat([window, codes.unsqueeze(0)])
+
+        result = {
+            "observe_ms": timed(observe, args.warmup, args.reps),
+            "predict_ms": timed(predict, args.warmup, args.reps),
+            "rollout_step_ms": timed(lambda: rollout(1), args.warmup, args.reps),
+            "rollout6_ms": timed(lambda: rollout(6), max(1, args.warmup // 2), max(3, args.reps // 3)),
+        }
+    result["config"] = {
+        "torch": torch.__version__, "python": platform.python_version(),
+        "threads": torch.get_num_threads(), "interop_threads": torch.get_num_interop_threads(),
+        "history": hist, "eval_mode": True, "no_grad": True, "path": "forward_full over the window each step",
+        "openblas_env_unset": not any(k in os.environ for k in ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE")),
+        "blas": _blas_info(), "preset": cfg.name, "variant": cfg.world_model.variant,
+    }
+    text = json.dumps(result, indent=2, sort_keys=True)
+    if args.json:
+        Path(args.json).write_text(text + "\n")
+    else:
+        print(text)
+    return result
+
+
+def _blas_info() -> str:
+    """The BLAS library this process actually mapped (Debian's torch goes through libblas.so.3)."""
+    try:
+        maps = Path("/proc/self/maps").read_text()
+    except OSError:  # not Linux
+        return "unknown"
+    libs = sorted({line.split()[-1] for line in maps.splitlines() if "blas" in line.split()[-1]})
+    return ", ".join(libs) or "none mapped"
+
+
+if __name__ == "__main__":
+    sys.exit(0 if main() else 1)
