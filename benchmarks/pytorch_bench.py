@@ -38,7 +38,8 @@ from occwm.train.data import read_scene
 def percentiles(samples_ms):
     a = np.asarray(samples_ms, dtype=np.float64)
     return {"p50": float(np.percentile(a, 50)), "p90": float(np.percentile(a, 90)),
-            "p99": float(np.percentile(a, 99)), "min": float(a.min()), "mean": float(a.mean()),
+            "p99": float(np.percentile(a, 99)), "min": float(a.min()), "max": float(a.max()),
+            "mean": float(a.mean()),
             "n": int(a.size)}
 
 

@@ -9,7 +9,7 @@ add_executable(occwm
   cmd_predict.cpp
   cmd_bench.cpp)
 target_link_libraries(occwm PRIVATE occwm_project_options occwm::runtime occwm::synth occwm::render
-  occwm::eval CLI11::CLI11 nlohmann_json::nlohmann_json spdlog::spdlog fmt::fmt OpenMP::OpenMP_CXX)
+  occwm::eval occwm::bench CLI11::CLI11 nlohmann_json::nlohmann_json spdlog::spdlog fmt::fmt OpenMP::OpenMP_CXX)
 if(TARGET occwm::convert)
   target_link_libraries(occwm PRIVATE occwm::convert)
 endif()

@@ -1,0 +1,31 @@
+// Runs the PyTorch reference's side of the benchmark (benchmarks/pytorch_bench.py) as a child
+// process and reads its JSON. Fairness is configured here, for that command only: the child's
+// environment lacks OPENBLAS_CORETYPE and OPENBLAS_L2_SIZE (set on the project's machines; with
+// them OpenBLAS runs about 2.7x slower on one thread), and it gets the same thread count.
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+namespace occwm::bench {
+
+struct PytorchRequest {
+  std::filesystem::path python = "/usr/bin/python3";
+  std::filesystem::path script;       // benchmarks/pytorch_bench.py
+  std::filesystem::path python_path;  // tools/python (prepended to PYTHONPATH)
+  std::filesystem::path export_dir;   // the reference export of the same weights
+  std::filesystem::path sequence;
+  int threads = 1, warmup = 3, reps = 20;
+};
+
+// The environment variables removed from the child's environment.
+const std::vector<std::string>& unset_for_pytorch();
+
+// Runs the script and returns its JSON; throws std::runtime_error with the child's exit status
+// and the tail of its output when it fails.
+nlohmann::json run_pytorch(const PytorchRequest& req);
+
+}  // namespace occwm::bench
