@@ -7,7 +7,8 @@
 #
 # Schedule (chosen to fit the 2-core machine, docs/training.md "Results"): stage 1 2,400 steps
 # of batch 4; stage 2 1,200 steps of one 17-frame window per variant, two variants at a time
-# (one torch thread each).
+# (one torch thread each). The commands and the wall time of each stage are in RUN_DIR/*.out
+# and RUN_DIR/*/log.jsonl.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DATA=${1:-data/mini}
@@ -29,21 +30,18 @@ $PY -m occwm.train.train_tokenizer --data "$DATA" --preset small --out "$RUNS/to
 world() {
   $PY -m occwm.train.train_world --data "$DATA" --tokenizer "$RUNS/tok/tokenizer.pt" \
     --preset small --variant "$1" --out "$RUNS/$1" --steps "$WORLD_STEPS" \
-    --eval-every 800 --ckpt-every 200 --resume >"$RUNS/$1.out" 2>&1
+    --eval-every 800 --ckpt-every 200 --resume >>"$RUNS/$1.out" 2>&1
 }
-# The token cache (train + val) is built once by the first variant; the second one starts when
-# both files exist.
-echo "$(stamp) stage 2: roboocc + occworld"
-world roboocc & p1=$!
+# Two workers, one torch thread each: roboocc then hsta-only, occworld then ccsa-only. The token
+# cache (train + val) is built once by the first variant; the second worker starts when both
+# files exist.
+worker() { for v in "$@"; do echo "$(stamp) stage 2: $v"; world "$v"; done; }
+worker roboocc hsta-only & w1=$!
 while [ "$(ls "$RUNS"/tok/token_cache/tokens-*.pt 2>/dev/null | wc -l)" -lt 2 ]; do
-  kill -0 $p1 2>/dev/null || break; sleep 10
+  kill -0 $w1 2>/dev/null || break; sleep 10
 done
-world occworld & p2=$!
-wait $p1; wait $p2
-echo "$(stamp) stage 2: ccsa-only + hsta-only"
-world ccsa-only & p3=$!
-world hsta-only & p4=$!
-wait $p3; wait $p4
+worker occworld ccsa-only & w2=$!
+wait $w1; wait $w2
 
 echo "$(stamp) evaluation"
 W=(--world "roboocc=$RUNS/roboocc/world.pt" --world "occworld=$RUNS/occworld/world.pt"
@@ -52,4 +50,7 @@ for task in recon next autoregressive; do
   $PY -m occwm.evaluate --data "$DATA" --tokenizer "$RUNS/tok/tokenizer.pt" "${W[@]}" \
     --task $task --json "$RUNS/$task.json" --markdown "$RUNS/$task.md"
 done
+# Lower-variance next-state numbers: every 17-frame window on a stride of 16 over all 100 frames.
+$PY -m occwm.evaluate --data "$DATA" --tokenizer "$RUNS/tok/tokenizer.pt" "${W[@]}" \
+  --task next --sliding --json "$RUNS/next-sliding.json" --markdown "$RUNS/next-sliding.md"
 echo "$(stamp) done"
