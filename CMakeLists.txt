@@ -24,6 +24,7 @@ include(Schemas)
 
 add_subdirectory(runtime)
 add_subdirectory(tools)
+add_subdirectory(examples)
 if(OCCWM_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

@@ -15,5 +15,6 @@ function(occwm_flatbuffers_cpp name)
 endfunction()
 
 occwm_flatbuffers_cpp(occseq)
+occwm_flatbuffers_cpp(occwm)
 get_property(_headers GLOBAL PROPERTY OCCWM_GENERATED_HEADERS)
 add_custom_target(occwm_schemas DEPENDS ${_headers})

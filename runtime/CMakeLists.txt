@@ -3,6 +3,7 @@ add_library(occwm_runtime
   src/geometry.cpp
   src/metrics.cpp
   src/sequence_io.cpp
+  src/sequence_c_api.cpp
   src/zstd_codec.cpp)
 add_library(occwm::runtime ALIAS occwm_runtime)
 # Components add their sources: the model file loader (format.cmake) and the inference engine

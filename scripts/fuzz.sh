@@ -5,16 +5,48 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds="${1:-30}"
+cli="${OCCWM_CLI:-./build/tools/cli/occwm}"  # the release build's command line
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
 
 # Seeds: a few short synthetic sequences written by the real writer.
-./build/tools/cli/occwm synth --split tiny --seed 7 --frames 2 --out "$work/synth" --quiet
+"$cli" synth --split tiny --seed 7 --frames 2 --out "$work/synth" --quiet
 mkdir -p "$work/corpus_sequence"
 cp "$work"/synth/*/*.occseq "$work/corpus_sequence/"
 
+# Seeds for the model file: tiny models of every block kind (a 4 x 4 x 2 grid, widths of a
+# few channels, golden weights), exported by the reference and converted by the real
+# converter, so that each fuzz input costs microseconds rather than the milliseconds a
+# multi-megabyte small/paper model would.
+mkdir -p "$work/corpus_model"
+PYTHONPATH=tools/python OMP_NUM_THREADS=1 /usr/bin/python3 - "$work/exports" <<'PY'
+import sys
+from pathlib import Path
+from occwm.export import export
+from occwm.golden import golden_weights
+from occwm.model.config import ModelConfig, TokenizerConfig, WorldModelConfig
+from occwm.model.tokenizer import OccTokenizer
+from occwm.model.world_model import RoboOccWorld
+
+for variant in ("roboocc", "occworld"):
+    cfg = ModelConfig("tiny", TokenizerConfig(grid=(4, 4, 2), class_embed_dim=1, decoder_voxel_dim=1,
+                                              channels=(4, 4), num_res_blocks=1, num_groups=2,
+                                              codebook_size=8, code_dim=4),
+                      WorldModelConfig(variant=variant, codebook_size=8, code_dim=4, dim=4, enc_layers=1,
+                                       mid_blocks=1, dec_layers=1, num_heads=2, ffn_dim=4, pose_hidden=4,
+                                       mid_groups=2, attn_window=4))
+    tok = OccTokenizer(cfg.tokenizer)
+    golden_weights(tok)
+    world = RoboOccWorld(cfg.world_model)
+    golden_weights(world, codebook=tok.codebook.embedding.weight.detach().clone())
+    export(tok.eval(), world.eval(), cfg, Path(sys.argv[1]) / variant, {"generator": "scripts/fuzz.sh seed"})
+PY
+for variant in roboocc occworld; do
+  "$cli" convert "$work/exports/$variant" -o "$work/corpus_model/tiny-$variant.occwm" >/dev/null
+done
+
 status=0
-for target in sequence; do
+for target in sequence model; do
   bin="build-fuzz/tests/fuzz/fuzz_${target}"
   echo "fuzz_${target}: ${seconds} s"
   if ! "$bin" -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 \

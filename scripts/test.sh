@@ -19,7 +19,7 @@ if [ "${OCCWM_SKIP_SANITIZERS:-0}" != "1" ]; then
   ctest --preset asan -j "$jobs"
 
   echo "== fuzzing each file parser for ${OCCWM_FUZZ_SECONDS:-30} s"
-  ./scripts/build.sh fuzz fuzz_sequence
+  ./scripts/build.sh fuzz fuzz_sequence fuzz_model
   ./scripts/fuzz.sh "${OCCWM_FUZZ_SECONDS:-30}"
 fi
 echo "== all tests passed"

@@ -6,7 +6,7 @@
 #   scripts/train-mini.sh [DATA_DIR] [RUN_DIR]      (defaults: data/mini runs/mini)
 #
 # Schedule (chosen to fit the 2-core machine, docs/training.md "Results"): stage 1 2,400 steps
-# of batch 4; stage 2 1,200 steps of one 17-frame window per variant, two variants at a time
+# of batch 4; stage 2 800 steps of one 17-frame window per variant, two variants at a time
 # (one torch thread each). The commands and the wall time of each stage are in RUN_DIR/*.out
 # and RUN_DIR/*/log.jsonl.
 set -euo pipefail
@@ -17,7 +17,7 @@ PY=/usr/bin/python3
 export PYTHONPATH=tools/python
 export OCCWM_BIN=${OCCWM_BIN:-build/tools/cli/occwm}
 TOK_STEPS=${TOK_STEPS:-2400}
-WORLD_STEPS=${WORLD_STEPS:-1200}
+WORLD_STEPS=${WORLD_STEPS:-800}
 mkdir -p "$RUNS"
 
 stamp() { date -u +%FT%TZ; }

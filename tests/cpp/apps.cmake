@@ -1,3 +1,52 @@
-# Tests of the application layer: the benchmark harness (tools/bench).
+# Tests of the application layer: the benchmark harness (tools/bench), `occwm predict`,
+# `occwm eval --model`, `occwm bench` and the C embedding example, on the converted golden-weight
+# models of the fixture occwm_test_models (tests/cpp/model_file.cmake) and a short synthetic split.
 occwm_gtest(test_bench_tools test_bench_tools.cpp)
 target_link_libraries(test_bench_tools PRIVATE occwm::bench)
+
+set(_apps_data ${CMAKE_CURRENT_BINARY_DIR}/apps_data)
+set(_apps_models ${OCCWM_TEST_MODELS_DIR})
+set(_apps_seq ${_apps_data}/val/scene_0004.occseq)
+add_test(NAME apps_make_data
+  COMMAND $<TARGET_FILE:occwm> synth --split tiny --seed 3 --frames 30 --out ${_apps_data} --quiet)
+set_tests_properties(apps_make_data PROPERTIES FIXTURES_SETUP occwm_apps_data LABELS cli)
+
+set(_apps_run_cli ${PROJECT_SOURCE_DIR}/tests/cli/run_cli.cmake)
+function(occwm_apps_test name expect regex args)
+  add_test(NAME ${name}
+    COMMAND ${CMAKE_COMMAND} -DOCCWM=$<TARGET_FILE:occwm> "-DARGS=${args}" -DEXPECT=${expect}
+      "-DREGEX=${regex}" ${ARGN} -P ${_apps_run_cli}
+    WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+  set_tests_properties(${name} PROPERTIES FIXTURES_REQUIRED "occwm_apps_data;occwm_test_models"
+    LABELS cli TIMEOUT 600)
+endfunction()
+
+set(_m ${_apps_models}/small-roboocc.occwm)
+occwm_apps_test(apps_predict_next ok "predict: median .* ms per forecast over 16.*forecasts: "
+  "predict|--model|${_m}|--sequence|${_apps_seq}|--out|apps_pred"
+  -DOUTFILE=${CMAKE_CURRENT_BINARY_DIR}/apps_pred/scene_0004.next.png)
+occwm_apps_test(apps_predict_autoregressive ok "\"rollout_ms\""
+  "predict|--model|${_apps_models}/small-hsta-only.occwm|--sequence|${_apps_seq}|--task|autoregressive|--out|apps_pred_ar|--json"
+  -DOUTFILE=${CMAKE_CURRENT_BINARY_DIR}/apps_pred_ar/scene_0004.autoregressive.occseq)
+occwm_apps_test(apps_predict_too_short fail "30 frames, the task needs 36"
+  "predict|--model|${_m}|--sequence|${_apps_seq}|--task|autoregressive|--history|30|--out|apps_bad")
+occwm_apps_test(apps_predict_not_a_model fail "scene_0004[.]occseq"
+  "predict|--model|${_apps_seq}|--sequence|${_apps_seq}|--out|apps_bad")
+# The model beside both baselines, with the baselines' JSON keys.
+occwm_apps_test(apps_eval_model ok "\"miou\".*\"method\": \"pose-warp\".*\"task\": \"next\""
+  "eval|--model|${_apps_models}/small-occworld.occwm|--baseline|pose-warp|--task|next|--data|${_apps_data}|--json")
+occwm_apps_test(apps_eval_model_autoregressive ok "\"steps\""
+  "eval|--model|${_apps_models}/small-ccsa-only.occwm|--task|autoregressive|--data|${_apps_data}|--json")
+occwm_apps_test(apps_bench_runtime ok "\"rollout6_ms_p50\".*\"threads\": 2"
+  "bench|--model|${_m}|--sequence|${_apps_seq}|--no-pytorch|--threads|1,2|--warmup|0|--reps|2|--load-reps|1|--json")
+# Side by side with PyTorch on the same weights (the reference export of the fixture).
+occwm_apps_test(apps_bench_pytorch ok "\"openblas_env_unset\": true.*\"ratio\""
+  "bench|--model|${_m}|--reference|${_apps_models}/exports/small/roboocc|--sequence|${_apps_seq}|--threads|1|--warmup|0|--reps|1|--load-reps|1|--json|--source-dir|${PROJECT_SOURCE_DIR}")
+
+# The C embedding example: a fixed-rate loop whose heap does not grow (it exits 1 if it does).
+add_test(NAME apps_embed_c COMMAND occwm_embed ${_m} ${_apps_seq} 1000 1)
+set_tests_properties(apps_embed_c PROPERTIES FIXTURES_REQUIRED "occwm_apps_data;occwm_test_models"
+  LABELS cli PASS_REGULAR_EXPRESSION "worst .* ms per observe[+]predict.*heap in use before / after the loop")
+add_test(NAME apps_embed_c_bad_model COMMAND occwm_embed ${_apps_seq} ${_apps_seq})
+set_tests_properties(apps_embed_c_bad_model PROPERTIES FIXTURES_REQUIRED occwm_apps_data
+  LABELS cli WILL_FAIL TRUE)

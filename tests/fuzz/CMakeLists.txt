@@ -7,3 +7,4 @@ function(occwm_fuzzer name)
 endfunction()
 
 occwm_fuzzer(fuzz_sequence fuzz_sequence.cpp)
+occwm_fuzzer(fuzz_model fuzz_model.cpp)

@@ -3,11 +3,13 @@
 add_library(occwm_bench
   timing.cpp
   system_info.cpp
-  pytorch_runner.cpp)
+  pytorch_runner.cpp
+  runtime_bench.cpp
+  report.cpp)
 add_library(occwm::bench ALIAS occwm_bench)
 target_include_directories(occwm_bench PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(occwm_bench PRIVATE
   OCCWM_BUILD_TYPE="${CMAKE_BUILD_TYPE}" OCCWM_VERSION="${PROJECT_VERSION}")
 target_link_libraries(occwm_bench
   PUBLIC occwm::runtime nlohmann_json::nlohmann_json
-  PRIVATE occwm_project_options)
+  PRIVATE occwm_project_options fmt::fmt)

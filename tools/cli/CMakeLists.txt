@@ -13,3 +13,4 @@ target_link_libraries(occwm PRIVATE occwm_project_options occwm::runtime occwm::
 if(TARGET occwm::convert)
   target_link_libraries(occwm PRIVATE occwm::convert)
 endif()
+target_compile_definitions(occwm PRIVATE OCCWM_SOURCE_DIR="${CMAKE_SOURCE_DIR}")

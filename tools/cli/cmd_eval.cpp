@@ -1,14 +1,17 @@
-// occwm eval: score the baselines under the next-state / autoregressive protocols, or score
-// forecast sequence files against ground truth.
+// occwm eval: score a model (the C++ runtime) and/or the baselines under the next-state /
+// autoregressive protocols, or score forecast sequence files against ground truth.
 #include <cstdio>
 #include <filesystem>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "commands.h"
 #include "occwm/eval/baselines.h"
+#include "occwm/eval/model_forecaster.h"
 #include "occwm/eval/protocol.h"
 #include "occwm/eval/report.h"
+#include "occwm/model.h"
 #include "occwm/sequence.h"
 
 namespace occwm::cli {
@@ -17,7 +20,8 @@ namespace {
 namespace fs = std::filesystem;
 
 struct EvalArgs {
-  std::string baseline;
+  std::string model;
+  std::vector<std::string> baselines;
   std::string pred;
   std::string data;
   std::string task;
@@ -26,6 +30,21 @@ struct EvalArgs {
   bool json = false;
   int threads = 0;
 };
+
+// One result: its JSON object or tables. Several (a model and baselines): JSON {"results": [...]}
+// with the first (the model when given) also at the top level, so its keys read like one result.
+void print_results(const std::vector<eval::EvalResult>& results, bool json) {
+  if (json) {
+    nlohmann::json j = eval::to_json(results.front());
+    if (results.size() > 1) {
+      j["results"] = nlohmann::json::array();
+      for (const auto& r : results) j["results"].push_back(eval::to_json(r));
+    }
+    std::printf("%s\n", j.dump(2).c_str());
+    return;
+  }
+  for (const auto& r : results) std::printf("%s", eval::to_markdown(r).c_str());
+}
 
 void run_eval(const EvalArgs& a, bool split_given, bool task_given) {
   const eval::Region region = eval::parse_region(a.region);
@@ -42,32 +61,39 @@ void run_eval(const EvalArgs& a, bool split_given, bool task_given) {
     if (result.frames_evaluated == 0) {
       throw std::runtime_error(a.pred + ": the forecast files hold no frames to score");
     }
-  } else {
-    if (!task_given)
-      throw std::invalid_argument("eval: --baseline needs --task next|autoregressive");
-    const eval::Task task = eval::parse_task(a.task);
-    const auto factory = eval::baseline_factory(a.baseline);
-    const auto files = eval::resolve_data_files(a.data, a.split, split_given);
-    result = eval::evaluate_files(factory, files, task, region, opts);
+    print_results({result}, a.json);
+    return;
   }
-  if (a.json) {
-    std::printf("%s\n", eval::to_json(result).dump(2).c_str());
-  } else {
-    std::printf("%s", eval::to_markdown(result).c_str());
+  if (!task_given) throw std::invalid_argument("eval: --model/--baseline need --task next|autoregressive");
+  const eval::Task task = eval::parse_task(a.task);
+  const auto files = eval::resolve_data_files(a.data, a.split, split_given);
+  std::vector<eval::EvalResult> results;
+  if (!a.model.empty()) {
+    const auto model = Model::load(a.model);
+    const std::string name = model->info().name.empty() ? fs::path(a.model).stem().string()
+                                                        : model->info().name;
+    results.push_back(
+        eval::evaluate_files(eval::model_factory(model, name, 1), files, task, region, opts));
   }
+  for (const auto& b : a.baselines)
+    results.push_back(eval::evaluate_files(eval::baseline_factory(b), files, task, region, opts));
+  print_results(results, a.json);
 }
-
 }  // namespace
 
 void register_eval(CLI::App& app) {
   auto* cmd = app.add_subcommand(
       "eval", "Evaluate a baseline (next-state / autoregressive protocol) or score forecast files");
   auto a = std::make_shared<EvalArgs>();
-  auto* baseline = cmd->add_option("--baseline", a->baseline, "copy-last | pose-warp")
-                       ->check(CLI::IsMember({"copy-last", "pose-warp"}));
+  auto* model = cmd->add_option("--model", a->model, "A .occwm model file run by the C++ runtime")
+                    ->check(CLI::ExistingFile);
+  auto* baseline =
+      cmd->add_option("--baseline", a->baselines, "copy-last | pose-warp (repeatable; beside --model)")
+          ->check(CLI::IsMember({"copy-last", "pose-warp"}));
   auto* pred = cmd->add_option("--pred", a->pred,
                                "Forecast sequence file(s) (a file or directory) to score");
   baseline->excludes(pred);
+  model->excludes(pred);
   cmd->add_option("--data", a->data,
                   "Ground truth: a synth output directory (DIR/<split>/), a directory of .occseq "
                   "or one file")
@@ -82,9 +108,10 @@ void register_eval(CLI::App& app) {
   cmd->add_flag("--json", a->json, "Print one JSON object instead of markdown tables");
   cmd->add_option("--threads", a->threads, "Threads over scenes (0 = all cores)")
       ->check(CLI::NonNegativeNumber);
-  cmd->callback([a, baseline, pred, split, task] {
-    if (baseline->count() == 0 && pred->count() == 0) {
-      throw std::invalid_argument("eval: give --baseline copy-last|pose-warp or --pred FILES");
+  cmd->callback([a, model, baseline, pred, split, task] {
+    if (model->count() == 0 && baseline->count() == 0 && pred->count() == 0) {
+      throw std::invalid_argument(
+          "eval: give --model FILE, --baseline copy-last|pose-warp or --pred FILES");
     }
     run_eval(*a, split->count() > 0, task->count() > 0);
   });

@@ -16,6 +16,8 @@
 #include <string>
 #include <vector>
 
+#include "occwm/sequence.h"  // ClassInfo: the same class table entry as the sequence files
+
 namespace occwm {
 
 // A read-only float32 tensor inside the model buffer (64-byte aligned when loaded from a file).
@@ -183,12 +185,6 @@ struct WorldModelGraph {
   std::vector<WorldLayer> decoder;
   LayerNorm head_norm;  // affine
   Linear head_proj;     // C -> codebook_size
-};
-
-struct ClassInfo {
-  int id = 0;
-  std::string name;
-  std::array<uint8_t, 3> rgb{0, 0, 0};
 };
 
 struct ModelInfo {

@@ -8,7 +8,8 @@ a documented counter-based generator (`golden_weights`, docs/export-format.md "G
 weights") that a C++ test reproduces bit for bit in a few lines; model.json lists every tensor
 with the sha256 of its float32 bytes, so a runtime can check that it rebuilt exactly these
 weights. `--weights-out DIR` also writes them as a normal export (DIR/<preset>/model.json +
-safetensors), for converter tests.
+safetensors), for converter tests; `--weights-only` writes just those exports, without
+computing the reference outputs (seconds instead of a minute for `paper`).
 
 The reference is computed in float64 from those float32 weights (exactly representable) and
 stored as float32: a float32 runtime compares against the best float32 answer. What is stored
@@ -352,9 +353,7 @@ def generate(out_dir, presets=("small", "paper"), weights_out: str = "") -> List
             prefix = "world" if variant == "roboocc" else f"variant.{variant}"
             world_golden(world64, tok64, tokens, inp, out, prefix, intermediates=variant == "roboocc")
             tok32, world32 = tok.float(), world.float()
-            doc = model_json(cfg, exported_state(tok32), exported_state(world32),
-                             {"generator": "occwm.golden", "golden_version": GOLDEN_VERSION, "seed": SEED,
-                              "weights": "golden weight generator (docs/export-format.md); not stored"})
+            doc = model_json(cfg, exported_state(tok32), exported_state(world32), golden_provenance())
             name = "model.json" if variant == "roboocc" else f"model-{variant}.json"
             write_json(d / name, doc)
             written.append(d / name)
@@ -367,13 +366,42 @@ def generate(out_dir, presets=("small", "paper"), weights_out: str = "") -> List
     return written
 
 
+def export_weights(presets, weights_out) -> List[Path]:
+    """Only the golden weights as normal exports, the same files generate() writes to
+    weights_out, without computing the reference outputs (for converter and runtime tests)."""
+    from occwm.export import export
+    written = []
+    for preset in presets:
+        variants = ["roboocc"] + ([v for v in VARIANTS if v != "roboocc"] if preset == "small" else [])
+        for variant in variants:
+            cfg, tok, world = build_models(preset, variant)
+            d = Path(weights_out) / preset / variant
+            export(tok.float(), world.float(), cfg, d, golden_provenance())
+            written.append(d)
+    return written
+
+
+def golden_provenance() -> dict:
+    return {"generator": "occwm.golden", "golden_version": GOLDEN_VERSION, "seed": SEED,
+            "weights": "golden weight generator (docs/export-format.md); not stored"}
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description="Write the runtime-parity golden vectors (tests/golden).")
     p.add_argument("--out", default="tests/golden")
     p.add_argument("--presets", default="small,paper", help="comma-separated")
     p.add_argument("--weights-out", default="", help="also export the golden weights here (not committed)")
+    p.add_argument("--weights-only", action="store_true",
+                   help="only export the golden weights to --weights-out (no reference outputs; --out unused)")
     a = p.parse_args(argv)
-    files = generate(a.out, tuple(x for x in a.presets.split(",") if x), a.weights_out)
+    presets = tuple(x for x in a.presets.split(",") if x)
+    if a.weights_only:
+        if not a.weights_out:
+            p.error("--weights-only needs --weights-out")
+        for d in export_weights(presets, a.weights_out):
+            print(d)
+        return
+    files = generate(a.out, presets, a.weights_out)
     for f in files:
         print(f"{f}  {f.stat().st_size / 1024:.0f} KiB")
     print(f"total {sum(f.stat().st_size for f in files) / 1024:.0f} KiB")

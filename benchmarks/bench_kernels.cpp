@@ -1,0 +1,176 @@
+// Inference engine micro- and step benchmarks (docs/runtime.md "GEMM measurement").
+//
+//   BM_Conv/<shape>/<impl>  one conv of the models' dominant shapes as a GEMM:
+//                           impl 0 = the segmented GEMM, portable; 1 = avx2; 2 = avx512;
+//                           3 = im2col + Eigen GEMM (Eigen's own kernel, EIGEN_DONT_PARALLELIZE,
+//                           built with this binary's flags); 4 = the plain reference loop.
+//   BM_Step/<preset>/<threads>/<what>  a Session call on golden-weight models:
+//                           what 0 = observe (commits the previous frame's world step, then
+//                           tokenises), 1 = predict (tokens only), 2 = predict (decoded
+//                           labels), 3 = rollout of 6 decoded steps; after 16 frames of history.
+// Counters: GFLOP/s for the convs (2 x MACs), ms per call for the steps.
+#define EIGEN_DONT_PARALLELIZE 1
+#include <benchmark/benchmark.h>
+
+#include <Eigen/Core>
+#include <memory>
+#include <random>
+#include <vector>
+
+#include "engine/session_state.h"
+#include "kernels/conv.h"
+#include "kernels/isa.h"
+#include "kernels/reference.h"
+#include "occwm/session.h"
+
+#if __has_include("test_golden_model.h")
+#include "test_golden_model.h"
+#include "test_session_util.h"
+#define OCCWM_BENCH_STEPS 1
+#endif
+
+namespace {
+
+using namespace occwm;
+using namespace occwm::kernels;
+
+struct ConvShape {
+  const char* name;
+  int h, cin, cout, kt, k;
+};
+
+// The shapes that dominate the models (30x30 world grid, 60x60 / 30x30 tokenizer).
+constexpr ConvShape kShapes[] = {
+    {"paper_short_conv1_3x7x7_c64", 30, 64, 64, 3, 7},  // K = 9408, N = 64
+    {"small_short_conv1_3x7x7_c32", 30, 32, 32, 3, 7},  // K = 4704, N = 32
+    {"paper_tok_full_3x3_c128", 60, 128, 128, 1, 3},    // K = 1152, N = 128
+    {"paper_tok_half_3x3_c256", 30, 256, 256, 1, 3},    // K = 2304, N = 256
+    {"small_tok_full_3x3_c32", 60, 32, 32, 1, 3},       // K = 288, N = 32
+    {"paper_head_1x1_64to512", 30, 64, 512, 1, 1},      // K = 64, N = 512
+};
+
+std::vector<float> random_vec(size_t n, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  std::vector<float> v(n);
+  for (float& x : v) x = u(rng);
+  return v;
+}
+
+void BM_Conv(benchmark::State& state) {
+  const ConvShape& s = kShapes[state.range(0)];
+  const int impl = static_cast<int>(state.range(1));
+  const int pad = s.k / 2;
+  const long m = static_cast<long>(s.h) * s.h, k = static_cast<long>(s.cin) * s.kt * s.k * s.k;
+  const auto w = random_vec(static_cast<size_t>(s.cout) * k, 1);
+  const auto b = random_vec(s.cout, 2);
+  std::vector<std::vector<float>> frames;
+  std::vector<FeatureMap> maps;
+  for (int t = 0; t < s.kt; ++t) {
+    frames.push_back(random_vec(static_cast<size_t>(map_floats(s.h, s.h, pad, s.cin)), 3 + t));
+    maps.push_back({frames.back().data(), s.h, s.h, pad, s.cin, s.cin});
+  }
+  std::vector<float> out(static_cast<size_t>(m) * s.cout);
+  const FeatureMap om{out.data(), s.h, s.h, 0, s.cout, s.cout};
+  if (impl <= 2) {
+    const Isa isa = static_cast<Isa>(impl);
+    if (!isa_supported(isa)) {
+      state.SkipWithError("ISA not supported on this CPU");
+      return;
+    }
+    const PackedWeights pw = pack_conv(w, b, s.cout, s.cin, s.kt, s.k, s.k);
+    for (auto _ : state) {
+      conv(pw.view(), s.kt, s.k, s.k, 1, pad, maps.data(), om, nullptr, Act::kNone, {1, isa});
+      benchmark::DoNotOptimize(out.data());
+    }
+  } else if (impl == 3) {
+    // im2col (rows = output pixels, K in (t, kx, ky, c) order) then one Eigen GEMM.
+    Eigen::MatrixXf cols(k, m);  // column-major: one column per pixel
+    Eigen::MatrixXf wt(s.cout, k);
+    for (int o = 0; o < s.cout; ++o)
+      for (long r = 0; r < k; ++r) wt(o, r) = w[static_cast<size_t>(o) * k + r];
+    Eigen::MatrixXf res(s.cout, m);
+    for (auto _ : state) {
+      for (int x = 0; x < s.h; ++x)
+        for (int y = 0; y < s.h; ++y) {
+          float* col = cols.data() + (static_cast<long>(x) * s.h + y) * k;
+          for (int t = 0; t < s.kt; ++t)
+            for (int dx = 0; dx < s.k; ++dx)
+              for (int dy = 0; dy < s.k; ++dy) {
+                const float* src = maps[t].at(x + dx - pad, y + dy - pad);
+                std::copy(src, src + s.cin, col);
+                col += s.cin;
+              }
+        }
+      res.noalias() = wt * cols;
+      benchmark::DoNotOptimize(res.data());
+    }
+  } else {
+    if (s.kt * s.k * s.k * s.cin * s.cout > 64 * 64 * 9 * 4) {
+      state.SkipWithError("reference loop too slow for this shape");
+      return;
+    }
+    ref::Image in(s.h, s.h, s.cin);
+    in.v = random_vec(in.v.size(), 3);
+    for (auto _ : state) {
+      auto r = ref::conv2d(in, w.data(), b.data(), s.cout, s.k, 1, pad);
+      benchmark::DoNotOptimize(r.v.data());
+    }
+  }
+  state.counters["GFLOP/s"] = benchmark::Counter(2.0 * static_cast<double>(m * k * s.cout),
+                                                 benchmark::Counter::kIsIterationInvariantRate,
+                                                 benchmark::Counter::kIs1000);
+}
+
+void conv_args(benchmark::internal::Benchmark* b) {
+  for (int s = 0; s < static_cast<int>(std::size(kShapes)); ++s)
+    for (int impl = 0; impl <= 4; ++impl) b->Args({s, impl});
+}
+BENCHMARK(BM_Conv)->Apply(conv_args)->Unit(benchmark::kMillisecond)->MinTime(0.3);
+
+#if defined(OCCWM_BENCH_STEPS)
+void BM_Step(benchmark::State& state) {
+  using namespace occwm::testing;
+  const char* preset = state.range(0) == 0 ? "small" : "paper";
+  const int threads = static_cast<int>(state.range(1));
+  const int what = static_cast<int>(state.range(2));
+  static std::map<std::string, std::shared_ptr<const Model>> models;
+  auto& m = models[preset];
+  if (!m) m = Model::from_graph(golden_graph(preset).graph);
+  Session s(m, {threads, 0});
+  Forecast f(*m, 6, false);
+  for (int t = 0; t < 16; ++t) s.observe(stream_labels(t), stream_pose(t));  // full history
+  const auto labels = stream_labels(16);
+  std::vector<FramePose> future;
+  for (int j = 0; j < 6; ++j) future.push_back(stream_pose(17 + j));
+  ForecastBuffers tokens_only{{}, {}, std::span(f.tokens).subspan(0, 900), {}};
+  ForecastBuffers decoded{
+      std::span(f.labels).subspan(0, static_cast<size_t>(m->voxel_count())), {}, {}, {}};
+  int next = 16;
+  for (auto _ : state) {
+    switch (what) {
+      case 0:
+        s.observe(labels, stream_pose(next++));
+        break;
+      case 1:
+        s.predict(stream_pose(17), tokens_only);
+        break;
+      case 2:
+        s.predict(stream_pose(17), decoded);
+        break;
+      default:
+        s.rollout(future, f.buffers());
+        break;
+    }
+  }
+  state.SetLabel(std::string(preset) + " " + kernel_isa_name(s.isa()));
+}
+BENCHMARK(BM_Step)
+    ->ArgsProduct({{0, 1}, {1, 2}, {0, 1, 2, 3}})
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(1.0);
+#endif
+
+}  // namespace
+
+BENCHMARK_MAIN();

@@ -1,0 +1,28 @@
+# The inference engine (issue 5): kernels, Model/Session, C API. Included by runtime/CMakeLists.txt.
+target_sources(occwm_runtime PRIVATE
+  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/activation.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/conv.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/gemm.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/gemm_avx2.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/gemm_avx512.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/gemm_portable.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/isa.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/ops.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/reference.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/c_api.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/engine/log.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/engine/model.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/engine/model_load.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/engine/plan.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/engine/pose.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/engine/prepare.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/engine/session.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/engine/session_state.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/engine/status.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/engine/tokenizer_exec.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/engine/world_exec.cpp)
+target_link_libraries(occwm_runtime PRIVATE OpenMP::OpenMP_CXX spdlog::spdlog)
+# exp/SiLU (kernels/fast_math.h) vectorise only when the compiler may if-convert float code;
+# the runtime never enables floating-point traps.
+set_source_files_properties(${CMAKE_CURRENT_LIST_DIR}/src/kernels/ops.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/activation.cpp PROPERTIES COMPILE_OPTIONS -fno-trapping-math)

@@ -1,0 +1,59 @@
+// An immutable, executable RoboOccWorld model: a verified ModelGraph plus the weights re-packed
+// for the kernels. Create once, share (std::shared_ptr<const Model>) with any number of
+// Sessions in any number of threads; nothing in it changes after construction.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <span>
+
+#include "occwm/model_graph.h"
+
+namespace occwm {
+
+namespace engine {
+struct Prepared;
+}
+
+class Model {
+ public:
+  // Loads and verifies a .occwm file (model_file.h). Throws FormatError / IoError, or
+  // std::invalid_argument when the graph is valid but outside what this runtime executes.
+  static std::shared_ptr<const Model> load(const std::filesystem::path& path);
+  static std::shared_ptr<const Model> load_from_memory(std::span<const std::uint8_t> bytes);
+  // Wraps a graph built elsewhere (the loader, a converter, a test). Throws
+  // std::invalid_argument when the graph is inconsistent or unsupported.
+  static std::shared_ptr<const Model> from_graph(std::shared_ptr<const ModelGraph> graph);
+
+  ~Model();
+  Model(const Model&) = delete;
+  Model& operator=(const Model&) = delete;
+
+  [[nodiscard]] const ModelGraph& graph() const noexcept { return *graph_; }
+  [[nodiscard]] const ModelInfo& info() const noexcept { return graph_->info; }
+  [[nodiscard]] bool has_world_model() const noexcept { return graph_->has_world_model; }
+  [[nodiscard]] bool uses_pose() const noexcept;
+  // 60 * 60 * 36 for the paper's grid; labels are flat (x * Y + y) * Z + z.
+  [[nodiscard]] int voxel_count() const noexcept;
+  [[nodiscard]] int token_count() const noexcept;  // 30 * 30, flat x * 30 + y
+  [[nodiscard]] int codebook_size() const noexcept;
+  [[nodiscard]] int num_classes() const noexcept;
+  // Frames of history a world step attends to (attn_window W); 0 without a world model.
+  [[nodiscard]] int history_window() const noexcept;
+  // How many past frames can influence a forecast at all: the sum over the world model's blocks
+  // of their look-back (W - 1 per attention block, k_t1 - 1 + k_t2 - 1 of the longer branch per
+  // HSTA block). A stream's forecast at frame t equals a full recompute over frames
+  // t - receptive_field() .. t; older frames have no effect. 0 without a world model.
+  [[nodiscard]] int receptive_field() const noexcept;
+
+  // Runtime internals (the packed weights), for the engine.
+  [[nodiscard]] const engine::Prepared& prepared() const noexcept { return *prep_; }
+
+ private:
+  explicit Model(std::shared_ptr<const ModelGraph> graph);
+  std::shared_ptr<const ModelGraph> graph_;
+  std::unique_ptr<const engine::Prepared> prep_;
+};
+
+}  // namespace occwm

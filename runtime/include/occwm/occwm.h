@@ -1,0 +1,136 @@
+/* The occwm C API: a thin firewall over the C++ runtime (model.h, session.h) for firmware-like
+ * embedders. Opaque handles, status codes with a message, caller-provided arena and output
+ * buffers. No C++ exception ever crosses it; the library logs nothing unless
+ * occwm_set_log_level() is called.
+ *
+ *   occwm_model* model;
+ *   if (occwm_model_load("model.occwm", &model) != OCCWM_OK) puts(occwm_last_error());
+ *   occwm_session_params p;
+ *   occwm_session_params_default(&p);
+ *   size_t bytes;
+ *   occwm_session_arena_size(model, &p, &bytes);
+ *   void* arena = aligned_alloc(64, bytes);            (or a static buffer, 64-byte aligned)
+ *   occwm_session* s;
+ *   occwm_session_create(model, &p, arena, bytes, &s);
+ *   occwm_session_observe(s, labels, OCCWM_VOXELS, &pose);  (every frame)
+ *   occwm_forecast f = {0};  f.labels = out; f.labels_size = OCCWM_VOXELS;
+ *   occwm_session_predict(s, &next_pose, &f);
+ *
+ * Threading: a model may be shared by sessions in any threads; a session is used by one thread
+ * at a time. Step calls (observe, predict, rollout, reset) allocate nothing.
+ * Semantics of every call: the C++ header occwm/session.h.
+ */
+#ifndef OCCWM_OCCWM_H_
+#define OCCWM_OCCWM_H_
+
+#include <stddef.h>
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define OCCWM_API_VERSION 1
+
+typedef enum occwm_status {
+  OCCWM_OK = 0,
+  OCCWM_INVALID_ARGUMENT = 1,    /* bad pointer, size, label, token or pose */
+  OCCWM_FAILED_PRECONDITION = 2, /* wrong order, e.g. predict before any observe */
+  OCCWM_OUT_OF_RANGE = 3,        /* beyond what the session was planned for */
+  OCCWM_UNSUPPORTED = 4,         /* e.g. forecasting with a tokenizer-only model */
+  OCCWM_INTERNAL = 5,
+  OCCWM_FORMAT_ERROR = 6, /* the model file is damaged or not supported */
+  OCCWM_IO_ERROR = 7,
+  OCCWM_OUT_OF_MEMORY = 8
+} occwm_status;
+
+typedef struct occwm_model occwm_model;
+typedef struct occwm_session occwm_session;
+
+typedef enum occwm_isa {
+  OCCWM_ISA_AUTO = 0, /* best the CPU has; the environment variable OCCWM_ISA may override */
+  OCCWM_ISA_PORTABLE = 1,
+  OCCWM_ISA_AVX2 = 2,
+  OCCWM_ISA_AVX512 = 3
+} occwm_isa;
+
+typedef struct occwm_session_params {
+  uint32_t struct_size; /* sizeof(occwm_session_params), set by occwm_session_params_default */
+  int32_t threads;      /* kernel threads, >= 1 (results do not depend on it) */
+  int32_t max_rollout;  /* longest rollout planned for (predict = 1); 0 = any length */
+  int32_t isa;          /* occwm_isa */
+} occwm_session_params;
+
+/* Row-major 4x4 rigid transforms of one frame. */
+typedef struct occwm_pose {
+  double cam_to_world[16];
+  double grid_to_world[16];
+} occwm_pose;
+
+/* Optional outputs of predict (1 frame) / rollout (k frames, frame-major); a NULL pointer (with
+ * size 0) is not written. Sizes are element counts and must be exactly k x per frame. */
+typedef struct occwm_forecast {
+  uint8_t* labels; /* voxel_count per frame, classes 0..num_classes-1 */
+  size_t labels_size;
+  float* class_probs; /* voxel_count x num_classes per frame, [voxel][class] */
+  size_t class_probs_size;
+  int32_t* tokens; /* token_count per frame */
+  size_t tokens_size;
+  float* token_logits; /* token_count x codebook_size per frame, [cell][code] */
+  size_t token_logits_size;
+} occwm_forecast;
+
+typedef struct occwm_model_info {
+  int32_t grid[3];       /* X, Y, Z voxels: labels are flat (x * Y + y) * Z + z */
+  int32_t voxel_count;   /* X * Y * Z */
+  int32_t token_grid[2]; /* 30 x 30 */
+  int32_t token_count;
+  int32_t codebook_size;
+  int32_t num_classes;
+  int32_t has_world_model;
+  int32_t uses_pose;
+  int32_t history_window; /* attention window W (0 without a world model) */
+} occwm_model_info;
+
+/* Version string of the library, and OCCWM_API_VERSION it was built with. */
+const char* occwm_version(void);
+int occwm_api_version(void);
+const char* occwm_status_name(occwm_status status);
+/* Message of the last failed call made by this thread ("" if none). Valid until this thread's
+ * next failing call. */
+const char* occwm_last_error(void);
+/* 0 trace, 1 debug, 2 info, 3 warn, 4 error, 5 critical, 6 off (the C API's default). */
+void occwm_set_log_level(int level);
+
+occwm_status occwm_model_load(const char* path, occwm_model** out);
+occwm_status occwm_model_load_from_memory(const void* data, size_t size, occwm_model** out);
+void occwm_model_free(occwm_model* model); /* NULL is a no-op; sessions keep the model alive */
+occwm_status occwm_model_get_info(const occwm_model* model, occwm_model_info* info);
+
+void occwm_session_params_default(occwm_session_params* params);
+occwm_status occwm_session_arena_size(const occwm_model* model, const occwm_session_params* params,
+                                      size_t* bytes);
+/* arena: at least occwm_session_arena_size bytes, 64-byte aligned, outliving the session; or
+ * NULL (with size 0) to let the library allocate it. */
+occwm_status occwm_session_create(const occwm_model* model, const occwm_session_params* params,
+                                  void* arena, size_t arena_size, occwm_session** out);
+void occwm_session_free(occwm_session* session); /* NULL is a no-op */
+
+occwm_status occwm_session_observe(occwm_session* session, const uint8_t* labels, size_t count,
+                                   const occwm_pose* pose);
+occwm_status occwm_session_observe_tokens(occwm_session* session, const int32_t* tokens,
+                                          size_t count, const occwm_pose* pose);
+occwm_status occwm_session_predict(occwm_session* session, const occwm_pose* next_pose,
+                                   const occwm_forecast* out);
+occwm_status occwm_session_rollout(occwm_session* session, const occwm_pose* future_poses, size_t k,
+                                   const occwm_forecast* out);
+occwm_status occwm_session_reset(occwm_session* session);
+occwm_status occwm_session_frames_observed(const occwm_session* session, int32_t* frames);
+/* Message of the session's last failed call ("" if none). */
+const char* occwm_session_last_error(const occwm_session* session);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* OCCWM_OCCWM_H_ */

@@ -1,0 +1,127 @@
+// A Session runs one robot's stream through a Model: it owns the temporal state (the world
+// model's causal-conv rings and attention K/V caches) and every activation buffer, all planned
+// in one arena when the session is created.
+//
+// State machine (docs/runtime.md "Sessions"). Frame t's world step needs frame t's tokens and
+// the pose condition t -> t+1, so it can only run once the pose of t+1 is known:
+//
+//   empty   --observe(L0, P0)-->  pending frame 0 (tokenised; no world step yet)
+//   pending t --observe(L_t+1, P_t+1)--> commits the world step of frame t with the condition
+//              P_t -> P_t+1, then tokenises frame t+1: pending frame t+1
+//   pending t --predict(P)-->     a speculative world step of frame t with P_t -> P, decoded:
+//              the forecast of frame t+1 at pose P. The committed history is not changed.
+//   pending t --rollout(P1..Pk)--> k speculative steps: frame t with P_t -> P1, then each
+//              forecast's argmax tokens fed back with P_i -> P_i+1; k forecasts. The committed
+//              history is not changed: observe may follow as if the rollout never happened.
+//   any --reset()--> empty
+//
+// A predict followed by an observe whose pose gives bit-identical conditions (or any pose with a
+// pose-free variant) reuses the speculative step instead of recomputing it.
+//
+// History: a world step sees its own frame and, through the per-layer state, earlier frames:
+// each causal conv keeps its last k_t - 1 inputs, each attention the K/V of its last W - 1
+// frames (W = attn_window = 16). Streaming is therefore exactly the reference `forward_full`
+// over the whole stream with its W-frame attention mask, at one frame of work per step; older
+// frames are dropped from the state as they leave every window.
+//
+// Step calls (observe, observe_tokens, predict, rollout, encode, decode, reset) are noexcept,
+// allocate nothing and report bad input through Status, leaving the session unchanged.
+// A Session is not thread-safe; use one per thread (they may share the Model).
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <span>
+
+#include "occwm/model.h"
+#include "occwm/status.h"
+#include "occwm/trace.h"
+
+namespace occwm {
+
+namespace engine {
+class SessionState;
+}
+
+// The pose of one frame: row-major 4x4 rigid transforms (the .occseq frame poses).
+struct FramePose {
+  std::array<double, 16> cam_to_world{1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+  std::array<double, 16> grid_to_world{1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+};
+
+enum class KernelIsa : int { kAuto = 0, kPortable = 1, kAvx2 = 2, kAvx512 = 3 };
+
+struct SessionParams {
+  int threads = 1;  // OpenMP threads of every kernel (results do not depend on it)
+  // The longest rollout the session plans scratch state for (predict counts as 1); 0 means any
+  // length, at the cost of one more copy of the temporal state.
+  int max_rollout = 0;
+  // kAuto: the best the CPU supports, unless the environment variable OCCWM_ISA (portable,
+  // avx2, avx512) says otherwise. An explicit choice the CPU lacks is refused at creation.
+  KernelIsa isa = KernelIsa::kAuto;
+};
+
+// Caller-provided outputs of predict (one frame) / rollout (k frames, frame-major). Every span
+// is optional; an empty span is not written. Without labels and class_probs nothing is decoded
+// (tokens-only forecasting skips the tokenizer decoder).
+struct ForecastBuffers {
+  std::span<std::uint8_t> labels;  // voxel_count per frame, classes 0..11 (never 255)
+  std::span<float> class_probs;    // voxel_count * num_classes per frame, [voxel][class]
+  std::span<std::int32_t> tokens;  // token_count per frame: argmax codes
+  std::span<float> token_logits;   // token_count * codebook_size per frame, [cell][code]
+};
+
+class Session {
+ public:
+  static constexpr std::size_t kArenaAlignment = 64;
+
+  // Throws std::invalid_argument (bad params, unsupported ISA) or std::bad_alloc.
+  explicit Session(std::shared_ptr<const Model> model, const SessionParams& params = {});
+  // Uses the caller's arena (at least arena_bytes(), kArenaAlignment-aligned) for every buffer;
+  // it must outlive the session. Throws std::invalid_argument when it is too small/misaligned.
+  Session(std::shared_ptr<const Model> model, const SessionParams& params,
+          std::span<std::byte> arena);
+  // The arena a session with these params needs, in bytes.
+  static std::size_t arena_bytes(const Model& model, const SessionParams& params);
+
+  Session(Session&&) noexcept;
+  Session& operator=(Session&&) noexcept;
+  ~Session();
+
+  // Tokenises one observed frame (labels (x * 60 + y) * 36 + z, 0..11 or 255) and appends it
+  // to the history; runs the world step of the previous frame (see above).
+  Status observe(std::span<const std::uint8_t> labels, const FramePose& pose) noexcept;
+  // The same with the frame already tokenised (token_count codes, flat x * 30 + y).
+  Status observe_tokens(std::span<const std::int32_t> tokens, const FramePose& pose) noexcept;
+  // Forecast of the next frame at `next_pose` (speculative).
+  Status predict(const FramePose& next_pose, const ForecastBuffers& out) noexcept;
+  // Autoregressive forecasts at future_poses[0..k) (speculative).
+  Status rollout(std::span<const FramePose> future_poses, const ForecastBuffers& out) noexcept;
+  // Stateless tokenizer use: labels -> tokens, and tokens -> labels / probabilities / raw class
+  // logits ([voxel][class]).
+  Status encode(std::span<const std::uint8_t> labels, std::span<std::int32_t> tokens) noexcept;
+  Status decode(std::span<const std::int32_t> tokens, std::span<std::uint8_t> labels,
+                std::span<float> class_probs = {}, std::span<float> class_logits = {}) noexcept;
+  // Forgets the history (the next observe starts a new stream).
+  void reset() noexcept;
+
+  [[nodiscard]] int frames_observed() const noexcept;  // since creation / reset
+  [[nodiscard]] int world_steps() const noexcept;      // committed world steps
+  // Tokens of the latest observed frame (empty before the first observe).
+  [[nodiscard]] std::span<const std::int32_t> last_tokens() const noexcept;
+  [[nodiscard]] std::size_t arena_size() const noexcept;
+  [[nodiscard]] const SessionParams& params() const noexcept;
+  [[nodiscard]] KernelIsa isa() const noexcept;  // the one in use (never kAuto)
+  [[nodiscard]] const Model& model() const noexcept;
+  // Per-block callback (trace.h); nullptr turns it off.
+  void set_trace(BlockTrace* trace) noexcept;
+
+ private:
+  std::unique_ptr<engine::SessionState> s_;
+};
+
+const char* kernel_isa_name(KernelIsa isa) noexcept;
+
+}  // namespace occwm

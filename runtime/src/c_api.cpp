@@ -1,0 +1,343 @@
+// The C API (occwm/occwm.h): handles around the C++ objects, every entry point a try/catch
+// firewall that turns exceptions into a status and a message.
+#include "occwm/occwm.h"
+
+#include <atomic>
+#include <cstdio>
+#include <cstring>
+#include <memory>
+#include <mutex>
+#include <new>
+#include <span>
+#include <stdexcept>
+
+#include "c_api_internal.h"
+#include "occwm/error.h"
+#include "occwm/model.h"
+#include "occwm/runtime_log.h"
+#include "occwm/session.h"
+
+struct occwm_model {
+  std::shared_ptr<const occwm::Model> model;
+};
+
+struct occwm_session {
+  std::unique_ptr<occwm::Session> session;
+  char last_error[occwm::Status::kMessageCapacity] = {};
+};
+
+namespace {
+
+constexpr std::size_t kMessage = occwm::Status::kMessageCapacity;
+thread_local char t_last_error[kMessage] = {};
+std::atomic<bool> g_level_set{false};
+
+// The C API is silent unless the embedder asks for logs.
+void quiet_by_default() noexcept {
+  static std::once_flag once;
+  try {
+    std::call_once(once, [] {
+      if (!g_level_set.load()) occwm::set_log_level(occwm::LogLevel::kOff);
+    });
+  } catch (...) {
+  }
+}
+
+occwm_status fail(occwm_status code, const char* message, occwm_session* s = nullptr) noexcept {
+  std::snprintf(t_last_error, kMessage, "%s", message);
+  if (s) std::snprintf(s->last_error, kMessage, "%s", message);
+  return code;
+}
+
+occwm_status from_status(const occwm::Status& st, occwm_session* s) noexcept {
+  if (st.is_ok()) return OCCWM_OK;
+  occwm_status code = OCCWM_INTERNAL;
+  switch (st.code()) {
+    case occwm::StatusCode::kOk:
+      return OCCWM_OK;
+    case occwm::StatusCode::kInvalidArgument:
+      code = OCCWM_INVALID_ARGUMENT;
+      break;
+    case occwm::StatusCode::kFailedPrecondition:
+      code = OCCWM_FAILED_PRECONDITION;
+      break;
+    case occwm::StatusCode::kOutOfRange:
+      code = OCCWM_OUT_OF_RANGE;
+      break;
+    case occwm::StatusCode::kUnsupported:
+      code = OCCWM_UNSUPPORTED;
+      break;
+    case occwm::StatusCode::kInternal:
+      code = OCCWM_INTERNAL;
+      break;
+  }
+  return fail(code, st.message(), s);
+}
+
+// Runs f, mapping any exception to a status.
+template <class F>
+occwm_status guarded(F&& f, occwm_session* s = nullptr) noexcept {
+  quiet_by_default();
+  try {
+    return f();
+  } catch (const occwm::FormatError& e) {
+    return fail(OCCWM_FORMAT_ERROR, e.what(), s);
+  } catch (const occwm::IoError& e) {
+    return fail(OCCWM_IO_ERROR, e.what(), s);
+  } catch (const std::bad_alloc&) {
+    return fail(OCCWM_OUT_OF_MEMORY, "out of memory", s);
+  } catch (const std::invalid_argument& e) {
+    return fail(OCCWM_INVALID_ARGUMENT, e.what(), s);
+  } catch (const std::exception& e) {
+    return fail(OCCWM_INTERNAL, e.what(), s);
+  } catch (...) {
+    return fail(OCCWM_INTERNAL, "unknown exception", s);
+  }
+}
+
+occwm_status null_arg(const char* what, occwm_session* s = nullptr) noexcept {
+  char msg[96];
+  std::snprintf(msg, sizeof msg, "%s must not be NULL", what);
+  return fail(OCCWM_INVALID_ARGUMENT, msg, s);
+}
+
+bool read_params(const occwm_session_params* p, occwm::SessionParams* out) noexcept {
+  if (p == nullptr) return true;  // defaults
+  if (p->struct_size < sizeof(occwm_session_params)) return false;
+  out->threads = p->threads;
+  out->max_rollout = p->max_rollout;
+  out->isa = static_cast<occwm::KernelIsa>(p->isa);
+  return true;
+}
+
+occwm::FramePose to_pose(const occwm_pose& p) noexcept {
+  occwm::FramePose f;
+  std::memcpy(f.cam_to_world.data(), p.cam_to_world, sizeof p.cam_to_world);
+  std::memcpy(f.grid_to_world.data(), p.grid_to_world, sizeof p.grid_to_world);
+  return f;
+}
+
+// A (pointer, size) pair as a span; a NULL pointer with a nonzero size is an error.
+template <class T>
+bool as_span(T* data, std::size_t size, std::span<T>* out) noexcept {
+  if (data == nullptr) {
+    *out = {};
+    return size == 0;
+  }
+  *out = std::span<T>(data, size);
+  return true;
+}
+
+bool to_buffers(const occwm_forecast* f, occwm::ForecastBuffers* out) noexcept {
+  if (f == nullptr) return true;
+  return as_span(f->labels, f->labels_size, &out->labels) &&
+         as_span(f->class_probs, f->class_probs_size, &out->class_probs) &&
+         as_span(f->tokens, f->tokens_size, &out->tokens) &&
+         as_span(f->token_logits, f->token_logits_size, &out->token_logits);
+}
+
+}  // namespace
+
+occwm_model* occwm::wrap_model_for_c(std::shared_ptr<const Model> model) {
+  auto* m = new occwm_model;
+  m->model = std::move(model);
+  return m;
+}
+
+extern "C" {
+
+const char* occwm_version(void) { return "0.1.0"; }
+int occwm_api_version(void) { return OCCWM_API_VERSION; }
+
+const char* occwm_status_name(occwm_status status) {
+  switch (status) {
+    case OCCWM_OK:
+      return "ok";
+    case OCCWM_INVALID_ARGUMENT:
+      return "invalid argument";
+    case OCCWM_FAILED_PRECONDITION:
+      return "failed precondition";
+    case OCCWM_OUT_OF_RANGE:
+      return "out of range";
+    case OCCWM_UNSUPPORTED:
+      return "unsupported";
+    case OCCWM_INTERNAL:
+      return "internal error";
+    case OCCWM_FORMAT_ERROR:
+      return "format error";
+    case OCCWM_IO_ERROR:
+      return "i/o error";
+    case OCCWM_OUT_OF_MEMORY:
+      return "out of memory";
+  }
+  return "unknown status";
+}
+
+const char* occwm_last_error(void) { return t_last_error; }
+
+void occwm_set_log_level(int level) {
+  if (level < 0) level = 0;
+  if (level > 6) level = 6;
+  g_level_set = true;
+  occwm::set_log_level(static_cast<occwm::LogLevel>(level));
+}
+
+occwm_status occwm_model_load(const char* path, occwm_model** out) {
+  if (out == nullptr) return null_arg("out");
+  *out = nullptr;
+  if (path == nullptr) return null_arg("path");
+  return guarded([&] {
+    auto m = std::make_unique<occwm_model>();
+    m->model = occwm::Model::load(path);
+    *out = m.release();
+    return OCCWM_OK;
+  });
+}
+
+occwm_status occwm_model_load_from_memory(const void* data, size_t size, occwm_model** out) {
+  if (out == nullptr) return null_arg("out");
+  *out = nullptr;
+  if (data == nullptr) return null_arg("data");
+  return guarded([&] {
+    auto m = std::make_unique<occwm_model>();
+    m->model = occwm::Model::load_from_memory(
+        std::span<const std::uint8_t>(static_cast<const std::uint8_t*>(data), size));
+    *out = m.release();
+    return OCCWM_OK;
+  });
+}
+
+void occwm_model_free(occwm_model* model) { delete model; }
+
+occwm_status occwm_model_get_info(const occwm_model* model, occwm_model_info* info) {
+  if (model == nullptr) return null_arg("model");
+  if (info == nullptr) return null_arg("info");
+  return guarded([&] {
+    const occwm::Model& m = *model->model;
+    const auto& t = m.graph().tokenizer;
+    *info = {};
+    for (int i = 0; i < 3; ++i) info->grid[i] = t.grid[i];
+    info->voxel_count = m.voxel_count();
+    info->token_grid[0] = t.token_hw[0];
+    info->token_grid[1] = t.token_hw[1];
+    info->token_count = m.token_count();
+    info->codebook_size = m.codebook_size();
+    info->num_classes = m.num_classes();
+    info->has_world_model = m.has_world_model() ? 1 : 0;
+    info->uses_pose = m.uses_pose() ? 1 : 0;
+    info->history_window = m.history_window();
+    return OCCWM_OK;
+  });
+}
+
+void occwm_session_params_default(occwm_session_params* params) {
+  if (params == nullptr) return;
+  const occwm::SessionParams d;
+  params->struct_size = sizeof(occwm_session_params);
+  params->threads = d.threads;
+  params->max_rollout = d.max_rollout;
+  params->isa = static_cast<int32_t>(d.isa);
+}
+
+occwm_status occwm_session_arena_size(const occwm_model* model, const occwm_session_params* params,
+                                      size_t* bytes) {
+  if (model == nullptr) return null_arg("model");
+  if (bytes == nullptr) return null_arg("bytes");
+  occwm::SessionParams p;
+  if (!read_params(params, &p))
+    return fail(OCCWM_INVALID_ARGUMENT,
+                "params.struct_size is too small (call occwm_session_params_default)");
+  return guarded([&] {
+    *bytes = occwm::Session::arena_bytes(*model->model, p);
+    return OCCWM_OK;
+  });
+}
+
+occwm_status occwm_session_create(const occwm_model* model, const occwm_session_params* params,
+                                  void* arena, size_t arena_size, occwm_session** out) {
+  if (out == nullptr) return null_arg("out");
+  *out = nullptr;
+  if (model == nullptr) return null_arg("model");
+  occwm::SessionParams p;
+  if (!read_params(params, &p))
+    return fail(OCCWM_INVALID_ARGUMENT,
+                "params.struct_size is too small (call occwm_session_params_default)");
+  if (arena == nullptr && arena_size != 0)
+    return fail(OCCWM_INVALID_ARGUMENT, "arena is NULL but arena_size is not 0");
+  return guarded([&] {
+    auto s = std::make_unique<occwm_session>();
+    if (arena == nullptr) {
+      s->session = std::make_unique<occwm::Session>(model->model, p);
+    } else {
+      s->session = std::make_unique<occwm::Session>(
+          model->model, p, std::span<std::byte>(static_cast<std::byte*>(arena), arena_size));
+    }
+    *out = s.release();
+    return OCCWM_OK;
+  });
+}
+
+void occwm_session_free(occwm_session* session) { delete session; }
+
+occwm_status occwm_session_observe(occwm_session* session, const uint8_t* labels, size_t count,
+                                   const occwm_pose* pose) {
+  if (session == nullptr) return null_arg("session");
+  if (labels == nullptr) return null_arg("labels", session);
+  if (pose == nullptr) return null_arg("pose", session);
+  return from_status(session->session->observe({labels, count}, to_pose(*pose)), session);
+}
+
+occwm_status occwm_session_observe_tokens(occwm_session* session, const int32_t* tokens,
+                                          size_t count, const occwm_pose* pose) {
+  if (session == nullptr) return null_arg("session");
+  if (tokens == nullptr) return null_arg("tokens", session);
+  if (pose == nullptr) return null_arg("pose", session);
+  return from_status(session->session->observe_tokens({tokens, count}, to_pose(*pose)), session);
+}
+
+occwm_status occwm_session_predict(occwm_session* session, const occwm_pose* next_pose,
+                                   const occwm_forecast* out) {
+  if (session == nullptr) return null_arg("session");
+  if (next_pose == nullptr) return null_arg("next_pose", session);
+  occwm::ForecastBuffers b;
+  if (!to_buffers(out, &b))
+    return fail(OCCWM_INVALID_ARGUMENT, "forecast: a NULL buffer with a nonzero size", session);
+  return from_status(session->session->predict(to_pose(*next_pose), b), session);
+}
+
+occwm_status occwm_session_rollout(occwm_session* session, const occwm_pose* future_poses, size_t k,
+                                   const occwm_forecast* out) {
+  if (session == nullptr) return null_arg("session");
+  if (future_poses == nullptr && k != 0) return null_arg("future_poses", session);
+  occwm::ForecastBuffers b;
+  if (!to_buffers(out, &b))
+    return fail(OCCWM_INVALID_ARGUMENT, "forecast: a NULL buffer with a nonzero size", session);
+  // The poses are converted in chunks on the stack (no allocation on the step path).
+  constexpr std::size_t kChunk = 64;
+  if (k > kChunk) {
+    return fail(OCCWM_OUT_OF_RANGE, "rollout: at most 64 steps per call through the C API",
+                session);
+  }
+  occwm::FramePose poses[kChunk];
+  for (std::size_t i = 0; i < k; ++i) poses[i] = to_pose(future_poses[i]);
+  return from_status(session->session->rollout(std::span(poses, k), b), session);
+}
+
+occwm_status occwm_session_reset(occwm_session* session) {
+  if (session == nullptr) return null_arg("session");
+  session->session->reset();
+  return OCCWM_OK;
+}
+
+occwm_status occwm_session_frames_observed(const occwm_session* session, int32_t* frames) {
+  if (session == nullptr) return null_arg("session");
+  if (frames == nullptr) return null_arg("frames");
+  *frames = session->session->frames_observed();
+  return OCCWM_OK;
+}
+
+const char* occwm_session_last_error(const occwm_session* session) {
+  return session ? session->last_error : "session is NULL";
+}
+
+}  // extern "C"

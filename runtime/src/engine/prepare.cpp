@@ -1,0 +1,299 @@
+// ModelGraph -> Prepared: consistency checks the engine relies on, and weight packing.
+#include <cmath>
+#include <span>
+#include <stdexcept>
+#include <string>
+
+#include "engine/prepared.h"
+#include "kernels/limits.h"
+
+namespace occwm::engine {
+namespace {
+
+using kernels::kMaxAttentionKeys;
+using kernels::kMaxClasses;
+using kernels::kMaxNormChannels;
+using kernels::kMaxSegments;
+
+[[noreturn]] void fail(const std::string& where, const std::string& what) {
+  throw std::invalid_argument("model graph: " + where + ": " + what);
+}
+
+void need(bool ok, const std::string& where, const std::string& what) {
+  if (!ok) fail(where, what);
+}
+
+std::span<const float> values(const TensorView& t, int64_t numel, const std::string& where) {
+  if (t.data == nullptr) fail(where, "tensor " + t.name + " is missing");
+  if (t.numel() != numel) {
+    fail(where, "tensor " + t.name + " has " + std::to_string(t.numel()) + " elements, expected " +
+                    std::to_string(numel));
+  }
+  return {t.data, static_cast<size_t>(numel)};
+}
+
+PackedWeights pack_linear(const Linear& l, int in, int out, const std::string& where) {
+  need(l.in == in && l.out == out, where,
+       "linear is " + std::to_string(l.in) + " -> " + std::to_string(l.out) + ", expected " +
+           std::to_string(in) + " -> " + std::to_string(out));
+  return kernels::pack_nk(values(l.weight, int64_t{out} * in, where), out, in,
+                          values(l.bias, out, where));
+}
+
+void check_linear(const Linear& l, int in, int out, const std::string& where) {
+  need(l.in == in && l.out == out, where, "unexpected linear shape");
+  values(l.weight, int64_t{out} * in, where);
+  values(l.bias, out, where);
+}
+
+Conv pack_conv2d(const Conv2d& c, int in, int out, int stride, const std::string& where) {
+  need(c.in == in, where,
+       "in_channels " + std::to_string(c.in) + ", expected " + std::to_string(in));
+  need(out < 0 || c.out == out, where, "out_channels " + std::to_string(c.out));
+  need(c.kernel % 2 == 1 && c.pad == c.kernel / 2, where,
+       "needs an odd kernel with 'same' padding");
+  need(c.stride == stride, where, "stride " + std::to_string(c.stride));
+  need(c.kernel * c.kernel <= kMaxSegments, where, "kernel too large");
+  Conv p;
+  p.cin = c.in;
+  p.cout = c.out;
+  p.k = c.kernel;
+  p.stride = c.stride;
+  p.pad = c.pad;
+  p.w = kernels::pack_conv(values(c.weight, int64_t{c.out} * c.in * c.kernel * c.kernel, where),
+                           values(c.bias, c.out, where), c.out, c.in, 1, c.kernel, c.kernel);
+  return p;
+}
+
+Conv pack_causal(const CausalConv3d& c, int channels, const std::string& where) {
+  need(c.in == channels && c.out == channels, where, "causal conv must map C -> C");
+  const auto [kt, kx, ky] = c.kernel;
+  need(kx == ky && kx % 2 == 1, where, "needs a square, odd spatial kernel");
+  need(kt >= 1 && int64_t{kt} * kx * ky <= kMaxSegments, where, "kernel has too many taps");
+  Conv p;
+  p.cin = p.cout = channels;
+  p.kt = kt;
+  p.k = kx;
+  p.pad = kx / 2;
+  p.w = kernels::pack_conv(values(c.weight, int64_t{channels} * channels * kt * kx * ky, where),
+                           values(c.bias, channels, where), channels, channels, kt, kx, ky);
+  return p;
+}
+
+GroupNormP group_norm(const GroupNorm& g, int channels, const std::string& where) {
+  need(g.channels == channels, where, "GroupNorm width " + std::to_string(g.channels));
+  need(g.groups >= 1 && channels % g.groups == 0, where, "groups must divide channels");
+  need(channels <= kMaxNormChannels, where, "too many channels");
+  need(std::isfinite(g.eps) && g.eps > 0.0f, where, "eps must be positive");
+  return {g.groups, g.eps, values(g.weight, channels, where).data(),
+          values(g.bias, channels, where).data()};
+}
+
+ResBlockP res_block(const ResBlock2d& b, int channels, const std::string& name) {
+  ResBlockP p;
+  p.norm1 = group_norm(b.norm1, channels, name + ".norm1");
+  p.conv1 = pack_conv2d(b.conv1, channels, channels, 1, name + ".conv1");
+  p.norm2 = group_norm(b.norm2, channels, name + ".norm2");
+  p.conv2 = pack_conv2d(b.conv2, channels, channels, 1, name + ".conv2");
+  need(p.conv1.k == 3 && p.conv2.k == 3, name, "residual block convs must be 3x3");
+  p.name = name;
+  return p;
+}
+
+std::vector<ResBlockP> res_blocks(const std::vector<ResBlock2d>& v, int channels,
+                                  const std::string& prefix, int* max_groups) {
+  std::vector<ResBlockP> out;
+  for (size_t i = 0; i < v.size(); ++i) {
+    out.push_back(res_block(v[i], channels, prefix + "." + std::to_string(i)));
+    *max_groups = std::max({*max_groups, out.back().norm1.groups, out.back().norm2.groups});
+  }
+  return out;
+}
+
+TokenizerP prepare_tokenizer(const TokenizerGraph& g) {
+  TokenizerP t;
+  const std::string w = "tokenizer";
+  t.gx = g.grid[0];
+  t.gy = g.grid[1];
+  t.gz = g.grid[2];
+  need(t.gx > 0 && t.gy > 0 && t.gz > 0 && t.gx % 2 == 0 && t.gy % 2 == 0, w, "bad grid");
+  t.hx = g.token_hw[0];
+  t.hy = g.token_hw[1];
+  need(t.hx * 2 == t.gx && t.hy * 2 == t.gy, w, "token grid must be half the voxel grid");
+  t.embed_dim = g.class_embed_dim;
+  t.voxel_dim = g.decoder_voxel_dim;
+  t.classes = g.num_classes;
+  t.unknown_label = g.unknown_label;
+  need(t.classes >= 1 && t.classes <= kMaxClasses && t.classes <= 255, w,
+       "unsupported class count");
+  need(t.unknown_label == 255, w, "the unknown label must be 255");
+  t.codes = g.codebook_size;
+  t.code_dim = g.code_dim;
+  need(t.codes >= 1 && t.code_dim >= 1, w, "empty codebook");
+  need(t.embed_dim >= 1 && t.voxel_dim >= 1, w, "embedding widths must be positive");
+  t.class_embed =
+      values(g.class_embed, int64_t{t.classes + 1} * t.embed_dim, w + ".class_embed").data();
+
+  t.enc_in = pack_conv2d(g.enc_conv_in, t.gz * t.embed_dim, -1, 1, "encoder.conv_in");
+  t.c1 = t.enc_in.cout;
+  t.enc_full = res_blocks(g.enc_res_full, t.c1, "encoder.res_full", &t.max_groups);
+  t.enc_down = pack_conv2d(g.enc_down, t.c1, -1, 2, "encoder.down");
+  t.c2 = t.enc_down.cout;
+  need(t.enc_down.k == 3, "encoder.down", "the downsampling conv must be 3x3");
+  t.enc_half = res_blocks(g.enc_res_half, t.c2, "encoder.res_half", &t.max_groups);
+  t.enc_norm = group_norm(g.enc_norm_out, t.c2, "encoder.norm_out");
+  t.enc_out = pack_conv2d(g.enc_conv_out, t.c2, t.code_dim, 1, "encoder.conv_out");
+  need(t.enc_out.k == 1, "encoder.conv_out", "must be 1x1");
+  t.max_groups = std::max(t.max_groups, t.enc_norm.groups);
+
+  const auto cb = values(g.codebook, int64_t{t.codes} * t.code_dim, "codebook");
+  const auto norms = values(g.code_norms, t.codes, "codebook.code_norms");
+  t.codebook = cb.data();
+  std::vector<float> neg2(cb.size());
+  for (size_t i = 0; i < cb.size(); ++i) neg2[i] = -2.0f * cb[i];  // exact
+  t.code_dist = kernels::pack_nk(neg2, t.codes, t.code_dim, norms);
+
+  t.dec_in = pack_conv2d(g.dec_conv_in, t.code_dim, -1, 1, "decoder.conv_in");
+  const int d2 = t.dec_in.cout;
+  t.dec_half = res_blocks(g.dec_res_half, d2, "decoder.res_half", &t.max_groups);
+  t.dec_up = pack_conv2d(g.dec_up, d2, -1, 1, "decoder.up");
+  const int d1 = t.dec_up.cout;
+  t.dec_full = res_blocks(g.dec_res_full, d1, "decoder.res_full", &t.max_groups);
+  t.dec_norm = group_norm(g.dec_norm_out, d1, "decoder.norm_out");
+  t.dec_out = pack_conv2d(g.dec_conv_out, d1, t.gz * t.voxel_dim, 1, "decoder.conv_out");
+  need(t.dec_out.k == 1, "decoder.conv_out", "must be 1x1");
+  t.max_groups = std::max(t.max_groups, t.dec_norm.groups);
+  check_linear(g.classifier, t.voxel_dim, t.classes, "decoder.classifier");
+  t.cls_w = g.classifier.weight.data;
+  t.cls_b = g.classifier.bias.data;
+  // the decoder's half-res width must allow the shared buffers to hold either stage
+  need(d2 >= 1 && d1 >= 1, w, "bad decoder widths");
+  return t;
+}
+
+AttentionP attention(const Attention& a, int dim, const std::string& where) {
+  AttentionP p;
+  need(a.dim == dim && a.heads >= 1 && a.heads * a.head_dim == dim, where,
+       "heads x head_dim must equal the width");
+  need(a.window >= 1 && a.window <= kMaxAttentionKeys, where,
+       "window must be 1.." + std::to_string(kMaxAttentionKeys));
+  need(static_cast<int>(a.alibi_slopes.size()) == a.heads, where, "one ALiBi slope per head");
+  for (float s : a.alibi_slopes) need(std::isfinite(s), where, "ALiBi slope is not finite");
+  p.heads = a.heads;
+  p.head_dim = a.head_dim;
+  p.window = a.window;
+  p.slopes = a.alibi_slopes;
+  p.q = pack_linear(a.q_proj, dim, dim, where + ".q_proj");
+  p.k = pack_linear(a.k_proj, dim, dim, where + ".k_proj");
+  p.v = pack_linear(a.v_proj, dim, dim, where + ".v_proj");
+  p.o = pack_linear(a.out_proj, dim, dim, where + ".out_proj");
+  return p;
+}
+
+LayerP layer(const WorldLayer& l, const WorldModelGraph& g, const std::string& prefix,
+             bool temporal_first, WorldP& w) {
+  LayerP p;
+  p.temporal_first = temporal_first;
+  const int c = g.dim;
+  const Hsta& h = l.hsta;
+  p.spatio.name = prefix + (g.uses_hsta ? ".hsta" : ".spatial");
+  const std::string& sn = p.spatio.name;
+  for (const auto* br : {&h.long_branch, &h.short_branch}) {
+    BranchP& b = br == &h.long_branch ? p.spatio.lng : p.spatio.shrt;
+    const std::string bn = sn + (br == &h.long_branch ? ".long" : ".short");
+    need(br->norm.channels == c, bn + ".norm", "width must be C");
+    b.scale = values(br->norm.scale, c, bn + ".norm").data();
+    b.shift = values(br->norm.shift, c, bn + ".norm").data();
+    b.conv1 = pack_causal(br->conv1, c, bn + ".conv1");
+    b.conv2 = pack_causal(br->conv2, c, bn + ".conv2");
+    if (!g.uses_hsta) need(b.conv1.kt == 1 && b.conv2.kt == 1, bn, "spatial block with kt > 1");
+  }
+  p.spatio.fuse = pack_linear(h.fuse, 2 * c, c, sn + ".fuse");
+
+  const TemporalBlock& t = l.temporal;
+  TemporalP& tp = p.temporal;
+  tp.pose = t.pose_conditioned;
+  need(tp.pose == g.uses_ccsa, prefix, "temporal block kind disagrees with the variant");
+  tp.name = prefix + (tp.pose ? ".ccsa" : ".temporal_attn");
+  tp.cond_name = tp.name + ".conditions";
+  const Attention& a = tp.pose ? t.ccsa.attn : t.temporal_attn.attn;
+  const Ffn& f = tp.pose ? t.ccsa.ffn : t.temporal_attn.ffn;
+  tp.attn = attention(a, c, tp.name + ".attn");
+  need(f.fc1.in == c && f.fc2.out == c && f.fc1.out == f.fc2.in, tp.name + ".ffn", "bad widths");
+  tp.ffn = f.fc1.out;
+  w.ffn = std::max(w.ffn, tp.ffn);
+  tp.fc1 = pack_linear(f.fc1, c, tp.ffn, tp.name + ".ffn.fc1");
+  tp.fc2 = pack_linear(f.fc2, tp.ffn, c, tp.name + ".ffn.fc2");
+  if (tp.pose) {
+    const Ccsa& cc = t.ccsa;
+    const int hid = cc.pose_fc1.out;
+    check_linear(cc.pose_fc1, g.pose_dim, hid, tp.name + ".pose_mlp.fc1");
+    check_linear(cc.pose_fc2, hid, hid, tp.name + ".pose_mlp.fc2");
+    check_linear(cc.modulation, hid, 6 * c, tp.name + ".modulation");
+    need(std::isfinite(cc.norm_eps) && cc.norm_eps > 0.0f, tp.name, "eps must be positive");
+    tp.pose_fc1 = &cc.pose_fc1;
+    tp.pose_fc2 = &cc.pose_fc2;
+    tp.modulation = &cc.modulation;
+    tp.eps = cc.norm_eps;
+    w.max_pose_hidden = std::max(w.max_pose_hidden, hid);
+  } else {
+    const TemporalAttention& ta = t.temporal_attn;
+    need(ta.norm1.affine && ta.norm2.affine && ta.norm1.channels == c && ta.norm2.channels == c,
+         tp.name, "needs affine LayerNorms of width C");
+    need(std::isfinite(ta.norm1.eps) && ta.norm1.eps > 0.0f && ta.norm2.eps == ta.norm1.eps,
+         tp.name, "LayerNorm eps must be positive and equal");
+    tp.eps = ta.norm1.eps;
+    tp.n1w = values(ta.norm1.weight, c, tp.name + ".norm1").data();
+    tp.n1b = values(ta.norm1.bias, c, tp.name + ".norm1").data();
+    tp.n2w = values(ta.norm2.weight, c, tp.name + ".norm2").data();
+    tp.n2b = values(ta.norm2.bias, c, tp.name + ".norm2").data();
+  }
+  return p;
+}
+
+WorldP prepare_world(const WorldModelGraph& g, const TokenizerP& tok) {
+  WorldP w;
+  const std::string n = "world_model";
+  w.dim = g.dim;
+  need(w.dim >= 1 && w.dim <= kMaxNormChannels, n, "unsupported width");
+  need(6 * w.dim <= kMaxNormChannels * 8, n, "unsupported width");
+  w.codes = g.codebook_size;
+  need(w.codes == tok.codes, n, "codebook size differs from the tokenizer's");
+  w.pose_dim = g.pose_dim;
+  need(!g.uses_pose || w.pose_dim == 18, n, "pose_dim must be 18 (rel_cam_grid_9d_x2)");
+  need(!g.uses_pose || g.pose_encoding == "rel_cam_grid_9d_x2", n,
+       "unsupported pose encoding \"" + g.pose_encoding + "\"");
+  need(g.uses_pose == g.uses_ccsa, n, "uses_pose must equal uses_ccsa");
+  w.uses_pose = g.uses_pose;
+  w.window = g.attn_window;
+  need(!g.encoder.empty() && !g.decoder.empty(), n, "needs encoder and decoder layers");
+  w.token_table = values(g.token_table, int64_t{w.codes} * w.dim, n + ".token_table").data();
+  for (size_t i = 0; i < g.encoder.size(); ++i)
+    w.encoder.push_back(layer(g.encoder[i], g, "encoder.layers." + std::to_string(i), false, w));
+  w.middle = res_blocks(g.middle, w.dim, "middle.blocks", &w.max_groups);
+  for (size_t i = 0; i < g.decoder.size(); ++i)
+    w.decoder.push_back(layer(g.decoder[i], g, "decoder.layers." + std::to_string(i), true, w));
+  for (const auto* v : {&w.encoder, &w.decoder})
+    for (const LayerP& l : *v)
+      need(l.temporal.attn.window == w.window, n, "every attention must use attn_window");
+  need(g.head_norm.affine && g.head_norm.channels == w.dim, "head.norm",
+       "needs an affine LayerNorm");
+  need(std::isfinite(g.head_norm.eps) && g.head_norm.eps > 0.0f, "head.norm", "bad eps");
+  w.head_w = values(g.head_norm.weight, w.dim, "head.norm").data();
+  w.head_b = values(g.head_norm.bias, w.dim, "head.norm").data();
+  w.head_eps = g.head_norm.eps;
+  w.head = pack_linear(g.head_proj, w.dim, w.codes, "head.proj");
+  return w;
+}
+
+}  // namespace
+
+Prepared prepare(const ModelGraph& graph) {
+  Prepared p;
+  p.tok = prepare_tokenizer(graph.tokenizer);
+  p.has_world = graph.has_world_model;
+  if (p.has_world) p.world = prepare_world(graph.world, p.tok);
+  return p;
+}
+
+}  // namespace occwm::engine

@@ -1,0 +1,123 @@
+// The model as the engine executes it: every conv/linear weight re-packed for the segmented
+// GEMM (kernels/gemm.h), plus plain pointers into the ModelGraph's weights for the rest.
+// Built once per Model (prepare.cpp), read-only afterwards.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "kernels/conv.h"
+#include "occwm/model_graph.h"
+
+namespace occwm::engine {
+
+using kernels::PackedWeights;
+
+struct Conv {  // 2D conv (kt = 1) or causal 3D conv, square spatial kernel
+  PackedWeights w;
+  int cin = 0, cout = 0, kt = 1, k = 1, stride = 1, pad = 0;
+};
+
+struct GroupNormP {
+  int groups = 1;
+  float eps = 1e-6f;
+  const float* gamma = nullptr;
+  const float* beta = nullptr;
+};
+
+struct ResBlockP {
+  GroupNormP norm1;
+  Conv conv1;
+  GroupNormP norm2;
+  Conv conv2;
+  std::string name;  // trace name, e.g. "encoder.res_full.0"
+};
+
+struct BranchP {
+  const float* scale = nullptr;  // eval BatchNorm as an affine
+  const float* shift = nullptr;
+  Conv conv1, conv2;
+};
+
+struct SpatioP {  // HSTA or its per-frame twin
+  BranchP lng, shrt;
+  PackedWeights fuse;  // (C, 2C)
+  std::string name;
+};
+
+struct AttentionP {
+  PackedWeights q, k, v, o;
+  int heads = 1, head_dim = 0, window = 1;
+  std::vector<float> slopes;
+};
+
+struct TemporalP {
+  bool pose = true;  // CCSA (else pose-free temporal attention)
+  AttentionP attn;
+  PackedWeights fc1, fc2;
+  int ffn = 0;
+  // CCSA: pose MLP and modulation (tiny per-frame linears, unpacked)
+  const Linear* pose_fc1 = nullptr;
+  const Linear* pose_fc2 = nullptr;
+  const Linear* modulation = nullptr;
+  float eps = 1e-6f;
+  // temporal_attn: affine LayerNorms
+  const float *n1w = nullptr, *n1b = nullptr, *n2w = nullptr, *n2b = nullptr;
+  std::string name, cond_name;
+};
+
+struct LayerP {
+  SpatioP spatio;
+  TemporalP temporal;
+  bool temporal_first = false;  // decoder layers
+};
+
+struct TokenizerP {
+  int gx = 0, gy = 0, gz = 0;  // grid
+  int hx = 0, hy = 0;          // token grid
+  int embed_dim = 0, voxel_dim = 0, classes = 0, unknown_label = 255;
+  int codes = 0, code_dim = 0, c1 = 0, c2 = 0;
+  const float* class_embed = nullptr;
+  Conv enc_in;
+  std::vector<ResBlockP> enc_full;
+  Conv enc_down;
+  std::vector<ResBlockP> enc_half;
+  GroupNormP enc_norm;
+  Conv enc_out;
+  PackedWeights code_dist;  // scores |e_k|^2 - 2 z.e_k: B = -2 E^T, bias = code_norms
+  const float* codebook = nullptr;
+  Conv dec_in;
+  std::vector<ResBlockP> dec_half;
+  Conv dec_up;
+  std::vector<ResBlockP> dec_full;
+  GroupNormP dec_norm;
+  Conv dec_out;
+  const float* cls_w = nullptr;
+  const float* cls_b = nullptr;
+  int max_groups = 1;
+};
+
+struct WorldP {
+  int dim = 0, codes = 0, pose_dim = 18, window = 1, ffn = 0;
+  bool uses_pose = true;
+  const float* token_table = nullptr;
+  std::vector<LayerP> encoder, decoder;
+  std::vector<ResBlockP> middle;
+  const float* head_w = nullptr;
+  const float* head_b = nullptr;
+  float head_eps = 1e-6f;
+  PackedWeights head;
+  int max_groups = 1;
+  int max_pose_hidden = 0;
+};
+
+struct Prepared {
+  TokenizerP tok;
+  bool has_world = false;
+  WorldP world;
+};
+
+// Throws std::invalid_argument when the graph is inconsistent or outside the kernels' limits.
+Prepared prepare(const ModelGraph& graph);
+
+}  // namespace occwm::engine

@@ -1,0 +1,333 @@
+#include "engine/session_state.h"
+
+#include <cstdlib>
+#include <cstring>
+#include <limits>
+#include <new>
+#include <stdexcept>
+#include <string>
+
+#include "engine/log.h"
+#include "engine/pose.h"
+#include "engine/tokenizer_exec.h"
+#include "engine/world_exec.h"
+#include "kernels/isa.h"
+
+namespace occwm::engine {
+namespace {
+
+using kernels::Isa;
+
+constexpr int kMaxThreads = 1024;
+
+Isa to_kernel_isa(KernelIsa k) {
+  switch (k) {
+    case KernelIsa::kAvx2:
+      return Isa::kAvx2;
+    case KernelIsa::kAvx512:
+      return Isa::kAvx512;
+    default:
+      return Isa::kPortable;
+  }
+}
+
+void check_params(const SessionParams& p) {
+  if (p.threads < 1 || p.threads > kMaxThreads)
+    throw std::invalid_argument("SessionParams.threads must be 1.." + std::to_string(kMaxThreads));
+  if (p.max_rollout < 0) throw std::invalid_argument("SessionParams.max_rollout must be >= 0");
+}
+
+double mib(std::size_t bytes) { return static_cast<double>(bytes) / (1024.0 * 1024.0); }
+
+}  // namespace
+
+Isa resolve_isa(KernelIsa requested) {
+  if (requested == KernelIsa::kAuto) {
+    if (const char* env = std::getenv("OCCWM_ISA"); env != nullptr && *env != '\0') {
+      Isa isa = Isa::kPortable;
+      if (!kernels::parse_isa(env, &isa)) {
+        logger().warn("OCCWM_ISA={} is not one of portable, avx2, avx512; ignored", env);
+      } else if (!kernels::isa_supported(isa)) {
+        logger().warn("OCCWM_ISA={}: not supported by this CPU; using portable kernels", env);
+        return Isa::kPortable;
+      } else {
+        return isa;
+      }
+    }
+    return kernels::best_supported_isa();
+  }
+  if (requested != KernelIsa::kPortable && requested != KernelIsa::kAvx2 &&
+      requested != KernelIsa::kAvx512)
+    throw std::invalid_argument("SessionParams.isa is not a KernelIsa value");
+  const Isa isa = to_kernel_isa(requested);
+  if (!kernels::isa_supported(isa)) {
+    throw std::invalid_argument(std::string("kernel ISA ") + std::string(kernels::isa_name(isa)) +
+                                " is not supported by this CPU");
+  }
+  return isa;
+}
+
+ArenaBreakdown arena_breakdown(const Model& model, const SessionParams& params) {
+  check_params(params);
+  Buffers b;
+  ArenaBreakdown r;
+  r.total = plan_buffers(nullptr, model.prepared(), params.max_rollout, &b);
+  r.state = b.state_end - b.state_begin;
+  r.rollout = b.rollout_end - b.rollout_begin;
+  r.scratch = b.scratch_end - b.scratch_begin;
+  r.encoder = b.encode_bytes;
+  r.decoder = b.decode_bytes;
+  r.world = b.world_bytes;
+  return r;
+}
+
+void SessionState::ArenaDelete::operator()(std::byte* p) const noexcept {
+  ::operator delete[](p, size, std::align_val_t{Session::kArenaAlignment});
+}
+
+SessionState::SessionState(std::shared_ptr<const Model> model, const SessionParams& params,
+                           std::span<std::byte> arena)
+    : model_(std::move(model)), owned_(nullptr, ArenaDelete{0}) {
+  if (!model_) throw std::invalid_argument("Session: null model");
+  check_params(params);
+  p_ = &model_->prepared();
+  params_ = params;
+  exec_.threads = params.threads;
+  exec_.isa = resolve_isa(params.isa);
+  Buffers measure;
+  arena_size_ = plan_buffers(nullptr, *p_, params.max_rollout, &measure);
+  if (arena.empty()) {
+    owned_ = std::unique_ptr<std::byte[], ArenaDelete>(
+        static_cast<std::byte*>(
+            ::operator new[](arena_size_, std::align_val_t{Session::kArenaAlignment})),
+        ArenaDelete{arena_size_});
+    arena_ = owned_.get();
+  } else {
+    if (arena.size() < arena_size_) {
+      throw std::invalid_argument("Session: the arena has " + std::to_string(arena.size()) +
+                                  " bytes, this session needs " + std::to_string(arena_size_));
+    }
+    if (reinterpret_cast<std::uintptr_t>(arena.data()) % Session::kArenaAlignment != 0)
+      throw std::invalid_argument("Session: the arena must be 64-byte aligned");
+    arena_ = arena.data();
+  }
+  std::memset(arena_, 0, arena_size_);
+  plan_buffers(arena_, *p_, params.max_rollout, &b_);
+  cells_ = model_->token_count();
+  voxels_ = model_->voxel_count();
+  logger().info(
+      "session: {} thread(s), {} kernels, arena {:.1f} MiB (state {:.1f}, rollout {:.1f}, "
+      "activations {:.1f})",
+      exec_.threads, kernels::isa_name(exec_.isa), mib(arena_size_),
+      mib(b_.state_end - b_.state_begin), mib(b_.rollout_end - b_.rollout_begin),
+      mib(b_.scratch_end - b_.scratch_begin));
+}
+
+SessionState::~SessionState() = default;
+
+KernelIsa SessionState::isa() const noexcept {
+  switch (exec_.isa) {
+    case Isa::kAvx2:
+      return KernelIsa::kAvx2;
+    case Isa::kAvx512:
+      return KernelIsa::kAvx512;
+    case Isa::kPortable:
+      break;
+  }
+  return KernelIsa::kPortable;
+}
+
+std::span<const std::int32_t> SessionState::last_tokens() const noexcept {
+  if (frames_ == 0) return {};
+  return {b_.pending_tokens, static_cast<std::size_t>(cells_)};
+}
+
+Status SessionState::check_labels(std::span<const std::uint8_t> labels) const noexcept {
+  if (labels.size() != static_cast<std::size_t>(voxels_)) {
+    return Status::error(StatusCode::kInvalidArgument, "labels: %zu values, expected %d",
+                         labels.size(), voxels_);
+  }
+  const int classes = p_->tok.classes;
+  for (std::size_t i = 0; i < labels.size(); ++i) {
+    const int v = labels[i];
+    if (v >= classes && v != p_->tok.unknown_label) {
+      return Status::error(StatusCode::kInvalidArgument,
+                           "labels: voxel %zu is %d (expected 0..%d or %d)", i, v, classes - 1,
+                           p_->tok.unknown_label);
+    }
+  }
+  return Status::ok();
+}
+
+Status SessionState::check_tokens(std::span<const std::int32_t> tokens,
+                                  const char* what) const noexcept {
+  if (tokens.size() != static_cast<std::size_t>(cells_)) {
+    return Status::error(StatusCode::kInvalidArgument, "%s: %zu tokens, expected %d", what,
+                         tokens.size(), cells_);
+  }
+  for (std::size_t i = 0; i < tokens.size(); ++i) {
+    if (tokens[i] < 0 || tokens[i] >= p_->tok.codes) {
+      return Status::error(StatusCode::kInvalidArgument, "%s: token %zu is %d (expected 0..%d)",
+                           what, i, tokens[i], p_->tok.codes - 1);
+    }
+  }
+  return Status::ok();
+}
+
+Status SessionState::check_forecast(const ForecastBuffers& out, std::size_t k) const noexcept {
+  const std::size_t v = static_cast<std::size_t>(voxels_), c = static_cast<std::size_t>(cells_);
+  const std::size_t classes = static_cast<std::size_t>(p_->tok.classes);
+  const std::size_t codes = static_cast<std::size_t>(p_->tok.codes);
+  struct Want {
+    const char* name;
+    std::size_t got, per_frame;
+  };
+  for (const Want w : {Want{"labels", out.labels.size(), v},
+                       Want{"class_probs", out.class_probs.size(), v * classes},
+                       Want{"tokens", out.tokens.size(), c},
+                       Want{"token_logits", out.token_logits.size(), c * codes}}) {
+    if (w.got != 0 && w.got != k * w.per_frame) {
+      return Status::error(StatusCode::kInvalidArgument,
+                           "forecast %s: %zu values, expected %zu (%zu frame(s) x %zu) or none",
+                           w.name, w.got, k * w.per_frame, k, w.per_frame);
+    }
+  }
+  return Status::ok();
+}
+
+void SessionState::world_step(const std::int32_t* tokens, const float* cond, long f,
+                              std::int32_t* out_tokens) noexcept {
+  const StepInput in{tokens, cond, f, committed_};
+  run_world_step(p_->world, b_.world, b_.world.enc, b_.world.dec, in, p_->tok.hx, p_->tok.hy,
+                 out_tokens, exec_, trace_);
+}
+
+void SessionState::commit_pending(const FramePose& next) noexcept {
+  if (!p_->has_world || frames_ == 0) return;
+  float cond[kPoseDim];
+  encode_pose(pending_pose_, next, cond);
+  const bool reuse =
+      head_valid_ && (!p_->world.uses_pose || std::memcmp(cond, head_cond_, sizeof cond) == 0);
+  if (!reuse) world_step(b_.pending_tokens, cond, committed_, b_.feed_tokens);
+  ++committed_;
+  head_valid_ = false;
+}
+
+void SessionState::append(const FramePose& pose) noexcept {
+  pending_pose_ = pose;
+  if (frames_ < std::numeric_limits<int>::max()) ++frames_;
+}
+
+Status SessionState::observe(std::span<const std::uint8_t> labels, const FramePose& pose) noexcept {
+  if (Status s = check_labels(labels); !s) return s;
+  if (Status s = check_pose(pose, "observe: pose"); !s) return s;
+  commit_pending(pose);
+  run_encoder(p_->tok, b_.tok, labels.data(), b_.pending_tokens, exec_, trace_);
+  append(pose);
+  return Status::ok();
+}
+
+Status SessionState::observe_tokens(std::span<const std::int32_t> tokens,
+                                    const FramePose& pose) noexcept {
+  if (Status s = check_tokens(tokens, "observe_tokens"); !s) return s;
+  if (Status s = check_pose(pose, "observe_tokens: pose"); !s) return s;
+  commit_pending(pose);
+  std::memmove(b_.pending_tokens, tokens.data(), tokens.size() * sizeof(std::int32_t));
+  append(pose);
+  return Status::ok();
+}
+
+Status SessionState::rollout(std::span<const FramePose> poses,
+                             const ForecastBuffers& out) noexcept {
+  if (!p_->has_world)
+    return Status::error(StatusCode::kUnsupported, "forecast: the model has no world model");
+  if (frames_ == 0) {
+    return Status::error(StatusCode::kFailedPrecondition,
+                         "forecast: no frame observed yet (call observe first)");
+  }
+  const std::size_t k = poses.size();
+  if (k == 0) return Status::error(StatusCode::kInvalidArgument, "rollout: no poses given");
+  if (params_.max_rollout > 0 && k > static_cast<std::size_t>(params_.max_rollout)) {
+    return Status::error(StatusCode::kOutOfRange,
+                         "rollout: %zu steps, the session was planned for at most %d", k,
+                         params_.max_rollout);
+  }
+  if (Status s = check_forecast(out, k); !s) return s;
+  for (std::size_t j = 0; j < k; ++j) {
+    char what[48];
+    std::snprintf(what, sizeof what, "forecast: pose %zu", j);
+    if (Status s = check_pose(poses[j], what); !s) return s;
+  }
+  const std::size_t v = static_cast<std::size_t>(voxels_), c = static_cast<std::size_t>(cells_);
+  const std::size_t classes = static_cast<std::size_t>(p_->tok.classes);
+  const std::size_t codes = static_cast<std::size_t>(p_->tok.codes);
+  const bool decode = !out.labels.empty() || !out.class_probs.empty();
+  const std::int32_t* in = b_.pending_tokens;
+  const FramePose* prev = &pending_pose_;
+  for (std::size_t j = 0; j < k; ++j) {
+    float cond[kPoseDim];
+    encode_pose(*prev, poses[j], cond);
+    world_step(in, cond, committed_ + static_cast<long>(j), b_.feed_tokens);
+    if (j == 0) {
+      head_valid_ = true;
+      std::memcpy(head_cond_, cond, sizeof cond);
+    }
+    if (!out.tokens.empty())
+      std::memcpy(out.tokens.data() + j * c, b_.feed_tokens, c * sizeof(std::int32_t));
+    if (!out.token_logits.empty())
+      std::memcpy(out.token_logits.data() + j * c * codes, b_.world.logits,
+                  c * codes * sizeof(float));
+    if (decode) {
+      run_decoder(p_->tok, b_.tok, b_.feed_tokens,
+                  out.labels.empty() ? nullptr : out.labels.data() + j * v,
+                  out.class_probs.empty() ? nullptr : out.class_probs.data() + j * v * classes,
+                  nullptr, exec_, trace_);
+    }
+    in = b_.feed_tokens;
+    prev = &poses[j];
+  }
+  return Status::ok();
+}
+
+Status SessionState::encode(std::span<const std::uint8_t> labels,
+                            std::span<std::int32_t> tokens) noexcept {
+  if (Status s = check_labels(labels); !s) return s;
+  if (tokens.size() != static_cast<std::size_t>(cells_)) {
+    return Status::error(StatusCode::kInvalidArgument, "encode: tokens buffer has %zu, expected %d",
+                         tokens.size(), cells_);
+  }
+  run_encoder(p_->tok, b_.tok, labels.data(), tokens.data(), exec_, trace_);
+  return Status::ok();
+}
+
+Status SessionState::decode(std::span<const std::int32_t> tokens, std::span<std::uint8_t> labels,
+                            std::span<float> probs, std::span<float> logits) noexcept {
+  if (Status s = check_tokens(tokens, "decode"); !s) return s;
+  const std::size_t v = static_cast<std::size_t>(voxels_);
+  const std::size_t vc = v * static_cast<std::size_t>(p_->tok.classes);
+  if (!labels.empty() && labels.size() != v)
+    return Status::error(StatusCode::kInvalidArgument,
+                         "decode: labels buffer has %zu, expected %zu", labels.size(), v);
+  if (!probs.empty() && probs.size() != vc)
+    return Status::error(StatusCode::kInvalidArgument,
+                         "decode: class_probs buffer has %zu, expected %zu", probs.size(), vc);
+  if (!logits.empty() && logits.size() != vc)
+    return Status::error(StatusCode::kInvalidArgument,
+                         "decode: class_logits buffer has %zu, expected %zu", logits.size(), vc);
+  if (labels.empty() && probs.empty() && logits.empty()) return Status::ok();
+  // The tokens may live in the caller's memory only; copy them out of the way of the scratch.
+  std::memmove(b_.feed_tokens, tokens.data(), tokens.size() * sizeof(std::int32_t));
+  run_decoder(p_->tok, b_.tok, b_.feed_tokens, labels.empty() ? nullptr : labels.data(),
+              probs.empty() ? nullptr : probs.data(), logits.empty() ? nullptr : logits.data(),
+              exec_, trace_);
+  return Status::ok();
+}
+
+void SessionState::reset() noexcept {
+  frames_ = 0;
+  committed_ = 0;
+  head_valid_ = false;
+  std::memset(arena_ + b_.state_begin, 0, b_.state_end - b_.state_begin);
+}
+
+}  // namespace occwm::engine

@@ -1,0 +1,89 @@
+// The implementation behind occwm::Session (session.h documents the behaviour).
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <span>
+
+#include "engine/state.h"
+#include "kernels/types.h"
+#include "occwm/session.h"
+
+namespace occwm::engine {
+
+// Where a session's arena goes (bytes), for the docs and benchmarks.
+struct ArenaBreakdown {
+  std::size_t state = 0;    // committed temporal state (conv rings + K/V caches)
+  std::size_t rollout = 0;  // speculative (rollout) state
+  std::size_t scratch = 0;  // activations: max of encoder, decoder, world step
+  std::size_t encoder = 0, decoder = 0, world = 0;
+  std::size_t total = 0;
+};
+ArenaBreakdown arena_breakdown(const Model& model, const SessionParams& params);
+
+// The ISA a session with these params uses (throws std::invalid_argument when unavailable).
+kernels::Isa resolve_isa(KernelIsa requested);
+
+class SessionState {
+ public:
+  SessionState(std::shared_ptr<const Model> model, const SessionParams& params,
+               std::span<std::byte> arena);
+  ~SessionState();
+  SessionState(const SessionState&) = delete;
+  SessionState& operator=(const SessionState&) = delete;
+
+  Status observe(std::span<const std::uint8_t> labels, const FramePose& pose) noexcept;
+  Status observe_tokens(std::span<const std::int32_t> tokens, const FramePose& pose) noexcept;
+  Status rollout(std::span<const FramePose> poses, const ForecastBuffers& out) noexcept;
+  Status encode(std::span<const std::uint8_t> labels, std::span<std::int32_t> tokens) noexcept;
+  Status decode(std::span<const std::int32_t> tokens, std::span<std::uint8_t> labels,
+                std::span<float> probs, std::span<float> logits) noexcept;
+  void reset() noexcept;
+
+  int frames_observed() const noexcept { return frames_; }
+  int world_steps() const noexcept { return static_cast<int>(committed_); }
+  std::span<const std::int32_t> last_tokens() const noexcept;
+  std::size_t arena_size() const noexcept { return arena_size_; }
+  const SessionParams& params() const noexcept { return params_; }
+  KernelIsa isa() const noexcept;
+  const Model& model() const noexcept { return *model_; }
+  void set_trace(BlockTrace* trace) noexcept { trace_ = trace; }
+
+ private:
+  Status check_labels(std::span<const std::uint8_t> labels) const noexcept;
+  Status check_tokens(std::span<const std::int32_t> tokens, const char* what) const noexcept;
+  Status check_forecast(const ForecastBuffers& out, std::size_t frames) const noexcept;
+  // The world step of the pending frame with the condition pending pose -> next (observe).
+  void commit_pending(const FramePose& next) noexcept;
+  void append(const FramePose& pose) noexcept;
+  void world_step(const std::int32_t* tokens, const float* cond, long f,
+                  std::int32_t* out_tokens) noexcept;
+
+  struct ArenaDelete {
+    std::size_t size;
+    void operator()(std::byte* p) const noexcept;
+  };
+
+  std::shared_ptr<const Model> model_;
+  const Prepared* p_;
+  SessionParams params_;
+  kernels::Exec exec_;
+  std::unique_ptr<std::byte[], ArenaDelete> owned_;
+  std::byte* arena_ = nullptr;
+  std::size_t arena_size_ = 0;
+  Buffers b_;
+  int cells_ = 0, voxels_ = 0;
+
+  // State machine (session.h): frames_ observed since reset; the world steps of frames
+  // 0 .. committed_-1 are committed; frame committed_ is the pending one (when frames_ > 0).
+  int frames_ = 0;
+  long committed_ = 0;
+  FramePose pending_pose_;
+  // The head slot holds a speculative step of the pending frame with this condition.
+  bool head_valid_ = false;
+  float head_cond_[18] = {};
+  BlockTrace* trace_ = nullptr;
+};
+
+}  // namespace occwm::engine

@@ -1,0 +1,87 @@
+// A session's buffers, all carved out of one arena (plan.cpp), and the ring buffers that hold
+// the world model's temporal state.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "engine/prepared.h"
+#include "kernels/types.h"
+
+namespace occwm::engine {
+
+using kernels::FeatureMap;
+
+// The per-frame inputs a layer remembers (a causal conv's inputs, an attention's K or V).
+//
+// Frame numbers count world steps since reset; n = the committed steps. Frames <= n live in the
+// main ring of cap = hist + 1 slots (hist = the past frames any later step reads: k_t - 1 for a
+// causal conv, W - 1 for attention): the committed frames n - hist .. n - 1 plus the "head" slot
+// of frame n, which a committing step and a speculative first step both write, so the committed
+// history is never touched by speculation. Rollout frames > n go to a separate scratch ring
+// (scap slots), so a rollout never overwrites what the next observe needs. Slots of frames
+// before 0 are zero after reset (the causal zero padding). With hist = 0 nothing is ever read
+// back and one slot serves every frame.
+struct Ring {
+  float* main = nullptr;
+  float* scratch = nullptr;
+  int cap = 1, scap = 0, hist = 0;
+  long slot = 0;    // floats per slot (a padded map)
+  FeatureMap geom;  // geometry of every slot (data unset)
+
+  [[nodiscard]] float* slot_data(long f, long n) const {
+    if (hist == 0) return main;
+    if (f <= n) return main + (((f % cap) + cap) % cap) * slot;
+    return scratch + ((f - n - 1) % scap) * slot;
+  }
+  [[nodiscard]] FeatureMap frame(long f, long n) const {
+    FeatureMap m = geom;
+    m.data = slot_data(f, n);
+    return m;
+  }
+};
+
+struct LayerState {
+  Ring l1, l2, s1, s2;  // inputs of long.conv1, long.conv2, short.conv1, short.conv2
+  Ring k, v;            // attention keys / values
+};
+
+struct WorldBufs {
+  std::vector<LayerState> enc, dec;
+  float *x0 = nullptr, *x1 = nullptr, *cat = nullptr, *q = nullptr, *ctx = nullptr;
+  float *tmp = nullptr, *o1 = nullptr, *hid = nullptr, *mid_pad = nullptr, *mid_t = nullptr;
+  float* logits = nullptr;
+  float* cond = nullptr;      // per layer (encoder then decoder) 8 C: a1 b1 g1 a2 b2 g2, 1+b1, 1+b2
+  float* pose_tmp = nullptr;  // 2 * max pose hidden
+  double* gn = nullptr;       // GroupNorm partial sums
+};
+
+struct TokBufs {
+  // encoder
+  FeatureMap emb, fx, fh, ft, hx, hh, ht;
+  float* ze = nullptr;    // [cells][code_dim]
+  float* dist = nullptr;  // [cells][codes]
+  // decoder
+  FeatureMap zq, dhx, dhh, dht, up, dfx, dfh, dft;
+  float* out = nullptr;  // [voxel cells][Z * D']
+  double* gn = nullptr;
+};
+
+struct Buffers {
+  TokBufs tok;
+  WorldBufs world;
+  std::int32_t* pending_tokens = nullptr;  // the latest observed frame's tokens
+  std::int32_t* feed_tokens = nullptr;     // a rollout's fed-back tokens
+  // byte ranges of the arena, for reset() and the memory report
+  std::size_t state_begin = 0, state_end = 0;      // main rings (committed temporal state)
+  std::size_t rollout_begin = 0, rollout_end = 0;  // scratch rings
+  std::size_t scratch_begin = 0, scratch_end = 0;  // activations (one union of the stages)
+  std::size_t encode_bytes = 0, decode_bytes = 0, world_bytes = 0;
+};
+
+// Lays out every buffer in an arena starting at `base` (nullptr: only measure). max_rollout as
+// in SessionParams. Returns the arena bytes.
+std::size_t plan_buffers(std::byte* base, const Prepared& p, int max_rollout, Buffers* out);
+
+}  // namespace occwm::engine

@@ -1,0 +1,44 @@
+#include "kernels/gemm.h"
+
+#include <stdexcept>
+
+namespace occwm::kernels {
+
+void gemm(const GemmCall& call, const Exec& exec) noexcept {
+  switch (exec.isa) {
+    case Isa::kAvx512:
+      gemm_avx512(call, exec);
+      return;
+    case Isa::kAvx2:
+      gemm_avx2(call, exec);
+      return;
+    case Isa::kPortable:
+      break;
+  }
+  gemm_portable(call, exec);
+}
+
+PackedWeights pack_nk(std::span<const float> w_nk, int n, int k, std::span<const float> bias) {
+  if (n <= 0 || k <= 0 || w_nk.size() != static_cast<size_t>(n) * static_cast<size_t>(k))
+    throw std::invalid_argument("pack_nk: weight size does not match n x k");
+  if (!bias.empty() && bias.size() != static_cast<size_t>(n))
+    throw std::invalid_argument("pack_nk: bias size does not match n");
+  PackedWeights pw;
+  pw.k = k;
+  pw.n = n;
+  pw.panels = (n + kPanel - 1) / kPanel;
+  pw.data.assign(static_cast<size_t>(pw.panels) * static_cast<size_t>(k) * kPanel, 0.0f);
+  for (int col = 0; col < n; ++col) {
+    const int p = col / kPanel, j = col % kPanel;
+    float* dst = pw.data.data() + static_cast<size_t>(p) * k * kPanel + j;
+    const float* src = w_nk.data() + static_cast<size_t>(col) * k;
+    for (int r = 0; r < k; ++r) dst[static_cast<size_t>(r) * kPanel] = src[r];
+  }
+  if (!bias.empty()) {
+    pw.bias.assign(static_cast<size_t>(pw.panels) * kPanel, 0.0f);
+    for (int col = 0; col < n; ++col) pw.bias[col] = bias[col];
+  }
+  return pw;
+}
+
+}  // namespace occwm::kernels

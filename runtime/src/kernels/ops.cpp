@@ -1,0 +1,304 @@
+#include "kernels/ops.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "kernels/activation.h"
+#include "kernels/fast_math.h"
+#include "kernels/limits.h"
+#include "kernels/parallel.h"
+
+namespace occwm::kernels {
+namespace {}  // namespace
+
+void group_norm(const FeatureMap& in, int groups, float eps, const float* gamma, const float* beta,
+                bool silu_after, const FeatureMap& out, double* partial,
+                const Exec& exec) noexcept {
+  const int channels = in.channels;
+  const int per_group = channels / groups;
+  parallel_ranges(in.h, exec.threads, [&](int x0, int x1) {
+    for (int x = x0; x < x1; ++x) {
+      double* ps = partial + static_cast<long>(x) * groups * 2;
+      for (int g = 0; g < 2 * groups; ++g) ps[g] = 0.0;
+      for (int y = 0; y < in.w; ++y) {
+        const float* p = in.at(x, y);
+        for (int g = 0; g < groups; ++g) {
+          double s = 0.0, q = 0.0;
+          for (int c = g * per_group; c < (g + 1) * per_group; ++c) {
+            const double v = p[c];
+            s += v;
+            q += v * v;
+          }
+          ps[2 * g] += s;
+          ps[2 * g + 1] += q;
+        }
+      }
+    }
+  });
+  float mean[kMaxNormChannels], scale[kMaxNormChannels];
+  const double count = static_cast<double>(in.h) * in.w * per_group;
+  for (int g = 0; g < groups; ++g) {
+    double s = 0.0, q = 0.0;
+    for (int x = 0; x < in.h; ++x) {
+      s += partial[(static_cast<long>(x) * groups + g) * 2];
+      q += partial[(static_cast<long>(x) * groups + g) * 2 + 1];
+    }
+    const double m = s / count;
+    const double var = std::max(q / count - m * m, 0.0);
+    const double rstd = 1.0 / std::sqrt(var + static_cast<double>(eps));
+    for (int c = g * per_group; c < (g + 1) * per_group; ++c) {
+      mean[c] = static_cast<float>(m);
+      scale[c] = static_cast<float>(rstd * static_cast<double>(gamma[c]));
+    }
+  }
+  parallel_ranges(in.h, exec.threads, [&](int x0, int x1) {
+    for (int x = x0; x < x1; ++x) {
+      for (int y = 0; y < in.w; ++y) {
+        const float* p = in.at(x, y);
+        float* o = out.at(x, y);
+        for (int c = 0; c < channels; ++c) o[c] = (p[c] - mean[c]) * scale[c] + beta[c];
+        if (silu_after) silu_row(o, channels, exec.isa);
+      }
+    }
+  });
+}
+
+void residual_layer_norm(int rows, int channels, const float* x, const float* alpha,
+                         const float* res, float eps, const float* mul, const float* add,
+                         float* out, const Exec& exec) noexcept {
+  parallel_ranges(rows, exec.threads, [&](int r0, int r1) {
+    float t[kMaxNormChannels];
+    for (int r = r0; r < r1; ++r) {
+      const float* xr = x + static_cast<long>(r) * channels;
+      const float* rr = res ? res + static_cast<long>(r) * channels : nullptr;
+      double s = 0.0;
+      for (int c = 0; c < channels; ++c) {
+        float v = alpha ? alpha[c] * xr[c] : xr[c];
+        if (rr) v += rr[c];
+        t[c] = v;
+        s += static_cast<double>(v);
+      }
+      const double m = s / channels;
+      double q = 0.0;
+      for (int c = 0; c < channels; ++c) {
+        const double d = static_cast<double>(t[c]) - m;
+        q += d * d;
+      }
+      const float rstd =
+          static_cast<float>(1.0 / std::sqrt(q / channels + static_cast<double>(eps)));
+      const float mf = static_cast<float>(m);
+      float* o = out + static_cast<long>(r) * channels;
+      for (int c = 0; c < channels; ++c) {
+        const float n = (t[c] - mf) * rstd;
+        o[c] = add ? n * mul[c] + add[c] : n * mul[c];
+      }
+    }
+  });
+}
+
+void cell_attention(int cells, int heads, int head_dim, const float* q, const float* const* keys,
+                    const float* const* values, int n, const float* slopes, float* out,
+                    const Exec& exec) noexcept {
+  const int dim = heads * head_dim;
+  const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(head_dim)));
+  parallel_ranges(cells, exec.threads, [&](int c0, int c1) {
+    float p[kMaxAttentionKeys];
+    for (int cell = c0; cell < c1; ++cell) {
+      const long base = static_cast<long>(cell) * dim;
+      for (int h = 0; h < heads; ++h) {
+        const long off = base + h * head_dim;
+        const float* qh = q + off;
+        float mx = -INFINITY;
+        for (int j = 0; j < n; ++j) {
+          const float* k = keys[j] + off;
+          float dot = 0.0f;
+          for (int d = 0; d < head_dim; ++d) dot += qh[d] * k[d];
+          const float sc = dot * scale - slopes[h] * static_cast<float>(n - 1 - j);
+          p[j] = sc;
+          mx = std::max(mx, sc);
+        }
+        float sum = 0.0f;
+        for (int j = 0; j < n; ++j) {
+          p[j] = std::exp(p[j] - mx);
+          sum += p[j];
+        }
+        const float inv = 1.0f / sum;
+        float* o = out + off;
+        for (int d = 0; d < head_dim; ++d) o[d] = 0.0f;
+        for (int j = 0; j < n; ++j) {
+          const float w = p[j] * inv;
+          const float* v = values[j] + off;
+          for (int d = 0; d < head_dim; ++d) o[d] += w * v[d];
+        }
+      }
+    }
+  });
+}
+
+void channel_affine(const float* in, int in_stride, const float* scale, const float* shift,
+                    const FeatureMap& out, const Exec& exec) noexcept {
+  parallel_ranges(out.h, exec.threads, [&](int x0, int x1) {
+    for (int x = x0; x < x1; ++x) {
+      for (int y = 0; y < out.w; ++y) {
+        const float* p = in + (static_cast<long>(x) * out.w + y) * in_stride;
+        float* o = out.at(x, y);
+        for (int c = 0; c < out.channels; ++c) o[c] = p[c] * scale[c] + shift[c];
+      }
+    }
+  });
+}
+
+void embed_tokens(const std::int32_t* tokens, const float* table, const FeatureMap& out,
+                  const Exec& exec) noexcept {
+  parallel_ranges(out.h, exec.threads, [&](int x0, int x1) {
+    for (int x = x0; x < x1; ++x) {
+      for (int y = 0; y < out.w; ++y) {
+        const float* src = table + static_cast<long>(tokens[x * out.w + y]) * out.channels;
+        std::copy(src, src + out.channels, out.at(x, y));
+      }
+    }
+  });
+}
+
+void embed_labels(const std::uint8_t* labels, int depth, const float* class_embed, int dim,
+                  int unknown_row, const FeatureMap& out, const Exec& exec) noexcept {
+  parallel_ranges(out.h, exec.threads, [&](int x0, int x1) {
+    for (int x = x0; x < x1; ++x) {
+      for (int y = 0; y < out.w; ++y) {
+        const std::uint8_t* lab = labels + (static_cast<long>(x) * out.w + y) * depth;
+        float* o = out.at(x, y);
+        for (int z = 0; z < depth; ++z) {
+          const int row = lab[z] == 255 ? unknown_row : lab[z];
+          const float* e = class_embed + static_cast<long>(row) * dim;
+          for (int d = 0; d < dim; ++d) o[z * dim + d] = e[d];
+        }
+      }
+    }
+  });
+}
+
+void argmin_rows(int rows, int n, const float* scores, std::int32_t* out,
+                 const Exec& exec) noexcept {
+  parallel_ranges(rows, exec.threads, [&](int r0, int r1) {
+    for (int r = r0; r < r1; ++r) {
+      const float* s = scores + static_cast<long>(r) * n;
+      int best = 0;
+      for (int j = 1; j < n; ++j)
+        if (s[j] < s[best]) best = j;
+      out[r] = best;
+    }
+  });
+}
+
+void argmax_rows(int rows, int n, const float* scores, std::int32_t* out,
+                 const Exec& exec) noexcept {
+  parallel_ranges(rows, exec.threads, [&](int r0, int r1) {
+    for (int r = r0; r < r1; ++r) {
+      const float* s = scores + static_cast<long>(r) * n;
+      int best = 0;
+      for (int j = 1; j < n; ++j)
+        if (s[j] > s[best]) best = j;
+      out[r] = best;
+    }
+  });
+}
+
+void softmax_rows(int rows, int n, const float* in, float* out, const Exec& exec) noexcept {
+  parallel_ranges(rows, exec.threads, [&](int r0, int r1) {
+    for (int r = r0; r < r1; ++r) {
+      const float* s = in + static_cast<long>(r) * n;
+      float* o = out + static_cast<long>(r) * n;
+      float mx = s[0];
+      for (int j = 1; j < n; ++j) mx = std::max(mx, s[j]);
+      float sum = 0.0f;
+      for (int j = 0; j < n; ++j) {
+        o[j] = std::exp(s[j] - mx);
+        sum += o[j];
+      }
+      const float inv = 1.0f / sum;
+      for (int j = 0; j < n; ++j) o[j] *= inv;
+    }
+  });
+}
+
+void upsample2x(const FeatureMap& in, const FeatureMap& out, const Exec& exec) noexcept {
+  parallel_ranges(out.h, exec.threads, [&](int x0, int x1) {
+    for (int x = x0; x < x1; ++x) {
+      for (int y = 0; y < out.w; ++y) {
+        const float* src = in.at(x / 2, y / 2);
+        std::copy(src, src + in.channels, out.at(x, y));
+      }
+    }
+  });
+}
+
+void classify_voxels(int cells, int depth, int dim, int classes, const float* features, long stride,
+                     const float* weight, const float* bias, std::uint8_t* labels, float* probs,
+                     float* logits, const Exec& exec) noexcept {
+  parallel_ranges(cells, exec.threads, [&](int c0, int c1) {
+    float l[kMaxClasses];
+    for (int cell = c0; cell < c1; ++cell) {
+      const float* f = features + cell * stride;
+      for (int z = 0; z < depth; ++z, f += dim) {
+        const long v = static_cast<long>(cell) * depth + z;
+        int best = 0;
+        for (int k = 0; k < classes; ++k) {
+          float s = bias[k];
+          const float* w = weight + k * dim;
+          for (int d = 0; d < dim; ++d) s += w[d] * f[d];
+          l[k] = s;
+          if (s > l[best]) best = k;
+        }
+        if (labels) labels[v] = static_cast<std::uint8_t>(best);
+        if (logits) std::copy(l, l + classes, logits + v * classes);
+        if (probs) {
+          const float mx = l[best];
+          float sum = 0.0f;
+          float* p = probs + v * classes;
+          for (int k = 0; k < classes; ++k) {
+            p[k] = exp_fast(l[k] - mx);
+            sum += p[k];
+          }
+          const float inv = 1.0f / sum;
+          for (int k = 0; k < classes; ++k) p[k] *= inv;
+        }
+      }
+    }
+  });
+}
+
+void clear_border(const FeatureMap& m) noexcept {
+  if (m.pad == 0) return;
+  const int pw = m.padded_w(), ph = m.h + 2 * m.pad;
+  const long row = static_cast<long>(pw) * m.stride;
+  for (int x = 0; x < ph; ++x) {
+    float* r = m.data + x * row;
+    if (x < m.pad || x >= m.pad + m.h) {
+      std::fill(r, r + row, 0.0f);
+    } else {
+      std::fill(r, r + static_cast<long>(m.pad) * m.stride, 0.0f);
+      std::fill(r + static_cast<long>(m.pad + m.w) * m.stride, r + row, 0.0f);
+    }
+  }
+}
+
+void silu_inplace(float* x, long n, const Exec& exec) noexcept {
+  constexpr long kChunk = 4096;
+  const int chunks = static_cast<int>((n + kChunk - 1) / kChunk);
+  parallel_ranges(chunks, exec.threads, [&](int b0, int b1) {
+    const long e = std::min(n, b1 * kChunk);
+    silu_row(x + b0 * kChunk, e - b0 * kChunk, exec.isa);
+  });
+}
+
+void linear_vector(const float* w, const float* b, int out, int in, const float* x,
+                   float* y) noexcept {
+  for (int o = 0; o < out; ++o) {
+    double s = b ? static_cast<double>(b[o]) : 0.0;
+    const float* wr = w + static_cast<long>(o) * in;
+    for (int i = 0; i < in; ++i) s += static_cast<double>(wr[i]) * static_cast<double>(x[i]);
+    y[o] = static_cast<float>(s);
+  }
+}
+
+}  // namespace occwm::kernels

@@ -1,0 +1,45 @@
+// Shared types of the inference kernels: the execution context (threads, instruction set) and
+// the channels-last feature map every kernel reads and writes.
+//
+// Kernels never allocate, never throw and partition work by output element only, so a result is
+// bit-identical for any thread count (a reduction is never split across threads).
+#pragma once
+
+#include <cstdint>
+
+namespace occwm::kernels {
+
+enum class Isa : std::uint8_t { kPortable = 0, kAvx2 = 1, kAvx512 = 2 };
+
+struct Exec {
+  int threads = 1;
+  Isa isa = Isa::kPortable;
+};
+
+enum class Act : std::uint8_t { kNone = 0, kRelu = 1 };
+
+// A 2D feature map stored channels-last with a zero border of `pad` pixels on every side:
+// element (x, y, c) is at data[((x + pad) * (w + 2 pad) + (y + pad)) * stride + c],
+// 0 <= c < channels <= stride. `stride` > `channels` lets two maps share one buffer (e.g. the
+// two HSTA branches writing the halves of the fuse input).
+struct FeatureMap {
+  float* data = nullptr;
+  int h = 0, w = 0, pad = 0, stride = 0, channels = 0;
+
+  [[nodiscard]] int padded_w() const { return w + 2 * pad; }
+  [[nodiscard]] long pixel_index(int x, int y) const {
+    return static_cast<long>(x + pad) * padded_w() + (y + pad);
+  }
+  [[nodiscard]] float* at(int x, int y) const { return data + pixel_index(x, y) * stride; }
+  // Floats the whole padded buffer spans.
+  [[nodiscard]] long span_floats() const {
+    return static_cast<long>(h + 2 * pad) * padded_w() * stride;
+  }
+};
+
+// The floats a map of this geometry needs.
+constexpr long map_floats(int h, int w, int pad, int stride) {
+  return static_cast<long>(h + 2 * pad) * (w + 2 * pad) * stride;
+}
+
+}  // namespace occwm::kernels

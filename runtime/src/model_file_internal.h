@@ -1,0 +1,117 @@
+#pragma once
+// Shared by the model file loader's translation units (model_file_*.cpp); not installed.
+#include <cstdint>
+#include <span>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "occwm/model_graph.h"
+#include "occwm_generated.h"
+
+namespace occwm::detail {
+
+namespace fbm = occwm::fbs::model;
+
+// Bounds that keep a hostile file from asking for absurd sizes; generous for real models.
+inline constexpr int kMaxChannels = 1 << 16;
+inline constexpr int kMaxKernel = 31;
+inline constexpr int kMaxTemporalKernel = 64;
+inline constexpr int kMaxLayers = 64;
+inline constexpr int kMaxHeads = 256;
+inline constexpr int kMaxWindow = 4096;
+inline constexpr int kMaxGridDim = 1024;
+inline constexpr int kMaxRank = 6;
+inline constexpr std::int64_t kMaxDim = std::int64_t{1} << 31;
+inline constexpr std::size_t kMaxTensors = 1u << 20;
+
+// A tensor of the file's table after the layout checks (in range, aligned, sized).
+struct TensorSlot {
+  std::string name;
+  fbm::DType dtype = fbm::DType::F32;
+  std::vector<std::int64_t> shape;
+  const std::uint8_t* data = nullptr;
+  std::uint64_t offset = 0;  // absolute in the file
+  std::uint64_t size = 0;
+  int quant_scales = -1;
+  bool used = false;
+};
+
+const char* dtype_name(fbm::DType t);
+
+// The byte-level facts of a file that passed check_layout (model_file_layout.cpp).
+struct Layout {
+  unsigned version_major = 0, version_minor = 0;
+  std::uint64_t weights_offset = 0, weights_size = 0;
+  std::vector<TensorSlot> tensors;
+  std::vector<std::vector<std::string>> sources;  // per tensor
+};
+
+// Identifier, version, FlatBuffers verification, weight region, buffers and tensor table.
+// Returns the verified root; `name` prefixes every message.
+const fbm::Model& check_layout(std::span<const std::uint8_t> bytes, const std::string& name,
+                               Layout& out);
+
+// True when the 8 bytes at `trailer` are the trailer's magic (model_file_checksum.cpp).
+bool model_trailer_magic_ok(const std::uint8_t* trailer);
+
+// What every block reader needs: the file name for messages and the tensor table, whose
+// entries are handed out once each.
+class GraphReader {
+ public:
+  GraphReader(std::string file, std::vector<TensorSlot>& tensors)
+      : file_(std::move(file)), tensors_(tensors) {}
+
+  [[noreturn]] void fail(const std::string& where, const std::string& what) const;
+
+  // A hyperparameter in [lo, hi], or the file is refused.
+  int in_range(const std::string& where, const char* field, std::int64_t value, std::int64_t lo,
+               std::int64_t hi) const;
+  // `value` must equal `expected` (a value implied by the enclosing block); -1 accepts any.
+  void expect(const std::string& where, const char* field, std::int64_t value,
+              std::int64_t expected, const char* why) const;
+  float eps(const std::string& where, const char* field, float value) const;
+
+  // The float32 tensor `index` with exactly `shape`; marks it used (each tensor once).
+  TensorView tensor(const std::string& where, const char* field, std::int32_t index,
+                    const std::vector<std::int64_t>& shape);
+  // Refuses tensors that no block referenced.
+  void check_all_used() const;
+
+  template <typename T>
+  const T& need(const T* p, const std::string& where) const {
+    if (p == nullptr) fail(where, "block is missing");
+    return *p;
+  }
+
+ private:
+  std::string file_;
+  std::vector<TensorSlot>& tensors_;
+};
+
+std::string shape_str(const std::vector<std::int64_t>& shape);
+
+// A name from the file as it may appear in a message: at most 200 characters, non-printable
+// bytes replaced by '?'.
+std::string printable(const std::string& s);
+
+// Blocks (model_file_blocks.cpp). `in`/`out` are the widths the enclosing graph implies.
+Linear read_linear(GraphReader& r, const fbm::Linear* b, const std::string& where, int in, int out);
+Conv2d read_conv2d(GraphReader& r, const fbm::Conv2d* b, const std::string& where, int in, int out,
+                   int stride);
+GroupNorm read_group_norm(GraphReader& r, const fbm::GroupNorm* b, const std::string& where,
+                          int channels);
+LayerNorm read_layer_norm(GraphReader& r, const fbm::LayerNorm* b, const std::string& where,
+                          int channels, bool affine);
+ResBlock2d read_res_block(GraphReader& r, const fbm::ResBlock2d* b, const std::string& where,
+                          int channels);
+std::vector<ResBlock2d> read_res_blocks(
+    GraphReader& r, const flatbuffers::Vector<flatbuffers::Offset<fbm::ResBlock2d>>* v,
+    const std::string& where, int channels);
+
+// The two graphs (model_file_tokenizer.cpp, model_file_world.cpp).
+TokenizerGraph read_tokenizer(GraphReader& r, const fbm::Tokenizer* t);
+WorldModelGraph read_world_model(GraphReader& r, const fbm::WorldModel* w,
+                                 const TokenizerGraph& tok);
+
+}  // namespace occwm::detail

@@ -1,0 +1,49 @@
+# Inference engine tests (issue 5): kernels, sessions, golden parity, C API.
+set(OCCWM_RUNTIME_TEST_DIR ${CMAKE_CURRENT_LIST_DIR})
+
+# Test support: golden-weight models rebuilt in memory, a safetensors reader.
+add_library(occwm_runtime_testlib STATIC
+  ${OCCWM_RUNTIME_TEST_DIR}/test_full_recompute.cpp
+  ${OCCWM_RUNTIME_TEST_DIR}/test_golden_model.cpp
+  ${OCCWM_RUNTIME_TEST_DIR}/test_safetensors.cpp)
+target_link_libraries(occwm_runtime_testlib
+  PUBLIC occwm::runtime nlohmann_json::nlohmann_json
+  PRIVATE occwm_project_options)
+target_include_directories(occwm_runtime_testlib
+  PUBLIC ${OCCWM_RUNTIME_TEST_DIR} ${OCCWM_RUNTIME_TEST_DIR}/../../runtime/src)
+target_compile_definitions(occwm_runtime_testlib
+  PRIVATE OCCWM_GOLDEN_DIR="${OCCWM_RUNTIME_TEST_DIR}/../golden")
+
+function(occwm_runtime_test name)
+  list(TRANSFORM ARGN PREPEND ${OCCWM_RUNTIME_TEST_DIR}/)
+  occwm_gtest(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE occwm_runtime_testlib occwm::runtime OpenMP::OpenMP_CXX)
+  target_include_directories(${name} PRIVATE ${OCCWM_RUNTIME_TEST_DIR}/../../runtime/src)
+endfunction()
+
+occwm_runtime_test(test_kernels test_kernels.cpp)
+occwm_runtime_test(test_parity test_parity.cpp)
+occwm_runtime_test(test_session test_session.cpp)
+occwm_runtime_test(test_session_errors test_session_errors.cpp)
+occwm_runtime_test(test_session_alloc test_session_alloc.cpp)
+# The C header compiled as C11 (own flags: the project's warning set is C++-flavoured).
+add_library(occwm_c_header_check STATIC ${OCCWM_RUNTIME_TEST_DIR}/test_c_api_header.c)
+target_include_directories(occwm_c_header_check PRIVATE ${OCCWM_RUNTIME_TEST_DIR}/../../runtime/include)
+target_compile_options(occwm_c_header_check PRIVATE -std=c11 -Wall -Wextra -Wpedantic -Werror)
+occwm_runtime_test(test_c_api test_c_api.cpp)
+target_link_libraries(test_c_api PRIVATE occwm_c_header_check)
+
+# The same parity checks on the converted golden-weight model files (loader + converter +
+# runtime end to end), when the model file fixture (model_file.cmake) is part of the build.
+if(DEFINED OCCWM_TEST_MODELS_DIR)
+  target_compile_definitions(test_c_api PRIVATE OCCWM_TEST_MODELS_DIR="${OCCWM_TEST_MODELS_DIR}")
+  occwm_runtime_test(test_parity_file test_parity.cpp)
+  target_compile_definitions(test_parity_file PRIVATE OCCWM_PARITY_FROM_FILE
+    OCCWM_TEST_MODELS_DIR="${OCCWM_TEST_MODELS_DIR}")
+  set(_rt_inc ${CMAKE_CURRENT_BINARY_DIR}/test_parity_file_fixture.cmake)
+  file(WRITE ${_rt_inc}
+    "if(DEFINED test_parity_file_TESTS)\n"
+    "  set_tests_properties(\${test_parity_file_TESTS} PROPERTIES FIXTURES_REQUIRED occwm_test_models)\n"
+    "endif()\n")
+  set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${_rt_inc})
+endif()

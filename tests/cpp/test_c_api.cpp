@@ -1,0 +1,207 @@
+// The C API: handles, caller arena, status codes and messages, no exception crossing.
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "c_api_internal.h"
+#include "occwm/occwm.h"
+#include "test_session_util.h"
+
+extern "C" int occwm_test_c_header_smoke(void);
+
+namespace occwm::testing {
+namespace {
+
+occwm_pose c_pose(int t) {
+  const FramePose p = stream_pose(t);
+  occwm_pose c;
+  std::memcpy(c.cam_to_world, p.cam_to_world.data(), sizeof c.cam_to_world);
+  std::memcpy(c.grid_to_world, p.grid_to_world.data(), sizeof c.grid_to_world);
+  return c;
+}
+
+struct CModel {
+  occwm_model* m = nullptr;
+  CModel() : m(wrap_model_for_c(small_model())) {}
+  ~CModel() { occwm_model_free(m); }
+};
+
+TEST(CApi, HeaderIsValidC) { EXPECT_EQ(occwm_test_c_header_smoke(), 0); }
+
+TEST(CApi, ModelInfo) {
+  CModel cm;
+  occwm_model_info info;
+  ASSERT_EQ(occwm_model_get_info(cm.m, &info), OCCWM_OK);
+  EXPECT_EQ(info.voxel_count, 60 * 60 * 36);
+  EXPECT_EQ(info.token_count, 900);
+  EXPECT_EQ(info.codebook_size, 512);
+  EXPECT_EQ(info.num_classes, 12);
+  EXPECT_EQ(info.has_world_model, 1);
+  EXPECT_EQ(info.uses_pose, 1);
+  EXPECT_EQ(info.history_window, 16);
+  EXPECT_EQ(occwm_model_get_info(nullptr, &info), OCCWM_INVALID_ARGUMENT);
+  EXPECT_NE(std::string(occwm_last_error()).find("model"), std::string::npos);
+}
+
+TEST(CApi, StreamWithCallerArenaMatchesTheCppApi) {
+  CModel cm;
+  occwm_session_params p;
+  occwm_session_params_default(&p);
+  p.max_rollout = 3;
+  size_t bytes = 0;
+  ASSERT_EQ(occwm_session_arena_size(cm.m, &p, &bytes), OCCWM_OK);
+  EXPECT_EQ(bytes, Session::arena_bytes(*small_model(), {1, 3}));
+  void* arena = std::aligned_alloc(64, (bytes + 63) / 64 * 64);
+  occwm_session* s = nullptr;
+  ASSERT_EQ(occwm_session_create(cm.m, &p, arena, bytes, &s), OCCWM_OK) << occwm_last_error();
+  Session cpp(small_model(), {1, 3});
+  for (int t = 0; t < 3; ++t) {
+    const auto labels = stream_labels(t);
+    const occwm_pose pose = c_pose(t);
+    ASSERT_EQ(occwm_session_observe(s, labels.data(), labels.size(), &pose), OCCWM_OK);
+    ASSERT_TRUE(cpp.observe(labels, stream_pose(t)));
+  }
+  int32_t frames = 0;
+  ASSERT_EQ(occwm_session_frames_observed(s, &frames), OCCWM_OK);
+  EXPECT_EQ(frames, 3);
+  Forecast a(*small_model(), 2, false), b(*small_model(), 2, false);
+  occwm_forecast f = {};
+  f.labels = a.labels.data();
+  f.labels_size = a.labels.size();
+  f.tokens = a.tokens.data();
+  f.tokens_size = a.tokens.size();
+  const occwm_pose future[2] = {c_pose(3), c_pose(4)};
+  ASSERT_EQ(occwm_session_rollout(s, future, 2, &f), OCCWM_OK) << occwm_session_last_error(s);
+  const std::vector<FramePose> cpp_future = {stream_pose(3), stream_pose(4)};
+  ASSERT_TRUE(cpp.rollout(cpp_future, {b.labels, {}, b.tokens, {}}));
+  EXPECT_EQ(a.labels, b.labels);
+  EXPECT_EQ(a.tokens, b.tokens);
+  // predict == the first rollout step
+  std::vector<uint8_t> one(60 * 60 * 36);
+  occwm_forecast g = {};
+  g.labels = one.data();
+  g.labels_size = one.size();
+  ASSERT_EQ(occwm_session_predict(s, &future[0], &g), OCCWM_OK);
+  EXPECT_TRUE(std::equal(one.begin(), one.end(), a.labels.begin()));
+  ASSERT_EQ(occwm_session_reset(s), OCCWM_OK);
+  ASSERT_EQ(occwm_session_frames_observed(s, &frames), OCCWM_OK);
+  EXPECT_EQ(frames, 0);
+  occwm_session_free(s);
+  std::free(arena);
+}
+
+TEST(CApi, ErrorsAreStatusesWithMessages) {
+  CModel cm;
+  occwm_session* s = nullptr;
+  ASSERT_EQ(occwm_session_create(cm.m, nullptr, nullptr, 0, &s), OCCWM_OK);
+  std::vector<uint8_t> labels = stream_labels(0);
+  const occwm_pose pose = c_pose(0);
+  occwm_forecast f = {};
+  // predict before observe
+  EXPECT_EQ(occwm_session_predict(s, &pose, &f), OCCWM_FAILED_PRECONDITION);
+  EXPECT_NE(std::string(occwm_session_last_error(s)).find("observe"), std::string::npos);
+  // bad label, bad size, bad pose, NULLs
+  labels[10] = 77;
+  EXPECT_EQ(occwm_session_observe(s, labels.data(), labels.size(), &pose), OCCWM_INVALID_ARGUMENT);
+  EXPECT_NE(std::string(occwm_session_last_error(s)).find("voxel 10 is 77"), std::string::npos);
+  labels[10] = 0;
+  EXPECT_EQ(occwm_session_observe(s, labels.data(), labels.size() - 1, &pose),
+            OCCWM_INVALID_ARGUMENT);
+  occwm_pose bad = pose;
+  bad.grid_to_world[0] = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_EQ(occwm_session_observe(s, labels.data(), labels.size(), &bad), OCCWM_INVALID_ARGUMENT);
+  EXPECT_EQ(occwm_session_observe(s, nullptr, 0, &pose), OCCWM_INVALID_ARGUMENT);
+  EXPECT_EQ(occwm_session_observe(s, labels.data(), labels.size(), nullptr),
+            OCCWM_INVALID_ARGUMENT);
+  int32_t frames = -1;
+  ASSERT_EQ(occwm_session_frames_observed(s, &frames), OCCWM_OK);
+  EXPECT_EQ(frames, 0);
+  ASSERT_EQ(occwm_session_observe(s, labels.data(), labels.size(), &pose), OCCWM_OK);
+  f.labels = nullptr;
+  f.labels_size = 5;
+  EXPECT_EQ(occwm_session_predict(s, &pose, &f), OCCWM_INVALID_ARGUMENT);
+  EXPECT_EQ(occwm_session_rollout(s, nullptr, 2, nullptr), OCCWM_INVALID_ARGUMENT);
+  std::vector<occwm_pose> many(65, pose);
+  EXPECT_EQ(occwm_session_rollout(s, many.data(), many.size(), nullptr), OCCWM_OUT_OF_RANGE);
+  occwm_session_free(s);
+  occwm_session_free(nullptr);
+  occwm_model_free(nullptr);
+}
+
+TEST(CApi, CreationFailuresNeverThrow) {
+  CModel cm;
+  occwm_session* s = reinterpret_cast<occwm_session*>(0x1);
+  occwm_session_params p;
+  occwm_session_params_default(&p);
+  p.threads = 0;
+  EXPECT_EQ(occwm_session_create(cm.m, &p, nullptr, 0, &s), OCCWM_INVALID_ARGUMENT);
+  EXPECT_EQ(s, nullptr);
+  EXPECT_NE(std::string(occwm_last_error()).find("threads"), std::string::npos);
+  occwm_session_params_default(&p);
+  p.struct_size = 4;
+  EXPECT_EQ(occwm_session_create(cm.m, &p, nullptr, 0, &s), OCCWM_INVALID_ARGUMENT);
+  occwm_session_params_default(&p);
+  alignas(64) static unsigned char tiny[1024];
+  EXPECT_EQ(occwm_session_create(cm.m, &p, tiny, sizeof tiny, &s), OCCWM_INVALID_ARGUMENT);
+  EXPECT_NE(std::string(occwm_last_error()).find("arena"), std::string::npos);
+  EXPECT_EQ(occwm_session_create(cm.m, &p, nullptr, 16, &s), OCCWM_INVALID_ARGUMENT);
+  occwm_model* m = reinterpret_cast<occwm_model*>(0x1);
+  EXPECT_NE(occwm_model_load("/nonexistent/model.occwm", &m), OCCWM_OK);
+  EXPECT_EQ(m, nullptr);
+  EXPECT_STRNE(occwm_last_error(), "");
+  const unsigned char junk[64] = {1, 2, 3};
+  EXPECT_NE(occwm_model_load_from_memory(junk, sizeof junk, &m), OCCWM_OK);
+  EXPECT_EQ(m, nullptr);
+  EXPECT_STREQ(occwm_status_name(OCCWM_FORMAT_ERROR), "format error");
+}
+
+#if defined(OCCWM_TEST_MODELS_DIR)
+TEST(CApi, LoadsConvertedModelFiles) {
+  const std::filesystem::path file =
+      std::filesystem::path(OCCWM_TEST_MODELS_DIR) / "small-roboocc.occwm";
+  if (!std::filesystem::exists(file)) GTEST_SKIP() << "no " << file;
+  occwm_model* m = nullptr;
+  ASSERT_EQ(occwm_model_load(file.c_str(), &m), OCCWM_OK) << occwm_last_error();
+  std::ifstream in(file, std::ios::binary);
+  std::vector<char> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  occwm_model* m2 = nullptr;
+  ASSERT_EQ(occwm_model_load_from_memory(bytes.data(), bytes.size(), &m2), OCCWM_OK);
+  // both give the in-memory golden model's forecast
+  occwm_session *s = nullptr, *s2 = nullptr;
+  ASSERT_EQ(occwm_session_create(m, nullptr, nullptr, 0, &s), OCCWM_OK);
+  ASSERT_EQ(occwm_session_create(m2, nullptr, nullptr, 0, &s2), OCCWM_OK);
+  occwm_model_free(m);  // the sessions keep the model alive
+  occwm_model_free(m2);
+  Session ref(small_model());
+  std::vector<int32_t> ta(900), tb(900);
+  for (int t = 0; t < 2; ++t) {
+    const auto labels = stream_labels(t);
+    const occwm_pose pose = c_pose(t);
+    ASSERT_EQ(occwm_session_observe(s, labels.data(), labels.size(), &pose), OCCWM_OK);
+    ASSERT_EQ(occwm_session_observe(s2, labels.data(), labels.size(), &pose), OCCWM_OK);
+    ASSERT_TRUE(ref.observe(labels, stream_pose(t)));
+  }
+  occwm_forecast f = {};
+  f.tokens = ta.data();
+  f.tokens_size = ta.size();
+  const occwm_pose next = c_pose(2);
+  ASSERT_EQ(occwm_session_predict(s, &next, &f), OCCWM_OK);
+  f.tokens = tb.data();
+  ASSERT_EQ(occwm_session_predict(s2, &next, &f), OCCWM_OK);
+  std::vector<int32_t> want(900);
+  ASSERT_TRUE(ref.predict(stream_pose(2), {{}, {}, want, {}}));
+  EXPECT_EQ(ta, want);
+  EXPECT_EQ(tb, want);
+  occwm_session_free(s);
+  occwm_session_free(s2);
+}
+#endif
+
+}  // namespace
+}  // namespace occwm::testing

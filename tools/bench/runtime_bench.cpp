@@ -1,0 +1,143 @@
+#include "runtime_bench.h"
+
+#include <algorithm>
+#include <chrono>
+#include <stdexcept>
+#include <vector>
+
+#include "occwm/session.h"
+
+namespace occwm::bench {
+
+namespace {
+
+FramePose pose_of(const Frame& f) {
+  FramePose p;
+  for (std::size_t i = 0; i < 16; ++i) {
+    p.cam_to_world[i] = static_cast<double>(f.cam_to_world[i]);
+    p.grid_to_world[i] = static_cast<double>(f.grid_to_world[i]);
+  }
+  return p;
+}
+
+void check(const Status& s, const char* what) {
+  if (!s) throw std::runtime_error(std::string("bench: ") + what + ": " + s.message());
+}
+
+// Walks the sequence as one endless stream: when the frames run out the session is reset and
+// refilled with a full window (untimed), so every timed call sees a full history.
+class Stream {
+ public:
+  Stream(Session& session, const Sequence& seq, int window)
+      : session_(session), seq_(seq), window_(window) {
+    if (static_cast<int>(seq.frames.size()) < window + 8) {
+      throw std::runtime_error("bench: the sequence has " + std::to_string(seq.frames.size()) +
+                               " frames; it needs at least " + std::to_string(window + 8));
+    }
+    refill();
+  }
+  // The next frame to be observed; refills first when fewer than `ahead` frames remain after it.
+  std::size_t next(int ahead) {
+    if (next_ + static_cast<std::size_t>(ahead) >= seq_.frames.size()) refill();
+    return next_;
+  }
+  void observe_next() {
+    const Frame& f = seq_.frames[next_];
+    check(session_.observe(f.labels, pose_of(f)), "observe");
+    ++next_;
+  }
+  const Frame& frame(std::size_t i) const { return seq_.frames[i]; }
+
+ private:
+  void refill() {
+    session_.reset();
+    next_ = 0;
+    for (int i = 0; i < window_; ++i) observe_next();
+  }
+  Session& session_;
+  const Sequence& seq_;
+  int window_;
+  std::size_t next_ = 0;
+};
+
+}  // namespace
+
+RuntimeBenchResult run_runtime_bench(const std::shared_ptr<const Model>& model, const Sequence& seq,
+                                     const RuntimeBenchOptions& opts) {
+  if (!model->has_world_model()) throw std::runtime_error("bench: a tokenizer-only model");
+  SessionParams params;
+  params.threads = opts.threads;
+  params.max_rollout = 6;
+  Session session(model, params);
+  RuntimeBenchResult r;
+  r.threads = opts.threads;
+  r.isa = kernel_isa_name(session.isa());
+  r.arena_bytes = session.arena_size();
+  const std::size_t voxels = static_cast<std::size_t>(model->voxel_count());
+  std::vector<std::uint8_t> labels(voxels * 6);
+  ForecastBuffers one;
+  one.labels = std::span<std::uint8_t>(labels.data(), voxels);
+  ForecastBuffers six;
+  six.labels = labels;
+  Stream stream(session, seq, model->history_window());
+
+  // Each iteration: predict at the pose of the next frame, then observe that frame (which reuses
+  // the speculative step), as a fixed-rate robot loop does.
+  std::vector<double> predict_ms, observe_ms, step_ms;
+  const int total = opts.warmup + opts.reps;
+  for (int i = 0; i < total; ++i) {
+    const std::size_t n = stream.next(1);
+    const auto t0 = std::chrono::steady_clock::now();
+    check(session.predict(pose_of(stream.frame(n)), one), "predict");
+    const auto t1 = std::chrono::steady_clock::now();
+    stream.observe_next();
+    const auto t2 = std::chrono::steady_clock::now();
+    if (i < opts.warmup) continue;
+    predict_ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
+    observe_ms.push_back(std::chrono::duration<double, std::milli>(t2 - t1).count());
+    step_ms.push_back(std::chrono::duration<double, std::milli>(t2 - t0).count());
+  }
+  r.ops["predict"] = summarize(predict_ms);
+  r.ops["observe"] = summarize(observe_ms);
+  r.ops["step"] = summarize(step_ms);
+
+  auto rollout = [&](std::size_t k, const ForecastBuffers& out) {
+    const std::size_t n = stream.next(static_cast<int>(k));
+    std::vector<FramePose> poses;  // small, built outside the timed call
+    for (std::size_t j = 0; j < k; ++j) poses.push_back(pose_of(stream.frame(n + j)));
+    const auto t0 = std::chrono::steady_clock::now();
+    check(session.rollout(poses, out), "rollout");
+    const double ms = elapsed_ms(t0);
+    stream.observe_next();  // move on so consecutive rollouts start from different frames
+    return ms;
+  };
+  for (auto [name, k] : {std::pair<const char*, std::size_t>{"rollout_step", 1}, {"rollout6", 6}}) {
+    std::vector<double> ms;
+    const int reps = k == 6 ? std::max(3, opts.reps / 3) : opts.reps;
+    const int warm = k == 6 ? std::max(1, opts.warmup / 2) : opts.warmup;
+    for (int i = 0; i < warm + reps; ++i) {
+      const double t = rollout(k, k == 6 ? six : one);
+      if (i >= warm) ms.push_back(t);
+    }
+    r.ops[name] = summarize(ms);
+  }
+  return r;
+}
+
+TimingStats time_model_load(const std::filesystem::path& path, int reps) {
+  return time_op([&] { (void)Model::load(path); }, 1, reps);
+}
+
+nlohmann::json to_json(const RuntimeBenchResult& r) {
+  nlohmann::json j;
+  j["threads"] = r.threads;
+  j["isa"] = r.isa;
+  j["arena_bytes"] = r.arena_bytes;
+  for (const auto& [name, s] : r.ops) {
+    j[name + "_ms"] = to_json(s);
+    j[name + "_ms_p50"] = s.p50;
+  }
+  return j;
+}
+
+}  // namespace occwm::bench

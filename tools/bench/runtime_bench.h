@@ -1,0 +1,46 @@
+// The runtime's side of `occwm bench`: per-operation latency of a Session on a real sequence.
+//
+// Operations, at steady state (the history holds a full attention window of observed frames):
+//   observe       one observed frame right after a predict at its pose (the robot loop): the
+//                 tokenizer encoder plus committing the already computed world step
+//   predict       the forecast of the next frame at a new pose: one world step + decoding
+//   step          observe + predict, one iteration of a fixed-rate robot loop
+//   rollout_step  a 1-step rollout
+//   rollout6      a 6-step rollout (the paper's autoregressive task), every forecast decoded
+#pragma once
+
+#include <filesystem>
+#include <map>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "occwm/model.h"
+#include "occwm/sequence.h"
+#include "timing.h"
+
+namespace occwm::bench {
+
+struct RuntimeBenchOptions {
+  int threads = 1;
+  int warmup = 3;
+  int reps = 20;
+};
+
+struct RuntimeBenchResult {
+  int threads = 1;
+  std::string isa;
+  std::size_t arena_bytes = 0;
+  std::map<std::string, TimingStats> ops;  // observe, predict, step, rollout_step, rollout6
+};
+
+// Throws std::runtime_error when the sequence is too short or a step fails.
+RuntimeBenchResult run_runtime_bench(const std::shared_ptr<const Model>& model, const Sequence& seq,
+                                     const RuntimeBenchOptions& opts);
+
+// Model::load repeated `reps` times (the file is in the page cache after the first).
+TimingStats time_model_load(const std::filesystem::path& path, int reps);
+
+nlohmann::json to_json(const RuntimeBenchResult& r);
+
+}  // namespace occwm::bench

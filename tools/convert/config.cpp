@@ -1,0 +1,123 @@
+// Checked reading of model.json's config objects.
+#include "config.h"
+
+#include "occwm/error.h"
+
+namespace occwm::convert {
+namespace {
+
+using nlohmann::json;
+
+template <std::size_t N>
+std::array<int, N> int_list(const json& j, const char* key, const std::string& where, int lo,
+                            int hi) {
+  const json& v = json_member(j, key, where);
+  if (!v.is_array() || v.size() != N) {
+    throw FormatError(where + "." + key + " must be a list of " + std::to_string(N) + " integers");
+  }
+  std::array<int, N> out{};
+  for (std::size_t i = 0; i < N; ++i) {
+    const json holder = {{"v", v[i]}};
+    out[i] = json_int(holder, "v", where + "." + key + "[" + std::to_string(i) + "]", lo, hi);
+  }
+  return out;
+}
+
+}  // namespace
+
+const json& json_member(const json& j, const char* key, const std::string& where) {
+  if (!j.is_object()) throw FormatError(where + " is not a JSON object");
+  const auto it = j.find(key);
+  if (it == j.end()) throw FormatError(where + ": '" + key + "' is missing");
+  return *it;
+}
+
+const json& json_array(const json& j, const char* key, const std::string& where) {
+  const json& v = json_member(j, key, where);
+  if (!v.is_array()) throw FormatError(where + ": '" + key + "' is not a list");
+  return v;
+}
+
+int json_int(const json& j, const char* key, const std::string& where, int lo, int hi) {
+  const json& v = json_member(j, key, where);
+  if (!v.is_number_integer()) throw FormatError(where + ": '" + key + "' is not an integer");
+  const auto x = v.get<std::int64_t>();
+  if (x < lo || x > hi) {
+    throw FormatError(where + ": '" + key + "' = " + std::to_string(x) + " is outside " +
+                      std::to_string(lo) + ".." + std::to_string(hi));
+  }
+  return static_cast<int>(x);
+}
+
+double json_number(const json& j, const char* key, const std::string& where) {
+  const json& v = json_member(j, key, where);
+  if (!v.is_number()) throw FormatError(where + ": '" + key + "' is not a number");
+  return v.get<double>();
+}
+
+std::string json_string(const json& j, const char* key, const std::string& where) {
+  const json& v = json_member(j, key, where);
+  if (!v.is_string()) throw FormatError(where + ": '" + key + "' is not a string");
+  return v.get<std::string>();
+}
+
+TokenizerConfig read_tokenizer_config(const json& j, const std::string& where) {
+  TokenizerConfig c;
+  c.grid = int_list<3>(j, "grid", where, 1, 1024);
+  c.num_classes = json_int(j, "num_classes", where, 1, 254);
+  c.unknown_label = json_int(j, "unknown_label", where, 0, 255);
+  c.class_embed_dim = json_int(j, "class_embed_dim", where, 1, 1024);
+  c.decoder_voxel_dim = json_int(j, "decoder_voxel_dim", where, 1, 1024);
+  c.channels = int_list<2>(j, "channels", where, 1, 1 << 16);
+  c.num_res_blocks = json_int(j, "num_res_blocks", where, 0, 64);
+  c.num_groups = json_int(j, "num_groups", where, 1, 1 << 16);
+  c.codebook_size = json_int(j, "codebook_size", where, 1, 65536);
+  c.code_dim = json_int(j, "code_dim", where, 1, 4096);
+  return c;
+}
+
+WorldConfig read_world_config(const json& j, const std::string& where) {
+  WorldConfig c;
+  c.variant = json_string(j, "variant", where);
+  if (c.variant == "roboocc") {
+    c.uses_hsta = c.uses_ccsa = true;
+  } else if (c.variant == "ccsa-only") {
+    c.uses_ccsa = true;
+  } else if (c.variant == "hsta-only") {
+    c.uses_hsta = true;
+  } else if (c.variant != "occworld") {
+    throw FormatError(where + ": unknown variant '" + c.variant + "'");
+  }
+  c.codebook_size = json_int(j, "codebook_size", where, 1, 65536);
+  c.code_dim = json_int(j, "code_dim", where, 1, 4096);
+  c.dim = json_int(j, "dim", where, 1, 1 << 16);
+  c.enc_layers = json_int(j, "enc_layers", where, 1, 64);
+  c.mid_blocks = json_int(j, "mid_blocks", where, 0, 64);
+  c.dec_layers = json_int(j, "dec_layers", where, 1, 64);
+  c.num_heads = json_int(j, "num_heads", where, 1, 256);
+  c.ffn_dim = json_int(j, "ffn_dim", where, 1, 1 << 16);
+  c.pose_dim = json_int(j, "pose_dim", where, 1, 1024);
+  c.pose_hidden = json_int(j, "pose_hidden", where, 1, 1 << 16);
+  c.pose_encoding = json_string(j, "pose_encoding", where);
+  c.long_kernel = int_list<3>(j, "long_kernel", where, 1, 64);
+  const json& sk = json_member(j, "short_kernels", where);
+  if (!sk.is_array() || sk.size() != 2) {
+    throw FormatError(where + ": 'short_kernels' must be two kernels");
+  }
+  for (std::size_t i = 0; i < 2; ++i) {
+    const json holder = {{"k", sk[i]}};
+    c.short_kernels[i] =
+        int_list<3>(holder, "k", where + ".short_kernels[" + std::to_string(i) + "]", 1, 64);
+  }
+  c.attn_window = json_int(j, "attn_window", where, 1, 4096);
+  c.temporal_bias = json_string(j, "temporal_bias", where);
+  c.mid_groups = json_int(j, "mid_groups", where, 1, 1 << 16);
+  c.norm_eps = json_number(j, "norm_eps", where);
+  if (c.dim % c.num_heads != 0) {
+    throw FormatError(where + ": dim " + std::to_string(c.dim) +
+                      " is not a multiple of num_heads " + std::to_string(c.num_heads));
+  }
+  return c;
+}
+
+}  // namespace occwm::convert

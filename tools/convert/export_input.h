@@ -1,0 +1,23 @@
+#pragma once
+// An export directory read and cross-checked: model.json, the tokenizer's safetensors and, when
+// model.json has a world model, the world model's.
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <optional>
+
+#include "occwm/convert/safetensors.h"
+
+namespace occwm::convert {
+
+inline constexpr int kExportFormatVersion = 1;
+
+struct ExportInput {
+  std::filesystem::path dir;
+  nlohmann::json doc;  // model.json
+  SafetensorsFile tokenizer;
+  std::optional<SafetensorsFile> world;
+};
+
+ExportInput read_export(const std::filesystem::path& dir);
+
+}  // namespace occwm::convert

@@ -1,0 +1,44 @@
+#pragma once
+// The learned forecaster: a runtime Session behind the evaluation loop's Forecaster interface.
+//
+// Teacher-forced observations go through Session::observe (tokenised by the model's tokenizer).
+// An observation flagged `predicted` (the autoregressive protocol feeding a forecast back) is
+// appended as the forecast's own argmax tokens through Session::observe_tokens, as the reference
+// does (docs/export-format.md "Autoregressive use"): the decoded labels are not re-tokenised.
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "occwm/eval/forecaster.h"
+#include "occwm/model.h"
+#include "occwm/session.h"
+
+namespace occwm::eval {
+
+class ModelForecaster final : public Forecaster {
+ public:
+  // `threads`: the session's kernel threads (the evaluation loop runs scenes in parallel too).
+  ModelForecaster(std::shared_ptr<const Model> model, std::string name, int threads = 1);
+
+  [[nodiscard]] std::string name() const override { return name_; }
+  void reset(const GridSpec& grid) override;
+  void observe(const Observation& obs) override;
+  void forecast(const Pose& next, std::span<std::uint8_t> out) override;
+
+ private:
+  std::shared_ptr<const Model> model_;
+  std::string name_;
+  Session session_;
+  std::vector<std::int32_t> forecast_tokens_;  // the latest forecast's argmax codes
+  bool have_forecast_ = false;
+};
+
+// FramePose of an evaluation pose (float .occseq matrices, widened exactly to double).
+FramePose frame_pose(const Pose& p);
+
+// A factory for evaluate_files(): one session per scene on the shared model.
+ForecasterFactory model_factory(std::shared_ptr<const Model> model, const std::string& name,
+                                int threads_per_session = 1);
+
+}  // namespace occwm::eval

@@ -1,0 +1,77 @@
+#include "occwm/eval/model_forecaster.h"
+
+#include <stdexcept>
+
+namespace occwm::eval {
+
+namespace {
+SessionParams params_for(int threads) {
+  SessionParams p;
+  p.threads = threads;
+  return p;
+}
+
+void check(const Status& s, const char* what) {
+  if (!s) throw std::runtime_error(std::string(what) + ": " + s.message());
+}
+}  // namespace
+
+FramePose frame_pose(const Pose& p) {
+  FramePose out;
+  for (size_t i = 0; i < 16; ++i) {
+    out.cam_to_world[i] = static_cast<double>(p.cam_to_world[i]);
+    out.grid_to_world[i] = static_cast<double>(p.grid_to_world[i]);
+  }
+  return out;
+}
+
+ModelForecaster::ModelForecaster(std::shared_ptr<const Model> model, std::string name, int threads)
+    : model_(std::move(model)),
+      name_(std::move(name)),
+      session_(model_, params_for(threads)),
+      forecast_tokens_(static_cast<size_t>(model_->token_count())) {
+  if (!model_->has_world_model())
+    throw std::invalid_argument(name_ + ": the model has no world model to forecast with");
+}
+
+void ModelForecaster::reset(const GridSpec& grid) {
+  const auto& g = model_->info().grid;
+  if (grid.dims[0] != g[0] || grid.dims[1] != g[1] || grid.dims[2] != g[2]) {
+    throw std::invalid_argument(name_ + ": the sequence's grid " + std::to_string(grid.dims[0]) +
+                                "x" + std::to_string(grid.dims[1]) + "x" +
+                                std::to_string(grid.dims[2]) + " is not the model's " +
+                                std::to_string(g[0]) + "x" + std::to_string(g[1]) + "x" +
+                                std::to_string(g[2]));
+  }
+  session_.reset();
+  have_forecast_ = false;
+}
+
+void ModelForecaster::observe(const Observation& obs) {
+  const FramePose pose = frame_pose(obs.pose);
+  if (obs.predicted) {
+    if (!have_forecast_)
+      throw std::logic_error(name_ + ": a predicted observation without an earlier forecast");
+    check(session_.observe_tokens(forecast_tokens_, pose), "observe (forecast tokens)");
+  } else {
+    check(session_.observe(obs.labels, pose), "observe");
+  }
+  have_forecast_ = false;
+}
+
+void ModelForecaster::forecast(const Pose& next, std::span<std::uint8_t> out) {
+  ForecastBuffers buf;
+  buf.labels = out;
+  buf.tokens = forecast_tokens_;
+  check(session_.predict(frame_pose(next), buf), "predict");
+  have_forecast_ = true;
+}
+
+ForecasterFactory model_factory(std::shared_ptr<const Model> model, const std::string& name,
+                                int threads_per_session) {
+  return [model = std::move(model), name, threads_per_session] {
+    return std::make_unique<ModelForecaster>(model, name, threads_per_session);
+  };
+}
+
+}  // namespace occwm::eval
