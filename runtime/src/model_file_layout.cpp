@@ -83,10 +83,23 @@ void check_region(const std::string& name, const fbm::Model& m, std::size_t n, L
   out.weights_size = s;
 }
 
+// The FlatBuffers Verifier (2.0.8) checks that a vector's 4-byte length is aligned, not that
+// 8-byte elements are: the two vectors of 8-byte elements (shapes, buffers) are checked here
+// before any element is read.
+void check_aligned8(const std::string& name, const std::string& what, const void* p,
+                    const std::uint8_t* base) {
+  const auto at = reinterpret_cast<std::uintptr_t>(p);
+  if (at % 8 != 0) {
+    fail(name, what + " at offset " + std::to_string(at - reinterpret_cast<std::uintptr_t>(base)) +
+                   " is not 8-byte aligned");
+  }
+}
+
 std::vector<std::uint64_t> read_shape(const std::string& where, const fbm::Tensor& t,
-                                      const std::string& name) {
+                                      const std::string& name, const std::uint8_t* base) {
   const auto* shape = t.shape();
   if (shape == nullptr || shape->size() == 0) fail(name, where + ": shape is missing");
+  check_aligned8(name, where + ": shape", shape->Data(), base);
   if (shape->size() > static_cast<flatbuffers::uoffset_t>(kMaxRank)) {
     fail(name, where + ": " + std::to_string(shape->size()) + " dimensions (at most " +
                    std::to_string(kMaxRank) + ")");
@@ -109,6 +122,7 @@ void check_tensors(const std::string& name, const fbm::Model& m, const std::uint
   const auto* bv = m.buffers();
   if (tv == nullptr || tv->size() == 0) fail(name, "tensor table is missing");
   if (bv == nullptr) fail(name, "buffer table is missing");
+  check_aligned8(name, "buffer table", bv->Data(), base);
   if (tv->size() > kMaxTensors) fail(name, "too many tensors (" + std::to_string(tv->size()) + ")");
   if (bv->size() != tv->size()) {
     fail(name, std::to_string(bv->size()) + " buffers for " + std::to_string(tv->size()) +
@@ -148,7 +162,7 @@ void check_tensors(const std::string& name, const fbm::Model& m, const std::uint
       fail(name, where + ": unknown dtype " + std::to_string(dt));
     }
     slot.dtype = t->dtype();
-    const auto dims = read_shape(where, *t, name);
+    const auto dims = read_shape(where, *t, name, base);
     std::uint64_t bytes = dtype_size(slot.dtype);
     for (std::uint64_t d : dims) {
       if (__builtin_mul_overflow(bytes, d, &bytes) || bytes > out.weights_size) {

@@ -207,6 +207,25 @@ TEST(ModelFileMalformed, MisalignedOrOutOfRangeBuffers) {
   expect_refused(f, "unexpected bytes between the weight region and the trailer");
 }
 
+// Found by fuzz_model: the FlatBuffers Verifier accepts a vector of 8-byte elements at a
+// 4-byte aligned address; reading it would be a misaligned load. Here tensor 0's shape offset
+// is moved by 4 bytes, so that the vector's elements start 4 bytes off an 8-byte boundary.
+TEST(ModelFileMalformed, MisalignedShapeVector) {
+  Bytes f = base_file();
+  const auto* t = fbs::model::GetModel(f.data())->tensors()->Get(0);
+  const auto* field =
+      reinterpret_cast<const flatbuffers::Table*>(t)->GetAddressOf(fbs::model::Tensor::VT_SHAPE);
+  ASSERT_NE(field, nullptr);
+  const auto at = static_cast<std::size_t>(field - f.data());
+  std::uint32_t rel = 0;
+  std::memcpy(&rel, f.data() + at, 4);
+  rel += 4;
+  std::memcpy(f.data() + at, &rel, 4);
+  test::reseal(f);
+  expect_refused(f, "tensor 0 ('tokenizer.class_embed.embedding.weight'): shape at offset");
+  expect_refused(f, "is not 8-byte aligned");
+}
+
 TEST(ModelFileMalformed, MissingBlocksAndTensors) {
   auto e = editor();
   e.root["tokenizer"].erase("enc_down");

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "commands.h"
+#include "occwm/classes.h"
 #include "occwm/eval/model_forecaster.h"
 #include "occwm/eval/protocol.h"
 #include "occwm/eval/report.h"
@@ -54,9 +55,17 @@ double median(std::vector<double> v) {
   return v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
 }
 
-// Ground truth above, forecast below, for up to n forecast frames spread over the forecast.
+// Ground truth above, forecast below, for up to n forecast frames spread over the forecast. The
+// forecast is drawn where the ground truth is known (what the metrics score): a forecast also
+// fills the voxels no camera saw, which would hide the rest of the picture.
 render::Image compare_image(const Sequence& gt, const std::vector<std::size_t>& gt_pos,
-                            const Sequence& fc, int n, int size) {
+                            Sequence fc, int n, int size) {
+  for (std::size_t i = 0; i < fc.frames.size(); ++i) {
+    auto& l = fc.frames[i].labels;
+    const auto& g = gt.frames[gt_pos[i]].labels;
+    for (std::size_t v = 0; v < l.size(); ++v)
+      if (g[v] == kUnknown) l[v] = kUnknown;
+  }
   std::vector<std::size_t> pick_fc, pick_gt;
   const std::size_t total = fc.frames.size();
   const std::size_t count = std::min<std::size_t>(static_cast<std::size_t>(n), total);
