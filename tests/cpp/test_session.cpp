@@ -64,8 +64,7 @@ void expect_streaming_equals_full(const std::shared_ptr<const Model>& m, int fra
   if (!also_portable) return;
   // Another ISA: within float rounding.
   const auto portable = stream(m, frames, {1, 0, KernelIsa::kPortable});
-  for (int t = 0; t < frames; ++t)
-    EXPECT_LT(max_rel(portable[t], full[t]), 1e-5) << "frame " << t;
+  for (int t = 0; t < frames; ++t) EXPECT_LT(max_rel(portable[t], full[t]), 1e-5) << "frame " << t;
 }
 
 TEST(Streaming, EqualsFullRecomputePastTheAttentionWindow) {

@@ -86,6 +86,7 @@ class Session {
   // The arena a session with these params needs, in bytes.
   static std::size_t arena_bytes(const Model& model, const SessionParams& params);
 
+  // A moved-from Session may only be destroyed or assigned to.
   Session(Session&&) noexcept;
   Session& operator=(Session&&) noexcept;
   ~Session();

@@ -82,7 +82,8 @@ ArenaBreakdown arena_breakdown(const Model& model, const SessionParams& params) 
 }
 
 void SessionState::ArenaDelete::operator()(std::byte* p) const noexcept {
-  ::operator delete[](p, size, std::align_val_t{Session::kArenaAlignment});
+  // Unsized: clang only provides the sized form with -fsized-deallocation.
+  ::operator delete[](p, std::align_val_t{Session::kArenaAlignment});
 }
 
 SessionState::SessionState(std::shared_ptr<const Model> model, const SessionParams& params,

@@ -16,25 +16,28 @@ void group_norm(const FeatureMap& in, int groups, float eps, const float* gamma,
                 const Exec& exec) noexcept {
   const int channels = in.channels;
   const int per_group = channels / groups;
-  parallel_ranges(in.h, exec.threads, [&](int x0, int x1) {
-    for (int x = x0; x < x1; ++x) {
-      double* ps = partial + static_cast<long>(x) * groups * 2;
-      for (int g = 0; g < 2 * groups; ++g) ps[g] = 0.0;
-      for (int y = 0; y < in.w; ++y) {
-        const float* p = in.at(x, y);
-        for (int g = 0; g < groups; ++g) {
-          double s = 0.0, q = 0.0;
-          for (int c = g * per_group; c < (g + 1) * per_group; ++c) {
-            const double v = p[c];
-            s += v;
-            q += v * v;
+  parallel_ranges(
+      in.h, exec.threads,
+      [&](int x0, int x1) {
+        for (int x = x0; x < x1; ++x) {
+          double* ps = partial + static_cast<long>(x) * groups * 2;
+          for (int g = 0; g < 2 * groups; ++g) ps[g] = 0.0;
+          for (int y = 0; y < in.w; ++y) {
+            const float* p = in.at(x, y);
+            for (int g = 0; g < groups; ++g) {
+              double s = 0.0, q = 0.0;
+              for (int c = g * per_group; c < (g + 1) * per_group; ++c) {
+                const double v = p[c];
+                s += v;
+                q += v * v;
+              }
+              ps[2 * g] += s;
+              ps[2 * g + 1] += q;
+            }
           }
-          ps[2 * g] += s;
-          ps[2 * g + 1] += q;
         }
-      }
-    }
-  });
+      },
+      static_cast<long>(in.h) * in.w * channels);
   float mean[kMaxNormChannels], scale[kMaxNormChannels];
   const double count = static_cast<double>(in.h) * in.w * per_group;
   for (int g = 0; g < groups; ++g) {
@@ -51,49 +54,55 @@ void group_norm(const FeatureMap& in, int groups, float eps, const float* gamma,
       scale[c] = static_cast<float>(rstd * static_cast<double>(gamma[c]));
     }
   }
-  parallel_ranges(in.h, exec.threads, [&](int x0, int x1) {
-    for (int x = x0; x < x1; ++x) {
-      for (int y = 0; y < in.w; ++y) {
-        const float* p = in.at(x, y);
-        float* o = out.at(x, y);
-        for (int c = 0; c < channels; ++c) o[c] = (p[c] - mean[c]) * scale[c] + beta[c];
-        if (silu_after) silu_row(o, channels, exec.isa);
-      }
-    }
-  });
+  parallel_ranges(
+      in.h, exec.threads,
+      [&](int x0, int x1) {
+        for (int x = x0; x < x1; ++x) {
+          for (int y = 0; y < in.w; ++y) {
+            const float* p = in.at(x, y);
+            float* o = out.at(x, y);
+            for (int c = 0; c < channels; ++c) o[c] = (p[c] - mean[c]) * scale[c] + beta[c];
+            if (silu_after) silu_row(o, channels, exec.isa);
+          }
+        }
+      },
+      static_cast<long>(in.h) * in.w * channels * (silu_after ? 8 : 1));
 }
 
 void residual_layer_norm(int rows, int channels, const float* x, const float* alpha,
                          const float* res, float eps, const float* mul, const float* add,
                          float* out, const Exec& exec) noexcept {
-  parallel_ranges(rows, exec.threads, [&](int r0, int r1) {
-    float t[kMaxNormChannels];
-    for (int r = r0; r < r1; ++r) {
-      const float* xr = x + static_cast<long>(r) * channels;
-      const float* rr = res ? res + static_cast<long>(r) * channels : nullptr;
-      double s = 0.0;
-      for (int c = 0; c < channels; ++c) {
-        float v = alpha ? alpha[c] * xr[c] : xr[c];
-        if (rr) v += rr[c];
-        t[c] = v;
-        s += static_cast<double>(v);
-      }
-      const double m = s / channels;
-      double q = 0.0;
-      for (int c = 0; c < channels; ++c) {
-        const double d = static_cast<double>(t[c]) - m;
-        q += d * d;
-      }
-      const float rstd =
-          static_cast<float>(1.0 / std::sqrt(q / channels + static_cast<double>(eps)));
-      const float mf = static_cast<float>(m);
-      float* o = out + static_cast<long>(r) * channels;
-      for (int c = 0; c < channels; ++c) {
-        const float n = (t[c] - mf) * rstd;
-        o[c] = add ? n * mul[c] + add[c] : n * mul[c];
-      }
-    }
-  });
+  parallel_ranges(
+      rows, exec.threads,
+      [&](int r0, int r1) {
+        float t[kMaxNormChannels];
+        for (int r = r0; r < r1; ++r) {
+          const float* xr = x + static_cast<long>(r) * channels;
+          const float* rr = res ? res + static_cast<long>(r) * channels : nullptr;
+          double s = 0.0;
+          for (int c = 0; c < channels; ++c) {
+            float v = alpha ? alpha[c] * xr[c] : xr[c];
+            if (rr) v += rr[c];
+            t[c] = v;
+            s += static_cast<double>(v);
+          }
+          const double m = s / channels;
+          double q = 0.0;
+          for (int c = 0; c < channels; ++c) {
+            const double d = static_cast<double>(t[c]) - m;
+            q += d * d;
+          }
+          const float rstd =
+              static_cast<float>(1.0 / std::sqrt(q / channels + static_cast<double>(eps)));
+          const float mf = static_cast<float>(m);
+          float* o = out + static_cast<long>(r) * channels;
+          for (int c = 0; c < channels; ++c) {
+            const float n = (t[c] - mf) * rstd;
+            o[c] = add ? n * mul[c] + add[c] : n * mul[c];
+          }
+        }
+      },
+      static_cast<long>(rows) * channels * 4);
 }
 
 void cell_attention(int cells, int heads, int head_dim, const float* q, const float* const* keys,
@@ -101,135 +110,159 @@ void cell_attention(int cells, int heads, int head_dim, const float* q, const fl
                     const Exec& exec) noexcept {
   const int dim = heads * head_dim;
   const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(head_dim)));
-  parallel_ranges(cells, exec.threads, [&](int c0, int c1) {
-    float p[kMaxAttentionKeys];
-    for (int cell = c0; cell < c1; ++cell) {
-      const long base = static_cast<long>(cell) * dim;
-      for (int h = 0; h < heads; ++h) {
-        const long off = base + h * head_dim;
-        const float* qh = q + off;
-        float mx = -INFINITY;
-        for (int j = 0; j < n; ++j) {
-          const float* k = keys[j] + off;
-          float dot = 0.0f;
-          for (int d = 0; d < head_dim; ++d) dot += qh[d] * k[d];
-          const float sc = dot * scale - slopes[h] * static_cast<float>(n - 1 - j);
-          p[j] = sc;
-          mx = std::max(mx, sc);
+  parallel_ranges(
+      cells, exec.threads,
+      [&](int c0, int c1) {
+        float p[kMaxAttentionKeys];
+        for (int cell = c0; cell < c1; ++cell) {
+          const long base = static_cast<long>(cell) * dim;
+          for (int h = 0; h < heads; ++h) {
+            const long off = base + h * head_dim;
+            const float* qh = q + off;
+            float mx = -INFINITY;
+            for (int j = 0; j < n; ++j) {
+              const float* k = keys[j] + off;
+              float dot = 0.0f;
+              for (int d = 0; d < head_dim; ++d) dot += qh[d] * k[d];
+              const float sc = dot * scale - slopes[h] * static_cast<float>(n - 1 - j);
+              p[j] = sc;
+              mx = std::max(mx, sc);
+            }
+            float sum = 0.0f;
+            for (int j = 0; j < n; ++j) {
+              p[j] = std::exp(p[j] - mx);
+              sum += p[j];
+            }
+            const float inv = 1.0f / sum;
+            float* o = out + off;
+            for (int d = 0; d < head_dim; ++d) o[d] = 0.0f;
+            for (int j = 0; j < n; ++j) {
+              const float w = p[j] * inv;
+              const float* v = values[j] + off;
+              for (int d = 0; d < head_dim; ++d) o[d] += w * v[d];
+            }
+          }
         }
-        float sum = 0.0f;
-        for (int j = 0; j < n; ++j) {
-          p[j] = std::exp(p[j] - mx);
-          sum += p[j];
-        }
-        const float inv = 1.0f / sum;
-        float* o = out + off;
-        for (int d = 0; d < head_dim; ++d) o[d] = 0.0f;
-        for (int j = 0; j < n; ++j) {
-          const float w = p[j] * inv;
-          const float* v = values[j] + off;
-          for (int d = 0; d < head_dim; ++d) o[d] += w * v[d];
-        }
-      }
-    }
-  });
+      },
+      static_cast<long>(cells) * dim * n * 4);
 }
 
 void channel_affine(const float* in, int in_stride, const float* scale, const float* shift,
                     const FeatureMap& out, const Exec& exec) noexcept {
-  parallel_ranges(out.h, exec.threads, [&](int x0, int x1) {
-    for (int x = x0; x < x1; ++x) {
-      for (int y = 0; y < out.w; ++y) {
-        const float* p = in + (static_cast<long>(x) * out.w + y) * in_stride;
-        float* o = out.at(x, y);
-        for (int c = 0; c < out.channels; ++c) o[c] = p[c] * scale[c] + shift[c];
-      }
-    }
-  });
+  parallel_ranges(
+      out.h, exec.threads,
+      [&](int x0, int x1) {
+        for (int x = x0; x < x1; ++x) {
+          for (int y = 0; y < out.w; ++y) {
+            const float* p = in + (static_cast<long>(x) * out.w + y) * in_stride;
+            float* o = out.at(x, y);
+            for (int c = 0; c < out.channels; ++c) o[c] = p[c] * scale[c] + shift[c];
+          }
+        }
+      },
+      static_cast<long>(out.h) * out.w * out.channels);
 }
 
 void embed_tokens(const std::int32_t* tokens, const float* table, const FeatureMap& out,
                   const Exec& exec) noexcept {
-  parallel_ranges(out.h, exec.threads, [&](int x0, int x1) {
-    for (int x = x0; x < x1; ++x) {
-      for (int y = 0; y < out.w; ++y) {
-        const float* src = table + static_cast<long>(tokens[x * out.w + y]) * out.channels;
-        std::copy(src, src + out.channels, out.at(x, y));
-      }
-    }
-  });
+  parallel_ranges(
+      out.h, exec.threads,
+      [&](int x0, int x1) {
+        for (int x = x0; x < x1; ++x) {
+          for (int y = 0; y < out.w; ++y) {
+            const float* src = table + static_cast<long>(tokens[x * out.w + y]) * out.channels;
+            std::copy(src, src + out.channels, out.at(x, y));
+          }
+        }
+      },
+      static_cast<long>(out.h) * out.w * out.channels);
 }
 
 void embed_labels(const std::uint8_t* labels, int depth, const float* class_embed, int dim,
                   int unknown_row, const FeatureMap& out, const Exec& exec) noexcept {
-  parallel_ranges(out.h, exec.threads, [&](int x0, int x1) {
-    for (int x = x0; x < x1; ++x) {
-      for (int y = 0; y < out.w; ++y) {
-        const std::uint8_t* lab = labels + (static_cast<long>(x) * out.w + y) * depth;
-        float* o = out.at(x, y);
-        for (int z = 0; z < depth; ++z) {
-          const int row = lab[z] == 255 ? unknown_row : lab[z];
-          const float* e = class_embed + static_cast<long>(row) * dim;
-          for (int d = 0; d < dim; ++d) o[z * dim + d] = e[d];
+  parallel_ranges(
+      out.h, exec.threads,
+      [&](int x0, int x1) {
+        for (int x = x0; x < x1; ++x) {
+          for (int y = 0; y < out.w; ++y) {
+            const std::uint8_t* lab = labels + (static_cast<long>(x) * out.w + y) * depth;
+            float* o = out.at(x, y);
+            for (int z = 0; z < depth; ++z) {
+              const int row = lab[z] == 255 ? unknown_row : lab[z];
+              const float* e = class_embed + static_cast<long>(row) * dim;
+              for (int d = 0; d < dim; ++d) o[z * dim + d] = e[d];
+            }
+          }
         }
-      }
-    }
-  });
+      },
+      static_cast<long>(out.h) * out.w * depth * dim);
 }
 
 void argmin_rows(int rows, int n, const float* scores, std::int32_t* out,
                  const Exec& exec) noexcept {
-  parallel_ranges(rows, exec.threads, [&](int r0, int r1) {
-    for (int r = r0; r < r1; ++r) {
-      const float* s = scores + static_cast<long>(r) * n;
-      int best = 0;
-      for (int j = 1; j < n; ++j)
-        if (s[j] < s[best]) best = j;
-      out[r] = best;
-    }
-  });
+  parallel_ranges(
+      rows, exec.threads,
+      [&](int r0, int r1) {
+        for (int r = r0; r < r1; ++r) {
+          const float* s = scores + static_cast<long>(r) * n;
+          int best = 0;
+          for (int j = 1; j < n; ++j)
+            if (s[j] < s[best]) best = j;
+          out[r] = best;
+        }
+      },
+      static_cast<long>(rows) * n);
 }
 
 void argmax_rows(int rows, int n, const float* scores, std::int32_t* out,
                  const Exec& exec) noexcept {
-  parallel_ranges(rows, exec.threads, [&](int r0, int r1) {
-    for (int r = r0; r < r1; ++r) {
-      const float* s = scores + static_cast<long>(r) * n;
-      int best = 0;
-      for (int j = 1; j < n; ++j)
-        if (s[j] > s[best]) best = j;
-      out[r] = best;
-    }
-  });
+  parallel_ranges(
+      rows, exec.threads,
+      [&](int r0, int r1) {
+        for (int r = r0; r < r1; ++r) {
+          const float* s = scores + static_cast<long>(r) * n;
+          int best = 0;
+          for (int j = 1; j < n; ++j)
+            if (s[j] > s[best]) best = j;
+          out[r] = best;
+        }
+      },
+      static_cast<long>(rows) * n);
 }
 
 void softmax_rows(int rows, int n, const float* in, float* out, const Exec& exec) noexcept {
-  parallel_ranges(rows, exec.threads, [&](int r0, int r1) {
-    for (int r = r0; r < r1; ++r) {
-      const float* s = in + static_cast<long>(r) * n;
-      float* o = out + static_cast<long>(r) * n;
-      float mx = s[0];
-      for (int j = 1; j < n; ++j) mx = std::max(mx, s[j]);
-      float sum = 0.0f;
-      for (int j = 0; j < n; ++j) {
-        o[j] = std::exp(s[j] - mx);
-        sum += o[j];
-      }
-      const float inv = 1.0f / sum;
-      for (int j = 0; j < n; ++j) o[j] *= inv;
-    }
-  });
+  parallel_ranges(
+      rows, exec.threads,
+      [&](int r0, int r1) {
+        for (int r = r0; r < r1; ++r) {
+          const float* s = in + static_cast<long>(r) * n;
+          float* o = out + static_cast<long>(r) * n;
+          float mx = s[0];
+          for (int j = 1; j < n; ++j) mx = std::max(mx, s[j]);
+          float sum = 0.0f;
+          for (int j = 0; j < n; ++j) {
+            o[j] = std::exp(s[j] - mx);
+            sum += o[j];
+          }
+          const float inv = 1.0f / sum;
+          for (int j = 0; j < n; ++j) o[j] *= inv;
+        }
+      },
+      static_cast<long>(rows) * n * 8);
 }
 
 void upsample2x(const FeatureMap& in, const FeatureMap& out, const Exec& exec) noexcept {
-  parallel_ranges(out.h, exec.threads, [&](int x0, int x1) {
-    for (int x = x0; x < x1; ++x) {
-      for (int y = 0; y < out.w; ++y) {
-        const float* src = in.at(x / 2, y / 2);
-        std::copy(src, src + in.channels, out.at(x, y));
-      }
-    }
-  });
+  parallel_ranges(
+      out.h, exec.threads,
+      [&](int x0, int x1) {
+        for (int x = x0; x < x1; ++x) {
+          for (int y = 0; y < out.w; ++y) {
+            const float* src = in.at(x / 2, y / 2);
+            std::copy(src, src + in.channels, out.at(x, y));
+          }
+        }
+      },
+      static_cast<long>(out.h) * out.w * in.channels);
 }
 
 void classify_voxels(int cells, int depth, int dim, int classes, const float* features, long stride,
@@ -285,10 +318,13 @@ void clear_border(const FeatureMap& m) noexcept {
 void silu_inplace(float* x, long n, const Exec& exec) noexcept {
   constexpr long kChunk = 4096;
   const int chunks = static_cast<int>((n + kChunk - 1) / kChunk);
-  parallel_ranges(chunks, exec.threads, [&](int b0, int b1) {
-    const long e = std::min(n, b1 * kChunk);
-    silu_row(x + b0 * kChunk, e - b0 * kChunk, exec.isa);
-  });
+  parallel_ranges(
+      chunks, exec.threads,
+      [&](int b0, int b1) {
+        const long e = std::min(n, b1 * kChunk);
+        silu_row(x + b0 * kChunk, e - b0 * kChunk, exec.isa);
+      },
+      n * 8);
 }
 
 void linear_vector(const float* w, const float* b, int out, int in, const float* x,

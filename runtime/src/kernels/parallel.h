@@ -1,5 +1,7 @@
 // Static partition of [0, count) into one contiguous range per OpenMP thread. Every kernel
 // splits its outputs this way, so which thread computes an element never changes its value.
+// Work below kMinParallelWork element-operations runs on the calling thread: a parallel region
+// costs more than that (and, on oversubscribed cores, a spinning barrier much more).
 #pragma once
 
 #include <omp.h>
@@ -8,9 +10,11 @@
 
 namespace occwm::kernels {
 
+inline constexpr long kMinParallelWork = 1L << 17;
+
 template <class Body>
-void parallel_ranges(int count, int threads, Body&& body) {
-  if (threads <= 1 || count <= 1) {
+void parallel_ranges(int count, int threads, Body&& body, long work = kMinParallelWork) {
+  if (threads <= 1 || count <= 1 || work < kMinParallelWork) {
     body(0, count);
     return;
   }
