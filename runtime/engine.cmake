@@ -8,7 +8,9 @@ target_sources(occwm_runtime PRIVATE
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/gemm_portable.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/isa.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/ops.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/parallel.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/reference.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/thread_pool.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/c_api.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/engine/log.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/engine/model.cpp
@@ -21,7 +23,7 @@ target_sources(occwm_runtime PRIVATE
   ${CMAKE_CURRENT_LIST_DIR}/src/engine/status.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/engine/tokenizer_exec.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/engine/world_exec.cpp)
-target_link_libraries(occwm_runtime PRIVATE OpenMP::OpenMP_CXX spdlog::spdlog)
+target_link_libraries(occwm_runtime PRIVATE OpenMP::OpenMP_CXX spdlog::spdlog Threads::Threads)
 # exp/SiLU (kernels/fast_math.h) vectorise only when the compiler may if-convert float code;
 # the runtime never enables floating-point traps.
 set_source_files_properties(${CMAKE_CURRENT_LIST_DIR}/src/kernels/ops.cpp

@@ -169,8 +169,6 @@ void run_tokenizer(const std::string& preset, KernelIsa isa, int threads) {
   EXPECT_GE(tok.rate(), 0.999);
 
   // decoder on the golden tokens
-  const auto& ct = model->prepared();
-  (void)ct;
   const auto& tg = model->graph().tokenizer;
   std::vector<Captured> class_logits;
   long cls_same = 0, cls_total = 0;
@@ -307,7 +305,7 @@ void run_world_parity(const std::string& preset, KernelIsa isa, int threads) {
     if (key == "world.encoder.layers.0.ccsa.conditions") {
       for (int t = 0; t < kFrames; ++t) {
         const Captured& c = r.rec.get("encoder.layers.0.ccsa.conditions", t);
-        for (float x : c.v) got.push_back(x);
+        for (float x : c.v) got.push_back(static_cast<double>(x));
       }
     } else if (block == "ar.logits") {
       if (is_probe)

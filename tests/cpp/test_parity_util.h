@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <map>
 #include <string>
 #include <utility>
@@ -83,7 +84,7 @@ inline double relative_error(const std::vector<double>& got, const std::vector<d
     err = std::max(err, std::abs(got[i] - ref[i]));
     scale = std::max(scale, std::abs(ref[i]));
   }
-  if (got.size() != ref.size()) return INFINITY;
+  if (got.size() != ref.size()) return std::numeric_limits<double>::infinity();
   return err / scale;
 }
 

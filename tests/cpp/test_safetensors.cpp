@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstring>
 #include <fstream>
+#include <limits>
 #include <stdexcept>
 
 namespace occwm::testing {
@@ -24,7 +25,7 @@ double half_to_double(std::uint16_t h) {
   if (e == 0)
     v = std::ldexp(m, -24);
   else if (e == 31)
-    v = m ? NAN : INFINITY;
+    v = m ? std::numeric_limits<double>::quiet_NaN() : std::numeric_limits<double>::infinity();
   else
     v = std::ldexp(m + 1024, e - 25);
   return s ? -v : v;

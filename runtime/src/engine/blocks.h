@@ -4,6 +4,7 @@
 #include "engine/prepared.h"
 #include "kernels/conv.h"
 #include "kernels/ops.h"
+#include "kernels/parallel.h"
 #include "occwm/trace.h"
 
 namespace occwm::engine {
@@ -14,7 +15,11 @@ using kernels::FeatureMap;
 
 inline void trace_map(BlockTrace* t, const char* name, bool world, long frame,
                       const FeatureMap& m) noexcept {
-  if (t) t->on_block({name, world, frame, m.data, m.h, m.w, m.pad, m.stride, m.channels});
+  if (t != nullptr) {
+    kernels::team_serial([&] {
+      t->on_block({name, world, frame, m.data, m.h, m.w, m.pad, m.stride, m.channels});
+    });
+  }
 }
 
 // A 2D conv of a prepared Conv over one map.

@@ -256,7 +256,6 @@ WorldP prepare_world(const WorldModelGraph& g, const TokenizerP& tok) {
   const std::string n = "world_model";
   w.dim = g.dim;
   need(w.dim >= 1 && w.dim <= kMaxNormChannels, n, "unsupported width");
-  need(6 * w.dim <= kMaxNormChannels * 8, n, "unsupported width");
   w.codes = g.codebook_size;
   need(w.codes == tok.codes, n, "codebook size differs from the tokenizer's");
   w.pose_dim = g.pose_dim;

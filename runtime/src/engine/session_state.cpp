@@ -12,6 +12,7 @@
 #include "engine/tokenizer_exec.h"
 #include "engine/world_exec.h"
 #include "kernels/isa.h"
+#include "kernels/thread_pool.h"
 
 namespace occwm::engine {
 namespace {
@@ -114,6 +115,7 @@ SessionState::SessionState(std::shared_ptr<const Model> model, const SessionPara
   }
   std::memset(arena_, 0, arena_size_);
   plan_buffers(arena_, *p_, params.max_rollout, &b_);
+  pool_ = std::make_unique<kernels::ThreadPool>(exec_.threads);
   cells_ = model_->token_count();
   voxels_ = model_->voxel_count();
   logger().info(
@@ -199,8 +201,24 @@ Status SessionState::check_forecast(const ForecastBuffers& out, std::size_t k) c
 void SessionState::world_step(const std::int32_t* tokens, const float* cond, long f,
                               std::int32_t* out_tokens) noexcept {
   const StepInput in{tokens, cond, f, committed_};
-  run_world_step(p_->world, b_.world, b_.world.enc, b_.world.dec, in, p_->tok.hx, p_->tok.hy,
-                 out_tokens, exec_, trace_);
+  auto stage = [&]() noexcept {
+    run_world_step(p_->world, b_.world, b_.world.enc, b_.world.dec, in, p_->tok.hx, p_->tok.hy,
+                   out_tokens, exec_, trace_);
+  };
+  pool_->run(stage);
+}
+
+void SessionState::encode_into(const std::uint8_t* labels, std::int32_t* tokens) noexcept {
+  auto stage = [&]() noexcept { run_encoder(p_->tok, b_.tok, labels, tokens, exec_, trace_); };
+  pool_->run(stage);
+}
+
+void SessionState::decode_into(const std::int32_t* tokens, std::uint8_t* labels, float* probs,
+                               float* logits) noexcept {
+  auto stage = [&]() noexcept {
+    run_decoder(p_->tok, b_.tok, tokens, labels, probs, logits, exec_, trace_);
+  };
+  pool_->run(stage);
 }
 
 void SessionState::commit_pending(const FramePose& next) noexcept {
@@ -223,7 +241,7 @@ Status SessionState::observe(std::span<const std::uint8_t> labels, const FramePo
   if (Status s = check_labels(labels); !s) return s;
   if (Status s = check_pose(pose, "observe: pose"); !s) return s;
   commit_pending(pose);
-  run_encoder(p_->tok, b_.tok, labels.data(), b_.pending_tokens, exec_, trace_);
+  encode_into(labels.data(), b_.pending_tokens);
   append(pose);
   return Status::ok();
 }
@@ -279,10 +297,9 @@ Status SessionState::rollout(std::span<const FramePose> poses,
       std::memcpy(out.token_logits.data() + j * c * codes, b_.world.logits,
                   c * codes * sizeof(float));
     if (decode) {
-      run_decoder(p_->tok, b_.tok, b_.feed_tokens,
-                  out.labels.empty() ? nullptr : out.labels.data() + j * v,
+      decode_into(b_.feed_tokens, out.labels.empty() ? nullptr : out.labels.data() + j * v,
                   out.class_probs.empty() ? nullptr : out.class_probs.data() + j * v * classes,
-                  nullptr, exec_, trace_);
+                  nullptr);
     }
     in = b_.feed_tokens;
     prev = &poses[j];
@@ -297,7 +314,7 @@ Status SessionState::encode(std::span<const std::uint8_t> labels,
     return Status::error(StatusCode::kInvalidArgument, "encode: tokens buffer has %zu, expected %d",
                          tokens.size(), cells_);
   }
-  run_encoder(p_->tok, b_.tok, labels.data(), tokens.data(), exec_, trace_);
+  encode_into(labels.data(), tokens.data());
   return Status::ok();
 }
 
@@ -318,9 +335,8 @@ Status SessionState::decode(std::span<const std::int32_t> tokens, std::span<std:
   if (labels.empty() && probs.empty() && logits.empty()) return Status::ok();
   // The tokens may live in the caller's memory only; copy them out of the way of the scratch.
   std::memmove(b_.feed_tokens, tokens.data(), tokens.size() * sizeof(std::int32_t));
-  run_decoder(p_->tok, b_.tok, b_.feed_tokens, labels.empty() ? nullptr : labels.data(),
-              probs.empty() ? nullptr : probs.data(), logits.empty() ? nullptr : logits.data(),
-              exec_, trace_);
+  decode_into(b_.feed_tokens, labels.empty() ? nullptr : labels.data(),
+              probs.empty() ? nullptr : probs.data(), logits.empty() ? nullptr : logits.data());
   return Status::ok();
 }
 

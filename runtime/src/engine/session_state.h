@@ -7,6 +7,7 @@
 #include <span>
 
 #include "engine/state.h"
+#include "kernels/thread_pool.h"
 #include "kernels/types.h"
 #include "occwm/session.h"
 
@@ -57,8 +58,12 @@ class SessionState {
   // The world step of the pending frame with the condition pending pose -> next (observe).
   void commit_pending(const FramePose& next) noexcept;
   void append(const FramePose& pose) noexcept;
+  // Each of these is one stage, run by the session's thread pool.
   void world_step(const std::int32_t* tokens, const float* cond, long f,
                   std::int32_t* out_tokens) noexcept;
+  void encode_into(const std::uint8_t* labels, std::int32_t* tokens) noexcept;
+  void decode_into(const std::int32_t* tokens, std::uint8_t* labels, float* probs,
+                   float* logits) noexcept;
 
   struct ArenaDelete {
     std::size_t size;
@@ -73,6 +78,7 @@ class SessionState {
   std::byte* arena_ = nullptr;
   std::size_t arena_size_ = 0;
   Buffers b_;
+  std::unique_ptr<kernels::ThreadPool> pool_;
   int cells_ = 0, voxels_ = 0;
 
   // State machine (session.h): frames_ observed since reset; the world steps of frames

@@ -5,7 +5,9 @@ namespace occwm::engine {
 void run_encoder(const TokenizerP& t, const TokBufs& b, const std::uint8_t* labels,
                  std::int32_t* tokens, const Exec& e, BlockTrace* trace) noexcept {
   // The activation buffers are shared with the other stages: re-zero the padding first.
-  for (const FeatureMap* m : {&b.emb, &b.fx, &b.fh, &b.hx, &b.hh}) kernels::clear_border(*m);
+  kernels::team_serial([&] {
+    for (const FeatureMap* m : {&b.emb, &b.fx, &b.fh, &b.hx, &b.hh}) kernels::clear_border(*m);
+  });
   kernels::embed_labels(labels, t.gz, t.class_embed, t.embed_dim, t.classes, b.emb, e);
   conv2d(t.enc_in, b.emb, b.fx, nullptr, Act::kNone, e);
   trace_map(trace, "encoder.conv_in", false, 0, b.fx);
@@ -32,8 +34,10 @@ void run_encoder(const TokenizerP& t, const TokBufs& b, const std::uint8_t* labe
 void run_decoder(const TokenizerP& t, const TokBufs& b, const std::int32_t* tokens,
                  std::uint8_t* labels, float* probs, float* logits, const Exec& e,
                  BlockTrace* trace) noexcept {
-  for (const FeatureMap* m : {&b.zq, &b.dhx, &b.dhh, &b.up, &b.dfx, &b.dfh})
-    kernels::clear_border(*m);
+  kernels::team_serial([&] {
+    for (const FeatureMap* m : {&b.zq, &b.dhx, &b.dhh, &b.up, &b.dfx, &b.dfh})
+      kernels::clear_border(*m);
+  });
   kernels::embed_tokens(tokens, t.codebook, b.zq, e);
   conv2d(t.dec_in, b.zq, b.dhx, nullptr, Act::kNone, e);
   trace_map(trace, "decoder.conv_in", false, 0, b.dhx);

@@ -54,19 +54,22 @@ void spatio(const Ctx& c, const SpatioP& s, LayerState& st, const FeatureMap& x,
 // T_P = fc2(SiLU(fc1(pose))); then 1 + b1 and 1 + b2 for modulate().
 void conditions(const Ctx& c, const TemporalP& t, float* cond) {
   const int ch = c.w.dim;
-  const int hid = t.pose_fc1->out;
-  float* h1 = c.b.pose_tmp;
-  float* h2 = c.b.pose_tmp + hid;
-  kernels::linear_vector(t.pose_fc1->weight.data, t.pose_fc1->bias.data, hid, c.w.pose_dim,
-                         c.in.pose, h1);
-  for (int i = 0; i < hid; ++i) h1[i] = h1[i] / (1.0f + std::exp(-h1[i]));
-  kernels::linear_vector(t.pose_fc2->weight.data, t.pose_fc2->bias.data, hid, hid, h1, h2);
-  for (int i = 0; i < hid; ++i) h2[i] = h2[i] / (1.0f + std::exp(-h2[i]));
-  kernels::linear_vector(t.modulation->weight.data, t.modulation->bias.data, 6 * ch, hid, h2, cond);
-  for (int i = 0; i < ch; ++i) {
-    cond[6 * ch + i] = 1.0f + cond[ch + i];
-    cond[7 * ch + i] = 1.0f + cond[4 * ch + i];
-  }
+  kernels::team_serial([&] {
+    const int hid = t.pose_fc1->out;
+    float* h1 = c.b.pose_tmp;
+    float* h2 = c.b.pose_tmp + hid;
+    kernels::linear_vector(t.pose_fc1->weight.data, t.pose_fc1->bias.data, hid, c.w.pose_dim,
+                           c.in.pose, h1);
+    for (int i = 0; i < hid; ++i) h1[i] = h1[i] / (1.0f + std::exp(-h1[i]));
+    kernels::linear_vector(t.pose_fc2->weight.data, t.pose_fc2->bias.data, hid, hid, h1, h2);
+    for (int i = 0; i < hid; ++i) h2[i] = h2[i] / (1.0f + std::exp(-h2[i]));
+    kernels::linear_vector(t.modulation->weight.data, t.modulation->bias.data, 6 * ch, hid, h2,
+                           cond);
+    for (int i = 0; i < ch; ++i) {
+      cond[6 * ch + i] = 1.0f + cond[ch + i];
+      cond[7 * ch + i] = 1.0f + cond[4 * ch + i];
+    }
+  });
   const FeatureMap m{cond, 1, 1, 0, 6 * ch, 6 * ch};
   trace_map(c.trace, t.cond_name.c_str(), true, c.in.f, m);
 }
@@ -130,7 +133,7 @@ void run_world_step(const WorldP& w, const WorldBufs& b, std::vector<LayerState>
     std::swap(cur, other);
   }
   const FeatureMap pad{b.mid_pad, hx, hy, 1, ch, ch};
-  kernels::clear_border(pad);  // the activation region is shared with the tokenizer
+  kernels::team_serial([&] { kernels::clear_border(pad); });  // region shared with the tokenizer
   const FeatureMap t = dense(b.mid_t, hx, hy, ch, ch);
   for (const ResBlockP& blk : w.middle) {
     res_block(blk, cur, pad, t, b.gn, e);

@@ -27,7 +27,7 @@ void group_norm(const FeatureMap& in, int groups, float eps, const float* gamma,
             for (int g = 0; g < groups; ++g) {
               double s = 0.0, q = 0.0;
               for (int c = g * per_group; c < (g + 1) * per_group; ++c) {
-                const double v = p[c];
+                const double v = static_cast<double>(p[c]);
                 s += v;
                 q += v * v;
               }

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace occwm::kernels::ref {
 namespace {
@@ -137,7 +138,7 @@ std::vector<float> attention(const std::vector<float>& q,
   for (int cell = 0; cell < cells; ++cell)
     for (int h = 0; h < heads; ++h) {
       const std::size_t off = static_cast<std::size_t>(cell) * dim + h * head_dim;
-      double mx = -INFINITY;
+      double mx = -std::numeric_limits<double>::infinity();
       for (int j = 0; j < n; ++j) {
         double dot = 0.0;
         for (int d = 0; d < head_dim; ++d) dot += D(q[off + d]) * D(keys[j][off + d]);
@@ -168,7 +169,7 @@ std::vector<std::int32_t> nearest_code(const std::vector<float>& z, int dim, con
   const std::size_t n = z.size() / dim;
   std::vector<std::int32_t> out(n);
   for (std::size_t r = 0; r < n; ++r) {
-    double best = INFINITY;
+    double best = std::numeric_limits<double>::infinity();
     for (int k = 0; k < codes; ++k) {
       double d2 = 0.0;
       for (int d = 0; d < dim; ++d) {
@@ -204,7 +205,7 @@ std::vector<std::int32_t> argmax_rows(const std::vector<float>& x, int n) {
 std::vector<float> softmax_rows(const std::vector<float>& x, int n) {
   std::vector<float> out(x.size());
   for (std::size_t r = 0; r < x.size() / n; ++r) {
-    double mx = -INFINITY, sum = 0.0;
+    double mx = -std::numeric_limits<double>::infinity(), sum = 0.0;
     for (int j = 0; j < n; ++j) mx = std::max(mx, D(x[r * n + j]));
     for (int j = 0; j < n; ++j) sum += std::exp(D(x[r * n + j]) - mx);
     for (int j = 0; j < n; ++j)
