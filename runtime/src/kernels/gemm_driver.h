@@ -8,6 +8,7 @@
 #pragma once
 
 #include <algorithm>
+#include <type_traits>
 
 #include "kernels/gemm.h"
 #include "kernels/parallel.h"
@@ -16,8 +17,21 @@ namespace occwm::kernels::detail {
 
 inline int kblock_segments(int seg_len) { return std::max(1, 512 / std::max(1, seg_len)); }
 
-// tile(call, m0, mr, panel, s0, s1, first, last) computes rows [m0, m0 + mr) of one panel over
-// segments [s0, s1).
+// Calls f(std::integral_constant<int, R>{}) with R = rows, for 1 <= rows <= MR: the tile
+// functions are templates on their row count.
+template <int MR, class F>
+void with_rows(int rows, F&& f) {
+  if constexpr (MR > 1) {
+    if (rows < MR) {
+      with_rows<MR - 1>(rows, f);
+      return;
+    }
+  }
+  f(std::integral_constant<int, MR>{});
+}
+
+// tile(call, m0, rows, panel, s0, s1, first, last) computes rows [m0, m0 + rows) of one panel
+// over segments [s0, s1); `rows` is a std::integral_constant (with_rows).
 template <int MR, class Tile>
 void run_gemm(const GemmCall& c, const Exec& e, Tile tile) {
   if (c.m <= 0 || c.b == nullptr || c.b->panels <= 0) return;
@@ -28,8 +42,9 @@ void run_gemm(const GemmCall& c, const Exec& e, Tile tile) {
       const int s1 = std::min(c.nseg, s0 + kb);
       for (int mb = b0; mb < b1; ++mb) {
         const int m0 = mb * MR;
-        const int mr = std::min(MR, c.m - m0);
-        for (int p = 0; p < c.b->panels; ++p) tile(c, m0, mr, p, s0, s1, s0 == 0, s1 == c.nseg);
+        with_rows<MR>(std::min(MR, c.m - m0), [&](auto rows) {
+          for (int p = 0; p < c.b->panels; ++p) tile(c, m0, rows, p, s0, s1, s0 == 0, s1 == c.nseg);
+        });
       }
     }
   });

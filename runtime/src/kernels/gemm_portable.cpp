@@ -64,21 +64,8 @@ void tile(const GemmCall& c, int m0, int p, int s0, int s1, bool first, bool las
 void gemm_portable(const GemmCall& call, const Exec& exec) noexcept {
   detail::run_gemm<kMr>(
       call, exec,
-      [](const GemmCall& c, int m0, int mr, int p, int s0, int s1, bool first, bool last) {
-        switch (mr) {
-          case 4:
-            tile<4>(c, m0, p, s0, s1, first, last);
-            break;
-          case 3:
-            tile<3>(c, m0, p, s0, s1, first, last);
-            break;
-          case 2:
-            tile<2>(c, m0, p, s0, s1, first, last);
-            break;
-          default:
-            tile<1>(c, m0, p, s0, s1, first, last);
-            break;
-        }
+      [](const GemmCall& c, int m0, auto rows, int p, int s0, int s1, bool first, bool last) {
+        tile<decltype(rows)::value>(c, m0, p, s0, s1, first, last);
       });
 }
 

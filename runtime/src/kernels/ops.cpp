@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 
 #include "kernels/activation.h"
 #include "kernels/fast_math.h"
@@ -9,8 +10,6 @@
 #include "kernels/parallel.h"
 
 namespace occwm::kernels {
-namespace {}  // namespace
-
 void group_norm(const FeatureMap& in, int groups, float eps, const float* gamma, const float* beta,
                 bool silu_after, const FeatureMap& out, double* partial,
                 const Exec& exec) noexcept {
@@ -198,8 +197,12 @@ void embed_labels(const std::uint8_t* labels, int depth, const float* class_embe
       static_cast<long>(out.h) * out.w * depth * dim);
 }
 
-void argmin_rows(int rows, int n, const float* scores, std::int32_t* out,
-                 const Exec& exec) noexcept {
+namespace {
+
+// The index of the first minimum (Better = std::less) or maximum (std::greater) of each row.
+template <class Better>
+void best_in_rows(int rows, int n, const float* scores, std::int32_t* out, const Exec& exec,
+                  Better better) noexcept {
   parallel_ranges(
       rows, exec.threads,
       [&](int r0, int r1) {
@@ -207,27 +210,23 @@ void argmin_rows(int rows, int n, const float* scores, std::int32_t* out,
           const float* s = scores + static_cast<long>(r) * n;
           int best = 0;
           for (int j = 1; j < n; ++j)
-            if (s[j] < s[best]) best = j;
+            if (better(s[j], s[best])) best = j;
           out[r] = best;
         }
       },
       static_cast<long>(rows) * n);
 }
 
+}  // namespace
+
+void argmin_rows(int rows, int n, const float* scores, std::int32_t* out,
+                 const Exec& exec) noexcept {
+  best_in_rows(rows, n, scores, out, exec, std::less<float>());
+}
+
 void argmax_rows(int rows, int n, const float* scores, std::int32_t* out,
                  const Exec& exec) noexcept {
-  parallel_ranges(
-      rows, exec.threads,
-      [&](int r0, int r1) {
-        for (int r = r0; r < r1; ++r) {
-          const float* s = scores + static_cast<long>(r) * n;
-          int best = 0;
-          for (int j = 1; j < n; ++j)
-            if (s[j] > s[best]) best = j;
-          out[r] = best;
-        }
-      },
-      static_cast<long>(rows) * n);
+  best_in_rows(rows, n, scores, out, exec, std::greater<float>());
 }
 
 void softmax_rows(int rows, int n, const float* in, float* out, const Exec& exec) noexcept {
