@@ -3,35 +3,58 @@
 # benchmark, forecasts mini val with the shipped default model (next-state and autoregressive)
 # beside the geometric baselines, writes renders of forecast vs ground truth, and measures the
 # latency against the PyTorch reference on the same weights.
-# DATA (default data/mini) is reused when it already holds a complete benchmark; OUT (default
-# out/quickstart) receives the forecasts and pictures.
+#
+# Environment (all optional):
+#   DATA   benchmark directory (default data/mini), reused when it already holds a complete one
+#   SPLIT  the synth split generated into DATA when it is missing (default mini)
+#   OUT    receives the forecasts and pictures (default out/quickstart)
+#   MODEL  the model file (default: the shipped default model)
+#   BENCH_REPS  repetitions of the latency measurement (default 10)
+#   OCCWM_BIN   an already built `occwm`: skips the install and build steps (the quick-start
+#               test, tests/cli/quickstart.cmake, runs the script this way on the tiny split)
+#
+# Under `set -o pipefail` a pipeline fails when an early reader (head, grep -q) closes the pipe
+# while the writer is still writing (SIGPIPE, exit 141): this script uses no pipelines; keep it
+# that way (tests/cli/scripts_lint.cmake checks every script in scripts/).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-./scripts/install-deps.sh
-./scripts/build.sh release
-occwm=./build/tools/cli/occwm
+if [ -n "${OCCWM_BIN:-}" ]; then
+  occwm="$OCCWM_BIN"
+else
+  ./scripts/install-deps.sh
+  ./scripts/build.sh release
+  occwm=./build/tools/cli/occwm
+fi
 data="${DATA:-data/mini}"
+split="${SPLIT:-mini}"
 out="${OUT:-out/quickstart}"
 model="${MODEL:-models/roboocc-small.occwm}"
+reps="${BENCH_REPS:-10}"
 
 if [ ! -f "$data/index.json" ]; then
-  echo "== generating the mini benchmark in $data"
-  "$occwm" synth --split mini --seed 1 --out "$data"
+  echo "== generating the $split benchmark in $data"
+  "$occwm" synth --split "$split" --seed 1 --out "$data"
 fi
-echo "== statistics (synthetic mini vs real Occ-ScanNet)"
+echo "== statistics (synthetic $split vs real Occ-ScanNet)"
 "$occwm" stats "$data"
 echo "== the default model"
-"$occwm" inspect "$model" | head -n 12
+"$occwm" inspect --summary "$model"
 for task in next autoregressive; do
-  echo "== $task on mini val: the model (C++ runtime) beside copy-last and pose-warp"
+  echo "== $task on $split val: the model (C++ runtime) beside copy-last and pose-warp"
   "$occwm" eval --model "$model" --baseline copy-last --baseline pose-warp --task "$task" \
     --data "$data"
 done
-first_val="$(ls "$data"/val/*.occseq | head -n 1)"
+val_files=("$data"/val/*.occseq)
+if [ ! -f "${val_files[0]}" ]; then
+  echo "quickstart: no .occseq files in $data/val" >&2
+  exit 1
+fi
+first_val="${val_files[0]}"
 for task in next autoregressive; do
   echo "== forecasting $first_val ($task)"
   "$occwm" predict --model "$model" --sequence "$first_val" --task "$task" --out "$out"
 done
 echo "== latency: runtime vs the PyTorch reference on the same weights (1 thread)"
-"$occwm" bench --model "$model" --sequence "$first_val" --threads 1 --reps 10 --warmup 2
+"$occwm" bench --model "$model" --sequence "$first_val" --threads 1 --reps "$reps" --warmup 2
 echo "== renders of forecast vs ground truth in $out/"
+echo "== quick start done"

@@ -197,7 +197,7 @@ json describe(const std::string& path, const ModelFile& f) {
 
 std::string compact(const json& v) { return v.dump(); }
 
-void print_text(const json& j) {
+void print_text(const json& j, bool summary) {
   std::printf("%s: occwm model file, format %s\n", j["file"].get<std::string>().c_str(),
               j["format_version"].get<std::string>().c_str());
   for (const char* k : {"name", "description", "licence", "preset", "converter"}) {
@@ -221,6 +221,14 @@ void print_text(const json& j) {
   std::printf("  %-13s %s\n", "world model",
               j["world_model"].is_null() ? "none" : j["world_model"].get<std::string>().c_str());
 
+  if (summary) {
+    std::printf("  %-13s %zu blocks, %zu tensors, %" PRId64 " parameters, %" PRIu64 " bytes\n",
+                "contents", j["blocks"].size(), j["tensors"].size(),
+                j["parameters"]["total"].get<std::int64_t>(),
+                j["sizes"]["file"].get<std::uint64_t>());
+    std::printf("  %-13s %s (verified)\n", "checksum", j["checksum"].get<std::string>().c_str());
+    return;
+  }
   std::printf("\nblocks (%zu)\n", j["blocks"].size());
   for (const auto& b : j["blocks"]) {
     std::printf("  %-40s %-18s %s\n", b["name"].get<std::string>().c_str(),
@@ -251,6 +259,7 @@ void print_text(const json& j) {
 struct InspectArgs {
   std::string file;
   bool json = false;
+  bool summary = false;
 };
 
 }  // namespace
@@ -261,13 +270,15 @@ void register_inspect(CLI::App& app) {
   auto a = std::make_shared<InspectArgs>();
   cmd->add_option("file", a->file, "Model file (.occwm)")->required();
   cmd->add_flag("--json", a->json, "Print one JSON object");
+  cmd->add_flag("--summary", a->summary,
+                "Text: only the metadata and totals (no block and tensor lists)");
   cmd->callback([a] {
     const ModelFile f = open_model_file(a->file);
     const json j = describe(a->file, f);
     if (a->json) {
       std::printf("%s\n", j.dump(2).c_str());
     } else {
-      print_text(j);
+      print_text(j, a->summary);
     }
   });
 }
