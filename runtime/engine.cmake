@@ -6,6 +6,8 @@ target_sources(occwm_runtime PRIVATE
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/gemm_avx2.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/gemm_avx512.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/gemm_portable.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/geo.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/geo_reference.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/isa.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/ops.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/parallel.cpp
@@ -22,9 +24,11 @@ target_sources(occwm_runtime PRIVATE
   ${CMAKE_CURRENT_LIST_DIR}/src/engine/session_state.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/engine/status.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/engine/tokenizer_exec.cpp
-  ${CMAKE_CURRENT_LIST_DIR}/src/engine/world_exec.cpp)
+  ${CMAKE_CURRENT_LIST_DIR}/src/engine/world_exec.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/engine/geo_exec.cpp)
 target_link_libraries(occwm_runtime PRIVATE OpenMP::OpenMP_CXX spdlog::spdlog Threads::Threads)
 # exp/SiLU (kernels/fast_math.h) vectorise only when the compiler may if-convert float code;
 # the runtime never enables floating-point traps.
 set_source_files_properties(${CMAKE_CURRENT_LIST_DIR}/src/kernels/ops.cpp
-  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/activation.cpp PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
+  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/activation.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/geo.cpp PROPERTIES COMPILE_OPTIONS -fno-trapping-math)

@@ -113,5 +113,7 @@ std::vector<ResBlock2d> read_res_blocks(
 TokenizerGraph read_tokenizer(GraphReader& r, const fbm::Tokenizer* t);
 WorldModelGraph read_world_model(GraphReader& r, const fbm::WorldModel* w,
                                  const TokenizerGraph& tok);
+// The roboocc-geo head (model_file_geo.cpp); format 1.1.
+GeoHeadGraph read_geo_head(GraphReader& r, const fbm::GeoHead* g, const TokenizerGraph& tok);
 
 }  // namespace occwm::detail

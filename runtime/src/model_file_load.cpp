@@ -127,6 +127,16 @@ ModelFile decode(std::span<const std::uint8_t> bytes, std::shared_ptr<const void
   g.tokenizer = detail::read_tokenizer(reader, m.tokenizer());
   g.has_world_model = m.world_model() != nullptr;
   if (g.has_world_model) g.world = detail::read_world_model(reader, m.world_model(), g.tokenizer);
+  g.has_geo_head = m.geo_head() != nullptr;
+  if (g.has_geo_head) {
+    if (layout.version_major == 1 && layout.version_minor < 1) {
+      throw FormatError(name + ": a geometry head needs model format 1.1, the file says " +
+                        std::to_string(layout.version_major) + "." +
+                        std::to_string(layout.version_minor));
+    }
+    if (!g.has_world_model) throw FormatError(name + ": a geometry head needs a world model");
+    g.geo = detail::read_geo_head(reader, m.geo_head(), g.tokenizer);
+  }
   reader.check_all_used();
   read_metadata(name, m, g, out.metadata);
   g.info.format_major = layout.version_major;

@@ -47,3 +47,6 @@ if(DEFINED OCCWM_TEST_MODELS_DIR)
     "endif()\n")
   set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${_rt_inc})
 endif()
+
+# The roboocc-geo head: kernels vs reference, sessions.
+occwm_runtime_test(test_geo test_geo.cpp)

@@ -10,6 +10,7 @@
 #include <cstdlib>
 #include <new>
 
+#include "test_geo_model.h"
 #include "test_session_util.h"
 
 namespace {
@@ -159,6 +160,37 @@ TEST(NoAllocation, StepsAllocateNothing) {
       n = c.count();
     }
     EXPECT_EQ(n, 0) << variant << ": heap allocations on the step path";
+  }
+}
+
+TEST(NoAllocation, GeometryHeadStepsAllocateNothing) {
+  for (bool token_input : {false, true}) {
+    GeoWeights o;
+    o.token_input = token_input;
+    const auto m = geo_model(o);
+    Session s(m, {2, 0});
+    const auto labels = stream_labels(0);
+    const auto labels1 = stream_labels(1);
+    const std::vector<FramePose> future = {stream_pose(2), stream_pose(3), stream_pose(4)};
+    Forecast f(*m, 3);
+    Forecast one(*m, 1);
+    auto steps = [&] {
+      EXPECT_TRUE(s.observe(labels, stream_pose(0)));
+      EXPECT_TRUE(s.observe(labels1, stream_pose(1)));
+      EXPECT_TRUE(s.predict(stream_pose(2), one.buffers()));
+      EXPECT_TRUE(s.observe_forecast(one.tokens, one.labels, stream_pose(2)));
+      EXPECT_TRUE(s.observe_tokens(s.last_tokens(), stream_pose(3)));
+      EXPECT_TRUE(s.rollout(future, f.buffers()));
+      s.reset();
+    };
+    steps();
+    long n = 0;
+    {
+      Counting c;
+      steps();
+      n = c.count();
+    }
+    EXPECT_EQ(n, 0) << "token_input " << token_input << ": heap allocations on the step path";
   }
 }
 

@@ -127,6 +127,32 @@ std::vector<Block> blocks_of(const ModelGraph& g) {
                  "LayerNorm",
                  {{"channels", w.head_norm.channels}, {"eps", num(w.head_norm.eps)}}});
   out.push_back({wp + "head_proj", "Linear", linear(w.head_proj)});
+  if (!g.has_geo_head) return out;
+  const GeoHeadGraph& h = g.geo;
+  const std::string gp = "geo_head.";
+  out.push_back({gp + "warp",
+                 "GeoWarp",
+                 {{"codes", GeoHeadGraph::kNumCodes},
+                  {"features", "nearest code, trilinear code histogram, sub-voxel offset"},
+                  {"source", "the last frame (a rollout: its last forecast)"}}});
+  out.push_back({gp + "proj_in",
+                 "GeoEmbed",
+                 {{"in", h.proj_in.in},
+                  {"out", h.proj_in.out},
+                  {"embed_dim", h.embed_dim},
+                  {"token_input", h.token_input}}});
+  for (std::size_t i = 0; i < h.blocks.size(); ++i) {
+    const auto& b = h.blocks[i];
+    out.push_back({gp + "blocks[" + std::to_string(i) + "]",
+                   "GeoBlock",
+                   {{"channels", b.depthwise.channels},
+                    {"kernel", b.depthwise.kernel},
+                    {"dilation", b.depthwise.dilation}}});
+  }
+  out.push_back(
+      {gp + "proj_out",
+       "Linear",
+       {{"in", h.proj_out.in}, {"out", h.proj_out.out}, {"prior_scale", num(h.prior_scale)}}});
   return out;
 }
 
@@ -159,6 +185,9 @@ json describe(const std::string& path, const ModelFile& f) {
                         {"definition", m.pose_definition}};
   j["max_history"] = m.max_history;
   j["world_model"] = f.graph.has_world_model ? json(f.graph.world.variant) : json(nullptr);
+  j["variant"] = !f.graph.has_world_model ? json(nullptr)
+                 : f.graph.has_geo_head   ? json(f.graph.world.variant + "-geo")
+                                          : json(f.graph.world.variant);
   j["blocks"] = json::array();
   for (const auto& b : blocks_of(f.graph)) {
     j["blocks"].push_back({{"name", b.name}, {"type", b.type}, {"params", b.params}});
@@ -220,6 +249,8 @@ void print_text(const json& j, bool summary) {
   std::printf("  %-13s %d frames\n", "max history", j["max_history"].get<int>());
   std::printf("  %-13s %s\n", "world model",
               j["world_model"].is_null() ? "none" : j["world_model"].get<std::string>().c_str());
+  std::printf("  %-13s %s\n", "variant",
+              j["variant"].is_null() ? "tokenizer only" : j["variant"].get<std::string>().c_str());
 
   if (summary) {
     std::printf("  %-13s %zu blocks, %zu tensors, %" PRId64 " parameters, %" PRIu64 " bytes\n",

@@ -9,7 +9,8 @@ add_library(occwm_convert
   safetensors.cpp
   tensor_pool.cpp
   tokenizer_builder.cpp
-  world_builder.cpp)
+  world_builder.cpp
+  geo_builder.cpp)
 add_library(occwm::convert ALIAS occwm_convert)
 add_dependencies(occwm_convert occwm_schemas)
 target_include_directories(occwm_convert

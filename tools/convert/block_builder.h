@@ -52,6 +52,7 @@ class BlockBuilder {
 
 struct TokenizerConfig;
 struct WorldConfig;
+struct GeoConfig;
 
 // The tokenizer graph; `codebook` receives the codebook's values for the world model.
 Offset<fbm::Tokenizer> build_tokenizer(BlockBuilder& b, const TokenizerConfig& c,
@@ -59,5 +60,7 @@ Offset<fbm::Tokenizer> build_tokenizer(BlockBuilder& b, const TokenizerConfig& c
 // The world model graph; `codebook` is the tokenizer's, which input_embed.codebook must equal.
 Offset<fbm::WorldModel> build_world_model(BlockBuilder& b, const WorldConfig& c,
                                           const std::vector<float>& codebook);
+// The roboocc-geo head (geo_builder.cpp); `num_classes` is the tokenizer's.
+Offset<fbm::GeoHead> build_geo_head(BlockBuilder& b, const GeoConfig& c, int num_classes);
 
 }  // namespace occwm::convert

@@ -120,4 +120,28 @@ WorldConfig read_world_config(const json& j, const std::string& where) {
   return c;
 }
 
+GeoConfig read_geo_config(const json& j, const std::string& where) {
+  GeoConfig c;
+  c.embed_dim = json_int(j, "embed_dim", where, 1, 1024);
+  c.hidden = json_int(j, "hidden", where, 1, 1024);
+  c.kernel = json_int(j, "kernel", where, 1, 7);
+  if (c.kernel % 2 == 0) throw FormatError(where + ": 'kernel' must be odd");
+  const std::string block = json_string(j, "block", where);
+  if (block != "separable") {
+    throw FormatError(where + ": block '" + block +
+                      "' is not supported by the runtime (it runs 'separable' heads)");
+  }
+  const json& tk = json_member(j, "token_input", where);
+  if (!tk.is_boolean()) throw FormatError(where + ": 'token_input' is not a boolean");
+  c.token_input = tk.get<bool>();
+  const json& d = json_array(j, "dilations", where);
+  if (d.size() > 16) throw FormatError(where + ": more than 16 dilations");
+  for (std::size_t i = 0; i < d.size(); ++i) {
+    const json holder = {{"d", d[i]}};
+    c.dilations.push_back(
+        json_int(holder, "d", where + ".dilations[" + std::to_string(i) + "]", 1, 8));
+  }
+  return c;
+}
+
 }  // namespace occwm::convert

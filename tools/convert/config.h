@@ -3,6 +3,7 @@
 #include <array>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 namespace occwm::convert {
 
@@ -24,9 +25,18 @@ struct WorldConfig {
   bool uses_hsta = false, uses_ccsa = false;
 };
 
+// The roboocc-geo head (occwm/model/config.py GeoHeadConfig).
+struct GeoConfig {
+  int embed_dim = 0, hidden = 0, kernel = 3;
+  std::vector<int> dilations;
+  bool token_input = false;
+};
+
 // `where` names the JSON object for messages (e.g. "model.json: config.tokenizer").
 TokenizerConfig read_tokenizer_config(const nlohmann::json& j, const std::string& where);
 WorldConfig read_world_config(const nlohmann::json& j, const std::string& where);
+// Refuses a head the runtime cannot run (block other than "separable").
+GeoConfig read_geo_config(const nlohmann::json& j, const std::string& where);
 
 // Checked accessors: a missing key or a value of the wrong type throws FormatError.
 int json_int(const nlohmann::json& j, const char* key, const std::string& where, int lo, int hi);

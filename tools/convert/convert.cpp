@@ -46,6 +46,7 @@ std::vector<std::uint8_t> lay_out(flatbuffers::FlatBufferBuilder& fb,
                                   flatbuffers::Offset<fbm::Metadata> meta,
                                   flatbuffers::Offset<fbm::Tokenizer> tok,
                                   flatbuffers::Offset<fbm::WorldModel> world,
+                                  flatbuffers::Offset<fbm::GeoHead> geo,
                                   const std::vector<OutTensor>& outs) {
   std::vector<fbm::Buffer> buffers;
   std::vector<flatbuffers::Offset<fbm::Tensor>> tensors;
@@ -66,9 +67,12 @@ std::vector<std::uint8_t> lay_out(flatbuffers::FlatBufferBuilder& fb,
   const auto buffers_v = fb.CreateVectorOfStructs(buffers);
   // weights_offset is patched below, once the FlatBuffer's size is known; a non-default
   // placeholder makes sure the field is stored.
-  const auto root = fbm::CreateModel(fb, kModelFormatMajor, kModelFormatMinor, meta, tok, world,
-                                     tensors_v, buffers_v, /*weights_offset=*/1,
-                                     /*weights_size=*/at);
+  // A file without a geometry head uses nothing of format 1.1: it says 1.0, so that readers
+  // older than 1.1 keep loading it.
+  const std::uint16_t minor = geo.IsNull() ? 0 : kModelFormatMinor;
+  const auto root = fbm::CreateModel(fb, kModelFormatMajor, minor, meta, tok, world, tensors_v,
+                                     buffers_v, /*weights_offset=*/1,
+                                     /*weights_size=*/at, geo);
   fbm::FinishModelBuffer(fb, root);
 
   const std::uint64_t w = align_up(fb.GetSize());
@@ -102,9 +106,16 @@ std::vector<std::uint8_t> convert_export(const std::filesystem::path& export_dir
     check_world_summary(in.doc, *wc, tc);
   }
 
+  std::optional<GeoConfig> gc;
+  if (in.geo) {
+    gc = read_geo_config(json_member(cfg, "geo_head", "model.json: config"),
+                         "model.json: config.geo_head");
+  }
+
   TensorPool pool;
   pool.add_part("tokenizer", in.tokenizer);
   if (in.world) pool.add_part("world_model", *in.world);
+  if (in.geo) pool.add_part("geo_head", *in.geo);
   flatbuffers::FlatBufferBuilder fb(1 << 16);
   BlockBuilder tb(fb, pool, "tokenizer");
   std::vector<float> codebook;
@@ -114,13 +125,18 @@ std::vector<std::uint8_t> convert_export(const std::filesystem::path& export_dir
     BlockBuilder wb(fb, pool, "world_model");
     world = build_world_model(wb, *wc, codebook);
   }
+  flatbuffers::Offset<fbm::GeoHead> geo;
+  if (gc) {
+    BlockBuilder gb(fb, pool, "geo_head");
+    geo = build_geo_head(gb, *gc, tc.num_classes);
+  }
   try {
     pool.finish();
   } catch (const FormatError& e) {
     throw FormatError(export_dir.string() + ": " + e.what());
   }
   const auto meta = build_metadata(fb, in.doc, options, wc ? wc->attn_window : 0);
-  auto out = lay_out(fb, meta, tok, world, pool.outputs());
+  auto out = lay_out(fb, meta, tok, world, geo, pool.outputs());
   try {
     (void)load_model_from_memory(out);
   } catch (const FormatError& e) {

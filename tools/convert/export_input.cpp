@@ -121,6 +121,12 @@ ExportInput read_export(const fs::path& dir) {
     check_file_metadata(*in.world, in.doc, "world_model");
     check_tensor_table(world, *in.world, where + ": world_model");
   }
+  if (const auto it = in.doc.find("geo_head"); it != in.doc.end() && !it->is_null()) {
+    if (!in.world) throw FormatError(where + ": a geo_head needs a world_model");
+    in.geo = read_safetensors(part_file(dir, *it, where + ": geo_head"));
+    check_file_metadata(*in.geo, in.doc, "geo_head");
+    check_tensor_table(*it, *in.geo, where + ": geo_head");
+  }
   return in;
 }
 

@@ -16,6 +16,7 @@ struct ExportInput {
   nlohmann::json doc;  // model.json
   SafetensorsFile tokenizer;
   std::optional<SafetensorsFile> world;
+  std::optional<SafetensorsFile> geo;  // the roboocc-geo head, when model.json has "geo_head"
 };
 
 ExportInput read_export(const std::filesystem::path& dir);

@@ -37,11 +37,10 @@ ModelForecaster::ModelForecaster(std::shared_ptr<const Model> model, std::string
 void ModelForecaster::reset(const GridSpec& grid) {
   const auto& g = model_->info().grid;
   if (grid.dims[0] != g[0] || grid.dims[1] != g[1] || grid.dims[2] != g[2]) {
-    throw std::invalid_argument(name_ + ": the sequence's grid " + std::to_string(grid.dims[0]) +
-                                "x" + std::to_string(grid.dims[1]) + "x" +
-                                std::to_string(grid.dims[2]) + " is not the model's " +
-                                std::to_string(g[0]) + "x" + std::to_string(g[1]) + "x" +
-                                std::to_string(g[2]));
+    throw std::invalid_argument(
+        name_ + ": the sequence's grid " + std::to_string(grid.dims[0]) + "x" +
+        std::to_string(grid.dims[1]) + "x" + std::to_string(grid.dims[2]) + " is not the model's " +
+        std::to_string(g[0]) + "x" + std::to_string(g[1]) + "x" + std::to_string(g[2]));
   }
   session_.reset();
   have_forecast_ = false;
@@ -52,7 +51,9 @@ void ModelForecaster::observe(const Observation& obs) {
   if (obs.predicted) {
     if (!have_forecast_)
       throw std::logic_error(name_ + ": a predicted observation without an earlier forecast");
-    check(session_.observe_tokens(forecast_tokens_, pose), "observe (forecast tokens)");
+    // The world model gets its own argmax tokens back; a geometry head warps the labels.
+    check(session_.observe_forecast(forecast_tokens_, obs.labels, pose),
+          "observe (forecast tokens)");
   } else {
     check(session_.observe(obs.labels, pose), "observe");
   }

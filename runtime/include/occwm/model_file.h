@@ -19,7 +19,9 @@
 namespace occwm {
 
 inline constexpr std::uint16_t kModelFormatMajor = 1;
-inline constexpr std::uint16_t kModelFormatMinor = 0;
+// 1.1 added the optional geometry head (Model.geo_head); a file without one is written as 1.0,
+// so that older readers keep loading every paper variant.
+inline constexpr std::uint16_t kModelFormatMinor = 1;
 inline constexpr std::size_t kModelAlignment = 64;    // weight region and every buffer
 inline constexpr std::size_t kModelTrailerSize = 16;  // "OCWMSUM1" + uint64 checksum
 inline constexpr const char* kModelFileExtension = ".occwm";

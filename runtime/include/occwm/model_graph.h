@@ -154,9 +154,9 @@ struct TokenizerGraph {
   Conv2d enc_down;  // stride 2
   std::vector<ResBlock2d> enc_res_half;
   GroupNorm enc_norm_out;
-  Conv2d enc_conv_out;     // 1x1 to code_dim
-  TensorView codebook;     // (codebook_size, code_dim): nearest by squared L2, lowest index on ties
-  TensorView code_norms;   // (codebook_size): precomputed |e_k|^2 (converter)
+  Conv2d enc_conv_out;    // 1x1 to code_dim
+  TensorView codebook;    // (codebook_size, code_dim): nearest by squared L2, lowest index on ties
+  TensorView code_norms;  // (codebook_size): precomputed |e_k|^2 (converter)
   // decoder: conv_in -> res_half[] -> nearest 2x -> up -> res_full[] -> norm_out -> SiLU
   //          -> conv_out (36 * D' channels, channel = z * D' + d) -> classifier per voxel
   Conv2d dec_conv_in;
@@ -187,6 +187,33 @@ struct WorldModelGraph {
   Linear head_proj;     // C -> codebook_size
 };
 
+// The geometry-grounded head of variant roboocc-geo (format 1.1; docs/model.md "roboocc-geo").
+// Per voxel of the next grid: warp features of the last frame (nearest source code 0..13,
+// trilinear code histogram, sub-voxel offset), h = ReLU(proj_in([code_embed[code], histogram,
+// offset, token_embed[token class]])), then per block h = ReLU(h + pointwise(depthwise(h))),
+// logits = proj_out(h) + prior_scale * one-hot(pose-warp class).
+struct DepthwiseConv3d {
+  int channels = 0, kernel = 3, dilation = 1;
+  TensorView weight;  // (channels, 1, k, k, k), axes (x, y, z)
+};
+
+struct GeoBlock {
+  DepthwiseConv3d depthwise;
+  Linear pointwise;  // (C, C)
+};
+
+struct GeoHeadGraph {
+  static constexpr int kNumCodes = 14;  // 0..11 classes, 12 unknown source, 13 outside
+  int hidden = 0, embed_dim = 0;
+  bool token_input = false;
+  TensorView code_embed;   // (kNumCodes, E)
+  TensorView token_embed;  // (num_classes, E), token_input only
+  Linear proj_in;          // (C, E + kNumCodes + 3 [+ E])
+  std::vector<GeoBlock> blocks;
+  Linear proj_out;  // (num_classes, C)
+  float prior_scale = 0.0f;
+};
+
 struct ModelInfo {
   uint32_t format_major = 0, format_minor = 0;
   std::string name, description, licence, preset;
@@ -203,6 +230,8 @@ struct ModelGraph {
   TokenizerGraph tokenizer;
   bool has_world_model = false;
   WorldModelGraph world;
+  bool has_geo_head = false;  // roboocc-geo (needs the world model)
+  GeoHeadGraph geo;
   std::shared_ptr<const void> storage;  // owns the bytes every TensorView points into
 };
 

@@ -96,6 +96,11 @@ class Session {
   Status observe(std::span<const std::uint8_t> labels, const FramePose& pose) noexcept;
   // The same with the frame already tokenised (token_count codes, flat x * 30 + y).
   Status observe_tokens(std::span<const std::int32_t> tokens, const FramePose& pose) noexcept;
+  // A forecast fed back as the next frame, as a rollout does: its tokens (the world model's
+  // argmax codes) drive the world model, its labels (0..11) are what a geometry head
+  // (roboocc-geo) warps next. For models without a geometry head this is observe_tokens.
+  Status observe_forecast(std::span<const std::int32_t> tokens,
+                          std::span<const std::uint8_t> labels, const FramePose& pose) noexcept;
   // Forecast of the next frame at `next_pose` (speculative).
   Status predict(const FramePose& next_pose, const ForecastBuffers& out) noexcept;
   // Autoregressive forecasts at future_poses[0..k) (speculative).

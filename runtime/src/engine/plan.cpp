@@ -1,6 +1,6 @@
-// The arena plan: [ committed state | rollout scratch state | tokens | activation union ].
-// The tokenizer encoder, decoder and the world step never run at the same time, so their
-// activations share one region sized for the largest.
+// The arena plan: [ committed state | rollout scratch state | tokens, geo frames | activation
+// union ]. The tokenizer encoder, decoder, the world step and the geometry head never run at the
+// same time, so their activations share one region sized for the largest.
 #include <algorithm>
 
 #include "engine/state.h"
@@ -112,6 +112,14 @@ void plan_world(Bump& b, const WorldP& w, int hx, int hy, WorldBufs& o) {
   o.gn = b.take<double>(static_cast<std::size_t>(2) * hx * w.max_groups);
 }
 
+void plan_geo(Bump& b, const GeoP& g, std::size_t voxels, GeoBufs& o) {
+  const std::size_t c = static_cast<std::size_t>(g.channels);
+  o.code = b.take<std::uint8_t>(voxels);
+  o.h0 = b.take<float>(voxels * c);
+  o.h1 = b.take<float>(voxels * c);
+  o.u = b.take<float>(voxels * std::max(c, static_cast<std::size_t>(g.classes)));
+}
+
 }  // namespace
 
 std::size_t plan_buffers(std::byte* base, const Prepared& p, int max_rollout, Buffers* out) {
@@ -127,6 +135,8 @@ std::size_t plan_buffers(std::byte* base, const Prepared& p, int max_rollout, Bu
     for (const LayerP& l : p.world.decoder)
       o.world.dec.push_back(layer_state(b, l, p.world, t.hx, t.hy));
   }
+  const std::size_t voxels = static_cast<std::size_t>(t.gx) * t.gy * t.gz;
+  o.geo_last = p.has_geo ? b.take<std::uint8_t>(voxels) : nullptr;
   o.state_end = b.offset();
   o.rollout_begin = o.state_end;
   for (auto* v : {&o.world.enc, &o.world.dec})
@@ -136,6 +146,8 @@ std::size_t plan_buffers(std::byte* base, const Prepared& p, int max_rollout, Bu
   const std::size_t cells = static_cast<std::size_t>(t.hx) * t.hy;
   o.pending_tokens = b.take<std::int32_t>(cells);
   o.feed_tokens = b.take<std::int32_t>(cells);
+  o.geo_prev = p.has_geo ? b.take<std::uint8_t>(voxels) : nullptr;
+  o.geo_tok = p.has_geo && p.geo.token_input ? b.take<std::uint8_t>(voxels) : nullptr;
 
   o.scratch_begin = b.offset();
   plan_encoder(b, t, o.tok);
@@ -149,7 +161,14 @@ std::size_t plan_buffers(std::byte* base, const Prepared& p, int max_rollout, Bu
     plan_world(b, p.world, t.hx, t.hy, o.world);
     o.world_bytes = b.offset() - o.scratch_begin;
   }
-  o.scratch_end = o.scratch_begin + std::max({o.encode_bytes, o.decode_bytes, o.world_bytes});
+  o.geo_bytes = 0;
+  if (p.has_geo) {
+    b.seek(o.scratch_begin);
+    plan_geo(b, p.geo, voxels, o.geo);
+    o.geo_bytes = b.offset() - o.scratch_begin;
+  }
+  o.scratch_end =
+      o.scratch_begin + std::max({o.encode_bytes, o.decode_bytes, o.world_bytes, o.geo_bytes});
   return o.scratch_end;
 }
 

@@ -285,6 +285,67 @@ WorldP prepare_world(const WorldModelGraph& g, const TokenizerP& tok) {
   return w;
 }
 
+// proj_in over [code_embed E | histogram 14 | offset 3 | token_embed E]: the embeddings and
+// the bias fold into per-code rows (every voxel has exactly one code and one token class), the
+// histogram and offset columns become rows of per-feature weights.
+GeoP prepare_geo(const GeoHeadGraph& g, const TokenizerP& t) {
+  const std::string where = "geo_head";
+  GeoP p;
+  const int c = g.hidden, e = g.embed_dim, codes = GeoHeadGraph::kNumCodes;
+  need(c >= 1 && c <= 256, where, "hidden width " + std::to_string(c) + " is outside 1..256");
+  need(t.classes + 2 == codes, where, "the warp codes need 12 tokenizer classes");
+  p.channels = c;
+  p.classes = t.classes;
+  p.token_input = g.token_input;
+  const int in = e * (g.token_input ? 2 : 1) + codes + 3;
+  const auto w = values(g.proj_in.weight, int64_t{c} * in, where + ".proj_in");
+  const auto b = values(g.proj_in.bias, c, where + ".proj_in");
+  const auto ce = values(g.code_embed, int64_t{codes} * e, where + ".code_embed");
+  p.code_tab.resize(static_cast<size_t>(codes) * c);
+  p.hist_tab.resize(static_cast<size_t>(codes) * c);
+  p.off_w.resize(static_cast<size_t>(3) * c);
+  for (int k = 0; k < codes; ++k)
+    for (int o = 0; o < c; ++o) {
+      double s = static_cast<double>(b[o]);
+      for (int d = 0; d < e; ++d)
+        s += static_cast<double>(w[o * in + d]) * static_cast<double>(ce[k * e + d]);
+      p.code_tab[k * c + o] = static_cast<float>(s);
+      p.hist_tab[k * c + o] = w[o * in + e + k];
+    }
+  for (int a = 0; a < 3; ++a)
+    for (int o = 0; o < c; ++o) p.off_w[a * c + o] = w[o * in + e + codes + a];
+  if (g.token_input) {
+    const auto te = values(g.token_embed, int64_t{t.classes} * e, where + ".token_embed");
+    p.tok_tab.resize(static_cast<size_t>(t.classes) * c);
+    const int base = e + codes + 3;
+    for (int k = 0; k < t.classes; ++k)
+      for (int o = 0; o < c; ++o) {
+        double s = 0;
+        for (int d = 0; d < e; ++d)
+          s += static_cast<double>(w[o * in + base + d]) * static_cast<double>(te[k * e + d]);
+        p.tok_tab[k * c + o] = static_cast<float>(s);
+      }
+  }
+  for (size_t i = 0; i < g.blocks.size(); ++i) {
+    const GeoBlock& gb = g.blocks[i];
+    GeoBlockP bp;
+    bp.name = where + ".blocks." + std::to_string(i);
+    bp.k = gb.depthwise.kernel;
+    bp.dilation = gb.depthwise.dilation;
+    need(gb.depthwise.channels == c, bp.name, "depthwise channels differ from the hidden width");
+    const int taps = bp.k * bp.k * bp.k;
+    const auto dw = values(gb.depthwise.weight, int64_t{c} * taps, bp.name + ".depthwise");
+    bp.dw.resize(static_cast<size_t>(taps) * c);
+    for (int ch = 0; ch < c; ++ch)
+      for (int tap = 0; tap < taps; ++tap) bp.dw[tap * c + ch] = dw[ch * taps + tap];
+    bp.pw = pack_linear(gb.pointwise, c, c, bp.name + ".pointwise");
+    p.blocks.push_back(std::move(bp));
+  }
+  p.proj_out = pack_linear(g.proj_out, c, t.classes, where + ".proj_out");
+  p.prior_scale = g.prior_scale;
+  return p;
+}
+
 }  // namespace
 
 Prepared prepare(const ModelGraph& graph) {
@@ -292,6 +353,14 @@ Prepared prepare(const ModelGraph& graph) {
   p.tok = prepare_tokenizer(graph.tokenizer);
   p.has_world = graph.has_world_model;
   if (p.has_world) p.world = prepare_world(graph.world, p.tok);
+  p.has_geo = graph.has_geo_head;
+  if (p.has_geo) {
+    need(p.has_world, "geo_head", "a geometry head needs the world model");
+    p.geo = prepare_geo(graph.geo, p.tok);
+    p.geo.voxel_size = graph.info.voxel_size;
+    need(std::isfinite(p.geo.voxel_size) && p.geo.voxel_size > 0.0f, "geo_head",
+         "the grid's voxel size is not positive");
+  }
   return p;
 }
 

@@ -111,10 +111,31 @@ struct WorldP {
   int max_pose_hidden = 0;
 };
 
+// The roboocc-geo head: the input projection folded into per-code tables, the depthwise
+// weights tap-major, the pointwise and output projections packed for the GEMM.
+struct GeoBlockP {
+  std::vector<float> dw;  // [k^3][C]
+  int k = 3, dilation = 1;
+  PackedWeights pw;  // (C, C)
+  std::string name;  // trace name "geo_head.blocks.<i>"
+};
+
+struct GeoP {
+  int channels = 0, classes = 0;
+  float voxel_size = 0.08f;  // metres: poses are in metres, the warp in voxels
+  bool token_input = false;
+  std::vector<float> code_tab, hist_tab, off_w, tok_tab;  // see kernels::GeoEmbedTables
+  std::vector<GeoBlockP> blocks;
+  PackedWeights proj_out;  // (classes, C)
+  float prior_scale = 0.0f;
+};
+
 struct Prepared {
   TokenizerP tok;
   bool has_world = false;
   WorldP world;
+  bool has_geo = false;
+  GeoP geo;
 };
 
 // Throws std::invalid_argument when the graph is inconsistent or outside the kernels' limits.

@@ -33,6 +33,12 @@ Status Session::observe_tokens(std::span<const std::int32_t> tokens,
   return s_->observe_tokens(tokens, pose);
 }
 
+Status Session::observe_forecast(std::span<const std::int32_t> tokens,
+                                 std::span<const std::uint8_t> labels,
+                                 const FramePose& pose) noexcept {
+  return s_->observe_forecast(tokens, labels, pose);
+}
+
 Status Session::predict(const FramePose& next_pose, const ForecastBuffers& out) noexcept {
   return s_->rollout(std::span<const FramePose>(&next_pose, 1), out);
 }

@@ -7,6 +7,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "engine/geo_exec.h"
 #include "engine/log.h"
 #include "engine/pose.h"
 #include "engine/tokenizer_exec.h"
@@ -242,6 +243,8 @@ Status SessionState::observe(std::span<const std::uint8_t> labels, const FramePo
   if (Status s = check_pose(pose, "observe: pose"); !s) return s;
   commit_pending(pose);
   encode_into(labels.data(), b_.pending_tokens);
+  // The geometry head warps the last observed frame itself (unknown voxels included).
+  if (p_->has_geo) std::memcpy(b_.geo_last, labels.data(), labels.size());
   append(pose);
   return Status::ok();
 }
@@ -252,6 +255,22 @@ Status SessionState::observe_tokens(std::span<const std::int32_t> tokens,
   if (Status s = check_pose(pose, "observe_tokens: pose"); !s) return s;
   commit_pending(pose);
   std::memmove(b_.pending_tokens, tokens.data(), tokens.size() * sizeof(std::int32_t));
+  // Without labels, the geometry head warps the tokenizer's reconstruction of the tokens.
+  if (p_->has_geo) decode_into(b_.pending_tokens, b_.geo_last, nullptr, nullptr);
+  append(pose);
+  return Status::ok();
+}
+
+Status SessionState::observe_forecast(std::span<const std::int32_t> tokens,
+                                      std::span<const std::uint8_t> labels,
+                                      const FramePose& pose) noexcept {
+  if (!p_->has_geo) return observe_tokens(tokens, pose);
+  if (Status s = check_tokens(tokens, "observe_forecast"); !s) return s;
+  if (Status s = check_labels(labels); !s) return s;
+  if (Status s = check_pose(pose, "observe_forecast: pose"); !s) return s;
+  commit_pending(pose);
+  std::memmove(b_.pending_tokens, tokens.data(), tokens.size() * sizeof(std::int32_t));
+  std::memcpy(b_.geo_last, labels.data(), labels.size());
   append(pose);
   return Status::ok();
 }
@@ -281,8 +300,10 @@ Status SessionState::rollout(std::span<const FramePose> poses,
   const std::size_t classes = static_cast<std::size_t>(p_->tok.classes);
   const std::size_t codes = static_cast<std::size_t>(p_->tok.codes);
   const bool decode = !out.labels.empty() || !out.class_probs.empty();
+  const bool geo = p_->has_geo && decode;
   const std::int32_t* in = b_.pending_tokens;
   const FramePose* prev = &pending_pose_;
+  const std::uint8_t* source = b_.geo_last;  // the geometry head's warp source
   for (std::size_t j = 0; j < k; ++j) {
     float cond[kPoseDim];
     encode_pose(*prev, poses[j], cond);
@@ -296,7 +317,12 @@ Status SessionState::rollout(std::span<const FramePose> poses,
     if (!out.token_logits.empty())
       std::memcpy(out.token_logits.data() + j * c * codes, b_.world.logits,
                   c * codes * sizeof(float));
-    if (decode) {
+    if (geo) {
+      geo_forecast(source, *prev, poses[j], static_cast<long>(j),
+                   out.labels.empty() ? nullptr : out.labels.data() + j * v,
+                   out.class_probs.empty() ? nullptr : out.class_probs.data() + j * v * classes);
+      source = b_.geo_prev;
+    } else if (decode) {
       decode_into(b_.feed_tokens, out.labels.empty() ? nullptr : out.labels.data() + j * v,
                   out.class_probs.empty() ? nullptr : out.class_probs.data() + j * v * classes,
                   nullptr);
@@ -305,6 +331,25 @@ Status SessionState::rollout(std::span<const FramePose> poses,
     prev = &poses[j];
   }
   return Status::ok();
+}
+
+void SessionState::geo_forecast(const std::uint8_t* source, const FramePose& from,
+                                const FramePose& to, long step, std::uint8_t* labels,
+                                float* probs) noexcept {
+  const std::uint8_t* token_class = nullptr;
+  if (p_->geo.token_input) {
+    decode_into(b_.feed_tokens, b_.geo_tok, nullptr, nullptr);
+    token_class = b_.geo_tok;
+  }
+  const kernels::GeoWarp warp = geo_warp(from, to, p_->geo.voxel_size);
+  // The forecast's classes always land in geo_prev: the next rollout step warps them. The head
+  // reads `source` (possibly geo_prev itself) only in its first kernel, before it writes.
+  auto stage = [&]() noexcept {
+    run_geo_head(p_->geo, p_->tok, b_.geo, source, warp, token_class, b_.geo_prev, probs,
+                 committed_ + step, exec_, trace_);
+  };
+  pool_->run(stage);
+  if (labels != nullptr) std::memcpy(labels, b_.geo_prev, static_cast<std::size_t>(voxels_));
 }
 
 Status SessionState::encode(std::span<const std::uint8_t> labels,

@@ -36,6 +36,8 @@ class SessionState {
 
   Status observe(std::span<const std::uint8_t> labels, const FramePose& pose) noexcept;
   Status observe_tokens(std::span<const std::int32_t> tokens, const FramePose& pose) noexcept;
+  Status observe_forecast(std::span<const std::int32_t> tokens,
+                          std::span<const std::uint8_t> labels, const FramePose& pose) noexcept;
   Status rollout(std::span<const FramePose> poses, const ForecastBuffers& out) noexcept;
   Status encode(std::span<const std::uint8_t> labels, std::span<std::int32_t> tokens) noexcept;
   Status decode(std::span<const std::int32_t> tokens, std::span<std::uint8_t> labels,
@@ -64,6 +66,10 @@ class SessionState {
   void encode_into(const std::uint8_t* labels, std::int32_t* tokens) noexcept;
   void decode_into(const std::int32_t* tokens, std::uint8_t* labels, float* probs,
                    float* logits) noexcept;
+  // The geometry head's forecast at `to` from `source` (a frame at `from`), into geo_prev and
+  // the optional outputs.
+  void geo_forecast(const std::uint8_t* source, const FramePose& from, const FramePose& to,
+                    long step, std::uint8_t* labels, float* probs) noexcept;
 
   struct ArenaDelete {
     std::size_t size;

@@ -68,16 +68,26 @@ struct TokBufs {
   double* gn = nullptr;
 };
 
+// The roboocc-geo head: activations (one member of the scratch union) and its frames.
+struct GeoBufs {
+  std::uint8_t* code = nullptr;  // [voxels] warp codes
+  float *h0 = nullptr, *h1 = nullptr, *u = nullptr;  // [voxels][C]; u also holds the logits
+};
+
 struct Buffers {
   TokBufs tok;
   WorldBufs world;
+  GeoBufs geo;
+  std::uint8_t* geo_last = nullptr;  // committed state: the latest observed frame's labels
+  std::uint8_t* geo_prev = nullptr;  // a rollout's previous forecast (the next warp source)
+  std::uint8_t* geo_tok = nullptr;   // the token model's decoded forecast (token_input only)
   std::int32_t* pending_tokens = nullptr;  // the latest observed frame's tokens
   std::int32_t* feed_tokens = nullptr;     // a rollout's fed-back tokens
   // byte ranges of the arena, for reset() and the memory report
   std::size_t state_begin = 0, state_end = 0;      // main rings (committed temporal state)
   std::size_t rollout_begin = 0, rollout_end = 0;  // scratch rings
   std::size_t scratch_begin = 0, scratch_end = 0;  // activations (one union of the stages)
-  std::size_t encode_bytes = 0, decode_bytes = 0, world_bytes = 0;
+  std::size_t encode_bytes = 0, decode_bytes = 0, world_bytes = 0, geo_bytes = 0;
 };
 
 // Lays out every buffer in an arena starting at `base` (nullptr: only measure). max_rollout as

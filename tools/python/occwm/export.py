@@ -177,10 +177,18 @@ def pose_encoding_spec(uses_pose: bool) -> dict:
     }
 
 
+def geo_state(geo: torch.nn.Module) -> Dict[str, torch.Tensor]:
+    """The geometry head's state_dict as exported: prior_scale (a 0-d parameter) as shape (1,),
+    every other tensor as is."""
+    sd = exported_state(geo)
+    sd["prior_scale"] = sd["prior_scale"].reshape(1)
+    return sd
+
+
 def model_json(mcfg: ModelConfig, tok_sd: Dict[str, torch.Tensor], world_sd: Optional[Dict[str, torch.Tensor]],
-               provenance: dict) -> dict:
+               provenance: dict, geo_sd: Optional[Dict[str, torch.Tensor]] = None) -> dict:
     t, w = mcfg.tokenizer, mcfg.world_model
-    return {
+    doc = {
         "format": EXPORT_FORMAT,
         "format_version": EXPORT_VERSION,
         "preset": mcfg.name,
@@ -201,10 +209,18 @@ def model_json(mcfg: ModelConfig, tok_sd: Dict[str, torch.Tensor], world_sd: Opt
         "dropped_tensors": "BatchNorm num_batches_tracked (training counters)",
         "provenance": provenance,
     }
+    if geo_sd is not None:  # roboocc-geo only: the paper variants' model.json is unchanged
+        doc["variant"] = mcfg.variant
+        doc["geo_head"] = {
+            "file": "geo_head.safetensors", "tensors": tensor_table(geo_sd),
+            "warp": "nearest source code (0..11, 12 unknown source, 13 outside), trilinear code "
+                    "histogram, sub-voxel offset; the last frame, or the last forecast in a rollout",
+        }
+    return doc
 
 
 def export(tokenizer: OccTokenizer, world: Optional[RoboOccWorld], mcfg: ModelConfig, out_dir,
-           provenance: Optional[dict] = None) -> dict:
+           provenance: Optional[dict] = None, geo: Optional[torch.nn.Module] = None) -> dict:
     """Writes model.json + the safetensors files; returns the JSON written."""
     from occwm.train.common import write_json
     out = Path(out_dir)
@@ -219,7 +235,13 @@ def export(tokenizer: OccTokenizer, world: Optional[RoboOccWorld], mcfg: ModelCo
     if world_sd is not None:
         save_safetensors(out / "world_model.safetensors", world_sd, {**meta, "part": "world_model",
                                                                      "variant": mcfg.world_model.variant})
-    doc = model_json(mcfg, tok_sd, world_sd, provenance or {})
+    geo_sd = None
+    if geo is not None:
+        if mcfg.geo_head is None or world_sd is None:
+            raise ValueError("a geometry head needs a config with geo_head and a world model")
+        geo_sd = geo_state(geo)
+        save_safetensors(out / "geo_head.safetensors", geo_sd, {**meta, "part": "geo_head"})
+    doc = model_json(mcfg, tok_sd, world_sd, provenance or {}, geo_sd)
     write_json(out / "model.json", doc)
     return doc
 
@@ -245,13 +267,37 @@ def load_export(out_dir) -> Tuple[OccTokenizer, Optional[RoboOccWorld], ModelCon
     return tok, world, mcfg
 
 
+def load_export_geo(out_dir):
+    """The geometry head of a roboocc-geo export (occwm.model.geo.GeoHead), None without one."""
+    from occwm.model.geo import GeoHead
+    d = Path(out_dir)
+    doc = json.loads((d / "model.json").read_text())
+    if not doc.get("geo_head"):
+        return None
+    mcfg = ModelConfig.from_dict(doc["config"])
+    sd, _ = load_safetensors(d / doc["geo_head"]["file"])
+    sd["prior_scale"] = sd["prior_scale"].reshape(())
+    head = GeoHead(mcfg.geo_head)
+    head.load_state_dict(sd)
+    return head.eval()
+
+
 def main(argv=None) -> None:
     from occwm.train.common import load_model_file
     p = argparse.ArgumentParser(description="Export tokenizer (+ world model) to safetensors + model.json")
-    p.add_argument("--tokenizer", required=True, help="tokenizer.pt (stage 1 model file)")
+    p.add_argument("--tokenizer", default="", help="tokenizer.pt (stage 1 model file)")
     p.add_argument("--world", default="", help="world.pt (stage 2 model file); optional")
     p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--geo", default="",
+                   help="geo.pt (occwm.train.train_geo): add the geometry head (variant roboocc-geo)")
+    p.add_argument("--from-export", default="",
+                   help="take tokenizer and world model from this export directory instead of .pt files")
+    p.add_argument("--provenance", default="", help="JSON object merged into the provenance")
     a = p.parse_args(argv)
+    if a.from_export:
+        return export_from(a)
+    if not a.tokenizer:
+        p.error("give --tokenizer (or --from-export)")
 
     tmf = load_model_file(a.tokenizer, "tokenizer")
     tok = OccTokenizer(tmf["config"].tokenizer)
@@ -270,6 +316,37 @@ def main(argv=None) -> None:
     doc = export(tok, world, mcfg, a.out, prov)
     n = len(doc["tokenizer"]["tensors"]) + (len(doc["world_model"]["tensors"]) if doc["world_model"] else 0)
     print(f"export: {n} tensors ({mcfg.name}{', ' + mcfg.world_model.variant if world else ''}) -> {a.out}")
+
+
+def export_from(a) -> None:
+    """An existing export's tokenizer and world model, plus the geometry head of --geo."""
+    import dataclasses
+    from occwm.train.train_geo import load_head
+    tok, world, mcfg = load_export(a.from_export)
+    src = json.loads((Path(a.from_export) / "model.json").read_text())
+    prov = dict(src.get("provenance", {}))
+    prov["base_export"] = str(a.from_export)
+    geo = None
+    if a.geo:
+        if world is None:
+            raise SystemExit("--geo needs an export with a world model")
+        geo = load_head(a.geo)
+        gd = torch_load_geo_file(a.geo)
+        mcfg = dataclasses.replace(mcfg, geo_head=geo.cfg)
+        extra = json.loads(gd.get("extra_json", "{}"))
+        prov.update({"geo_file": str(a.geo), "geo_step": gd.get("step"),
+                     "geo_train_wall_s": extra.get("train_wall_s")})
+    if a.provenance:
+        prov.update(json.loads(a.provenance))
+    doc = export(tok, world, mcfg, a.out, prov, geo)
+    n = sum(len(doc[k]["tensors"]) for k in ("tokenizer", "world_model", "geo_head") if doc.get(k))
+    print(f"export: {n} tensors ({mcfg.name}, {mcfg.variant}) -> {a.out}")
+
+
+def torch_load_geo_file(path) -> dict:
+    from occwm.train.common import torch_load
+    d = torch_load(path, trusted=Path(path).name == "ckpt.pt")
+    return d.get("model_file", d)
 
 
 if __name__ == "__main__":

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import Callable, Dict, Tuple
+from typing import Callable, Dict, Optional, Tuple
 
 # World model variants. The 2 x 2 ablation grid of paper Table 4:
 #   spatio-temporal block:  HSTA (causal 3D convs)  or per-frame spatial aggregation (2D)
@@ -103,6 +103,33 @@ class WorldModelConfig:
         return self.uses_ccsa
 
 
+GEO_NUM_CODES = 14  # warp codes: 0..11 the source class, 12 unknown source, 13 outside the grid
+
+
+@dataclass
+class GeoHeadConfig:
+    """The geometry-grounded head of variant roboocc-geo (occwm.model.geo, docs/model.md).
+    `token_input`: the token model's forecast (argmax class of its decoded tokens) is an input."""
+
+    embed_dim: int = 8
+    hidden: int = 16
+    dilations: Tuple[int, ...] = (1, 2, 4)  # one residual block per entry
+    kernel: int = 3
+    # "separable": depthwise k^3 conv (dilated) -> pointwise C x C; "dense": a full k^3 conv.
+    block: str = "separable"
+    token_input: bool = False
+    prior_scale_init: float = 4.0
+
+    def __post_init__(self) -> None:
+        self.dilations = tuple(self.dilations)
+        if self.block not in ("separable", "dense"):
+            raise ValueError(f"unknown geo head block {self.block!r}")
+
+    @property
+    def in_channels(self) -> int:
+        return self.embed_dim * (2 if self.token_input else 1) + GEO_NUM_CODES + 3
+
+
 @dataclass
 class ModelConfig:
     """Both stages together; this is what a preset returns and what the model file records."""
@@ -110,6 +137,12 @@ class ModelConfig:
     name: str = "paper"
     tokenizer: TokenizerConfig = field(default_factory=TokenizerConfig)
     world_model: WorldModelConfig = field(default_factory=WorldModelConfig)
+    geo_head: Optional[GeoHeadConfig] = None  # roboocc-geo: the geometry-grounded head
+
+    @property
+    def variant(self) -> str:
+        """The model's variant name: the world model's, with "-geo" when it has a geometry head."""
+        return self.world_model.variant + ("-geo" if self.geo_head is not None else "")
 
     def __post_init__(self) -> None:
         t, w = self.tokenizer, self.world_model
@@ -117,7 +150,10 @@ class ModelConfig:
             raise ValueError("world model codebook shape must match the tokenizer's")
 
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        d = dataclasses.asdict(self)
+        if self.geo_head is None:
+            del d["geo_head"]  # the paper variants' configs stay exactly as before
+        return d
 
     @staticmethod
     def from_dict(d: dict) -> "ModelConfig":
@@ -125,6 +161,7 @@ class ModelConfig:
             name=d["name"],
             tokenizer=TokenizerConfig(**_tuples(d["tokenizer"])),
             world_model=WorldModelConfig(**_tuples(d["world_model"])),
+            geo_head=GeoHeadConfig(**_tuples(d["geo_head"])) if d.get("geo_head") else None,
         )
 
 

@@ -1,0 +1,64 @@
+#include "engine/geo_exec.h"
+
+#include <utility>
+
+namespace occwm::engine {
+
+kernels::GeoWarp geo_warp(const FramePose& from, const FramePose& to, float voxel_size) noexcept {
+  // m = inv(G_from) G_to (rigid inverse: R^T, -R^T t), then q = R c + t / s in voxel units.
+  const auto& a = from.grid_to_world;
+  const auto& b = to.grid_to_world;
+  double inv[16] = {};
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) inv[i * 4 + j] = a[j * 4 + i];
+    inv[i * 4 + 3] = -(a[0 * 4 + i] * a[3] + a[1 * 4 + i] * a[7] + a[2 * 4 + i] * a[11]);
+  }
+  inv[15] = 1.0;
+  double m[16];
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 4; ++j) {
+      double s = 0.0;
+      for (int k = 0; k < 4; ++k) s += inv[i * 4 + k] * b[k * 4 + j];
+      m[i * 4 + j] = s;
+    }
+  kernels::GeoWarp w;
+  const double vs = static_cast<double>(voxel_size);
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) w.r[i][j] = m[i * 4 + j];
+    w.t[i] = m[i * 4 + 3] / vs;
+  }
+  return w;
+}
+
+void run_geo_head(const GeoP& g, const TokenizerP& t, const GeoBufs& b, const std::uint8_t* source,
+                  const kernels::GeoWarp& warp, const std::uint8_t* token_class,
+                  std::uint8_t* labels, float* probs, long frame, const Exec& e,
+                  BlockTrace* trace) noexcept {
+  const int c = g.channels, voxels = t.gx * t.gy * t.gz;
+  const int row = t.gz * c;  // one (x, y) column of voxels, z-major
+  kernels::GeoEmbedTables tab;
+  tab.channels = c;
+  tab.code_tab = g.code_tab.data();
+  tab.hist_tab = g.hist_tab.data();
+  tab.off_w = g.off_w.data();
+  tab.tok_tab = g.token_input ? g.tok_tab.data() : nullptr;
+  kernels::geo_embed(source, t.gx, t.gy, t.gz, t.unknown_label, warp, tab,
+                     g.token_input ? token_class : nullptr, b.code, b.h0, e);
+  trace_map(trace, "geo_head.proj_in", true, frame, {b.h0, t.gx, t.gy, 0, row, row});
+  float* h = b.h0;
+  float* next = b.h1;
+  for (const GeoBlockP& blk : g.blocks) {
+    kernels::depthwise3d(h, t.gx, t.gy, t.gz, c, blk.dw.data(), blk.k, blk.dilation, b.u, e);
+    // h' = ReLU(h + W u + b)
+    kernels::linear(blk.pw.view(), voxels, b.u, c, next, c, kernels::Act::kRelu, e, h, c);
+    std::swap(h, next);
+    trace_map(trace, blk.name.c_str(), true, frame, {h, t.gx, t.gy, 0, row, row});
+  }
+  float* logits = b.u;
+  kernels::linear(g.proj_out.view(), voxels, h, c, logits, g.classes, kernels::Act::kNone, e);
+  kernels::geo_finish(voxels, g.classes, b.code, g.prior_scale, logits, labels, probs, e);
+  const int lrow = t.gz * g.classes;
+  trace_map(trace, "geo_head.logits", true, frame, {logits, t.gx, t.gy, 0, lrow, lrow});
+}
+
+}  // namespace occwm::engine

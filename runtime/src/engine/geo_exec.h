@@ -1,0 +1,24 @@
+// The roboocc-geo head on one forecast: warp the source frame (the last observed frame, or in a
+// rollout the previous forecast) into the next grid, run the head, write classes/probabilities.
+#pragma once
+
+#include <cstdint>
+
+#include "engine/blocks.h"
+#include "engine/state.h"
+#include "kernels/geo.h"
+#include "occwm/session.h"
+
+namespace occwm::engine {
+
+// The warp from the source grid (grid_to_world `from`) to the target grid (`to`), in voxels.
+kernels::GeoWarp geo_warp(const FramePose& from, const FramePose& to, float voxel_size) noexcept;
+
+// token_class: the token model's decoded forecast (token_input heads only, else nullptr);
+// labels / probs may be nullptr. `frame` labels the trace.
+void run_geo_head(const GeoP& g, const TokenizerP& t, const GeoBufs& b, const std::uint8_t* source,
+                  const kernels::GeoWarp& warp, const std::uint8_t* token_class,
+                  std::uint8_t* labels, float* probs, long frame, const Exec& e,
+                  BlockTrace* trace) noexcept;
+
+}  // namespace occwm::engine

@@ -1,0 +1,71 @@
+// The geometry-grounded head of variant roboocc-geo (format 1.1): hyperparameters, then every
+// block with the widths they imply. Weights must be finite (prior_scale is read as a number).
+#include <cmath>
+#include <string>
+
+#include "model_file_internal.h"
+
+namespace occwm::detail {
+namespace {
+
+constexpr int kMaxGeoBlocks = 16;
+constexpr int kMaxDilation = 8;
+constexpr int kMaxGeoKernel = 7;
+
+DepthwiseConv3d read_depthwise(GraphReader& r, const fbm::DepthwiseConv3d* b,
+                               const std::string& where, int channels) {
+  const auto& c = r.need(b, where);
+  DepthwiseConv3d o;
+  o.channels = r.in_range(where, "channels", c.channels(), 1, kMaxChannels);
+  r.expect(where, "channels", o.channels, channels, "the head's hidden width");
+  o.kernel = r.in_range(where, "kernel", c.kernel(), 1, kMaxGeoKernel);
+  if (o.kernel % 2 == 0) r.fail(where, "kernel " + std::to_string(o.kernel) + " is not odd");
+  o.dilation = r.in_range(where, "dilation", c.dilation(), 1, kMaxDilation);
+  o.weight = r.tensor(where, "weight", c.weight(), {o.channels, 1, o.kernel, o.kernel, o.kernel});
+  return o;
+}
+
+}  // namespace
+
+GeoHeadGraph read_geo_head(GraphReader& r, const fbm::GeoHead* g, const TokenizerGraph& tok) {
+  const std::string where = "geo_head";
+  const auto& h = r.need(g, where);
+  GeoHeadGraph o;
+  o.hidden = r.in_range(where, "hidden", h.hidden(), 1, 1024);
+  o.embed_dim = r.in_range(where, "embed_dim", h.embed_dim(), 1, 1024);
+  r.expect(where, "num_codes", h.num_codes(), GeoHeadGraph::kNumCodes,
+           "the warp's codes (12 classes, unknown source, outside)");
+  if (tok.num_classes + 2 != GeoHeadGraph::kNumCodes) {
+    r.fail(where, "the warp codes need a tokenizer with " +
+                      std::to_string(GeoHeadGraph::kNumCodes - 2) + " classes, this one has " +
+                      std::to_string(tok.num_classes));
+  }
+  o.token_input = h.token_input();
+  o.code_embed =
+      r.tensor(where, "code_embed", h.code_embed(), {GeoHeadGraph::kNumCodes, o.embed_dim});
+  if (o.token_input) {
+    o.token_embed = r.tensor(where, "token_embed", h.token_embed(), {tok.num_classes, o.embed_dim});
+  } else if (h.token_embed() >= 0) {
+    r.fail(where, "token_embed is set but token_input is false");
+  }
+  const int in = o.embed_dim * (o.token_input ? 2 : 1) + GeoHeadGraph::kNumCodes + 3;
+  o.proj_in = read_linear(r, h.proj_in(), where + ".proj_in", in, o.hidden);
+  const auto* blocks = h.blocks();
+  const int n = blocks == nullptr ? 0 : static_cast<int>(blocks->size());
+  r.in_range(where, "blocks", n, 0, kMaxGeoBlocks);
+  for (int i = 0; i < n; ++i) {
+    const std::string bw = where + ".blocks." + std::to_string(i);
+    const auto& b = r.need(blocks->Get(static_cast<flatbuffers::uoffset_t>(i)), bw);
+    GeoBlock gb;
+    gb.depthwise = read_depthwise(r, b.depthwise(), bw + ".depthwise", o.hidden);
+    gb.pointwise = read_linear(r, b.pointwise(), bw + ".pointwise", o.hidden, o.hidden);
+    o.blocks.push_back(std::move(gb));
+  }
+  o.proj_out = read_linear(r, h.proj_out(), where + ".proj_out", o.hidden, tok.num_classes);
+  const TensorView s = r.tensor(where, "prior_scale", h.prior_scale(), {1});
+  o.prior_scale = s.data[0];
+  if (!std::isfinite(o.prior_scale)) r.fail(where, "prior_scale is not finite");
+  return o;
+}
+
+}  // namespace occwm::detail

@@ -1,0 +1,76 @@
+// The golden small model with a roboocc-geo head of deterministic pseudo-random weights, built in
+// memory (no file), for the geometry head's engine tests. Test-only.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "occwm/model.h"
+#include "test_golden_model.h"
+
+namespace occwm::testing {
+
+struct GeoWeights {
+  bool token_input = false;
+  bool zero_out = false;  // proj_out = 0: the head forecasts exactly pose-warp
+  float prior_scale = 2.0f;
+  std::vector<int> dilations{1, 2, 4};
+};
+
+inline float geo_rand(std::uint64_t& h, float scale) {
+  h = h * 6364136223846793005ull + 1442695040888963407ull;
+  const double u = static_cast<double>(h >> 11) / static_cast<double>(1ull << 53);  // [0, 1)
+  return static_cast<float>((2.0 * u - 1.0) * static_cast<double>(scale));
+}
+
+inline std::shared_ptr<const ModelGraph> geo_graph(const GeoWeights& o = {}) {
+  auto base = golden_graph("small").graph;
+  auto g = std::make_shared<ModelGraph>(*base);
+  struct Storage {
+    std::shared_ptr<const void> base;
+    std::vector<std::vector<float>> tensors;
+  };
+  auto st = std::make_shared<Storage>();
+  st->base = base->storage;
+  st->tensors.reserve(64);
+  std::uint64_t h = 0x243f6a8885a308d3ull;
+  auto make = [&](std::vector<std::int64_t> shape, float scale, const char* name) {
+    std::int64_t n = 1;
+    for (auto d : shape) n *= d;
+    auto& v = st->tensors.emplace_back(static_cast<std::size_t>(n));
+    for (auto& x : v) x = geo_rand(h, scale);
+    TensorView t;
+    t.data = v.data();
+    t.shape = std::move(shape);
+    t.name = name;
+    return t;
+  };
+  const int c = 16, e = 8, codes = GeoHeadGraph::kNumCodes, classes = 12;
+  GeoHeadGraph& geo = g->geo;
+  geo.hidden = c;
+  geo.embed_dim = e;
+  geo.token_input = o.token_input;
+  geo.code_embed = make({codes, e}, 1.0f, "code_embed.weight");
+  if (o.token_input) geo.token_embed = make({classes, e}, 1.0f, "token_embed.weight");
+  const int in = e * (o.token_input ? 2 : 1) + codes + 3;
+  geo.proj_in = {in, c, make({c, in}, 0.4f, "proj_in.weight"), make({c}, 0.2f, "proj_in.bias")};
+  for (int d : o.dilations) {
+    GeoBlock b;
+    b.depthwise = {c, 3, d, make({c, 1, 3, 3, 3}, 0.3f, "convs.weight")};
+    b.pointwise = {c, c, make({c, c}, 0.3f, "points.weight"), make({c}, 0.1f, "points.bias")};
+    geo.blocks.push_back(std::move(b));
+  }
+  geo.proj_out = {c, classes, make({classes, c}, o.zero_out ? 0.0f : 0.6f, "proj_out.weight"),
+                  make({classes}, o.zero_out ? 0.0f : 0.3f, "proj_out.bias")};
+  geo.prior_scale = o.prior_scale;
+  g->has_geo_head = true;
+  g->storage = st;
+  return g;
+}
+
+inline std::shared_ptr<const Model> geo_model(const GeoWeights& o = {}) {
+  return Model::from_graph(geo_graph(o));
+}
+
+}  // namespace occwm::testing
