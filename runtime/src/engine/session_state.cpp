@@ -304,13 +304,20 @@ Status SessionState::rollout(std::span<const FramePose> poses,
   const std::int32_t* in = b_.pending_tokens;
   const FramePose* prev = &pending_pose_;
   const std::uint8_t* source = b_.geo_last;  // the geometry head's warp source
+  // A geometry head without token input forecasts from the warp alone: when the caller asks
+  // for no tokens either, the speculative world steps are skipped (observe then runs the
+  // committed one itself).
+  const bool world =
+      !geo || p_->geo.token_input || !out.tokens.empty() || !out.token_logits.empty();
   for (std::size_t j = 0; j < k; ++j) {
-    float cond[kPoseDim];
-    encode_pose(*prev, poses[j], cond);
-    world_step(in, cond, committed_ + static_cast<long>(j), b_.feed_tokens);
-    if (j == 0) {
-      head_valid_ = true;
-      std::memcpy(head_cond_, cond, sizeof cond);
+    if (world) {
+      float cond[kPoseDim];
+      encode_pose(*prev, poses[j], cond);
+      world_step(in, cond, committed_ + static_cast<long>(j), b_.feed_tokens);
+      if (j == 0) {
+        head_valid_ = true;
+        std::memcpy(head_cond_, cond, sizeof cond);
+      }
     }
     if (!out.tokens.empty())
       std::memcpy(out.tokens.data() + j * c, b_.feed_tokens, c * sizeof(std::int32_t));

@@ -1,0 +1,111 @@
+"""The geometry-grounded variant roboocc-geo (occwm.model.geo): reference properties, export,
+and the C++ runtime agreeing with the reference end to end (issue: geometry-grounded model).
+
+- the untrained head (zero output layer) forecasts exactly pose-warp;
+- the reference warp reproduces the C++ pose-warp baseline's scores exactly;
+- a head with random non-zero weights, exported on top of the shipped default model's
+  tokenizer and world model and converted by `occwm convert`, scores the same in the runtime
+  (`occwm eval --model`) as in the reference on both protocols (within 0.01 points);
+- configs round-trip and the paper variants' configs are unchanged (no geo_head key).
+"""
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from occwm.export import load_export_geo
+from occwm.model.config import GeoHeadConfig, ModelConfig, get_config
+from occwm.model.geo import GeoHead, pose_warp_classes, source_coords, warp_features
+from occwm.train.train_geo import NEXT_FRAMES, Frames, model_file, validate
+
+REPO = Path(os.environ.get("OCCWM_SOURCE_DIR", Path(__file__).resolve().parents[2]))
+BASE_EXPORT = REPO / "models" / "roboocc-small"
+
+
+def occwm_bin() -> str:
+    b = os.environ.get("OCCWM_BIN", str(REPO / "build" / "tools" / "cli" / "occwm"))
+    assert Path(b).exists(), f"{b}: build the CLI first"
+    return b
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    out = tmp_path_factory.mktemp("geo")
+    subprocess.run([occwm_bin(), "synth", "--split", "tiny", "--seed", "12", "--frames", "20",
+                    "--out", str(out), "--quiet", "--threads", "1"], check=True)
+    return out
+
+
+def random_head(seed=3) -> GeoHead:
+    torch.manual_seed(seed)
+    head = GeoHead(GeoHeadConfig(hidden=16, dilations=(1, 2)))
+    with torch.no_grad():  # a head that changes the forecast (the trained one's scale)
+        head.proj_out.weight.normal_(0.0, 1.0)
+        head.proj_out.bias.normal_(0.0, 0.5)
+        head.prior_scale.fill_(1.5)
+    return head.eval()
+
+
+def test_untrained_head_is_pose_warp(data):
+    frames = Frames(data, "val", 0, NEXT_FRAMES)
+    head = GeoHead(GeoHeadConfig()).eval()
+    q = source_coords(frames.g2w[0, 3], frames.g2w[0, 4], frames.dims, frames.voxel)
+    code, soft, off = warp_features(frames.labels[0, 3], q)
+    with torch.no_grad():
+        out = head(code[None], soft[None], off[None]).argmax(1)[0]
+    assert torch.equal(out, pose_warp_classes(code))
+    assert torch.allclose(soft.sum(0), torch.ones(()), atol=1e-6)
+    assert float(off.abs().max()) <= 0.5
+
+
+def test_reference_warp_scores_like_the_cpp_pose_warp(data):
+    v = validate(GeoHead(GeoHeadConfig()).eval(), Frames(data, "val", 0, NEXT_FRAMES))
+    for task, key in [("next", "val_next_pw"), ("autoregressive", "val_ar_pw")]:
+        r = subprocess.run([occwm_bin(), "eval", "--baseline", "pose-warp", "--task", task,
+                            "--data", str(data), "--json"], check=True, capture_output=True, text=True)
+        cpp = json.loads(r.stdout)
+        cpp = cpp["results"][0] if "results" in cpp else cpp
+        assert cpp["iou"] == pytest.approx(v[key + "_iou"], abs=1e-9)
+        assert cpp["miou"] == pytest.approx(v[key + "_miou"], abs=1e-9)
+
+
+def test_runtime_agrees_with_the_reference(data, tmp_path):
+    head = random_head()
+    pt = tmp_path / "geo.pt"
+    torch.save(model_file(head, 0, {}), pt)
+    export = tmp_path / "export"
+    subprocess.run(["/usr/bin/python3", "-m", "occwm.export", "--from-export", str(BASE_EXPORT),
+                    "--geo", str(pt), "--out", str(export)], check=True, cwd=REPO,
+                   env=dict(os.environ, PYTHONPATH=str(REPO / "tools" / "python")))
+    back = load_export_geo(export)
+    for k, t in head.state_dict().items():
+        assert torch.equal(back.state_dict()[k], t), k
+    model = tmp_path / "geo.occwm"
+    subprocess.run([occwm_bin(), "convert", str(export), "-o", str(model)], check=True,
+                   capture_output=True)
+    info = json.loads(subprocess.run([occwm_bin(), "inspect", str(model), "--json"], check=True,
+                                     capture_output=True, text=True).stdout)
+    assert info["format_version"] == "1.1" and info["variant"] == "roboocc-geo"
+    v = validate(head, Frames(data, "val", 0, NEXT_FRAMES))
+    assert abs(v["val_next_iou"] - v["val_next_pw_iou"]) > 0.05  # the head does change things
+    for task, key in [("next", "val_next"), ("autoregressive", "val_ar")]:
+        r = subprocess.run([occwm_bin(), "eval", "--model", str(model), "--task", task,
+                            "--data", str(data), "--json"], check=True, capture_output=True, text=True)
+        cpp = json.loads(r.stdout)
+        assert cpp["iou"] == pytest.approx(v[key + "_iou"], abs=0.01), task
+        assert cpp["miou"] == pytest.approx(v[key + "_miou"], abs=0.01), task
+
+
+def test_configs_round_trip_and_paper_variants_unchanged():
+    cfg = get_config("small")
+    assert "geo_head" not in cfg.to_dict() and cfg.variant == "roboocc"
+    geo = ModelConfig(cfg.name, cfg.tokenizer, cfg.world_model, GeoHeadConfig(dilations=(1, 2, 4)))
+    assert geo.variant == "roboocc-geo"
+    back = ModelConfig.from_dict(json.loads(json.dumps(geo.to_dict())))
+    assert back == geo
+    with pytest.raises(ValueError):
+        GeoHeadConfig(block="sparse")
