@@ -295,6 +295,18 @@ occwm_status occwm_session_observe_tokens(occwm_session* session, const int32_t*
   return from_status(session->session->observe_tokens({tokens, count}, to_pose(*pose)), session);
 }
 
+occwm_status occwm_session_observe_forecast(occwm_session* session, const int32_t* tokens,
+                                            size_t token_count, const uint8_t* labels,
+                                            size_t label_count, const occwm_pose* pose) {
+  if (session == nullptr) return null_arg("session");
+  if (tokens == nullptr) return null_arg("tokens", session);
+  if (labels == nullptr && label_count != 0) return null_arg("labels", session);
+  if (pose == nullptr) return null_arg("pose", session);
+  return from_status(session->session->observe_forecast({tokens, token_count},
+                                                        {labels, label_count}, to_pose(*pose)),
+                     session);
+}
+
 occwm_status occwm_session_predict(occwm_session* session, const occwm_pose* next_pose,
                                    const occwm_forecast* out) {
   if (session == nullptr) return null_arg("session");

@@ -68,7 +68,9 @@ endfunction()
 occwm_model_file_gtest(test_model_file
   ${CMAKE_CURRENT_LIST_DIR}/test_model_file_roundtrip.cpp
   ${CMAKE_CURRENT_LIST_DIR}/test_model_file_malformed.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/test_model_file_geo.cpp
   ${CMAKE_CURRENT_LIST_DIR}/test_model_file_helpers.cpp)
+target_compile_definitions(test_model_file PRIVATE OCCWM_REPO_DIR="${_mf_repo}")
 occwm_model_file_gtest(test_convert
   ${CMAKE_CURRENT_LIST_DIR}/test_convert.cpp
   ${CMAKE_CURRENT_LIST_DIR}/test_convert_safetensors.cpp

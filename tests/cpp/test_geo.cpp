@@ -129,7 +129,7 @@ TEST(GeoKernels, IdentityWarpCopiesTheFrameAndHistogramIsOneHot) {
 }
 
 TEST(GeoKernels, DepthwiseMatchesReferenceOnEveryIsa) {
-  const int nx = 14, ny = 11, nz = 9, c = 16, n = nx * ny * nz;
+  const int nx = 14, ny = 11, nz = 16, c = 16, n = nx * ny * nz;  // interior z blocks at d = 4
   std::uint64_t h = 11;
   std::vector<float> in(static_cast<std::size_t>(n) * c), w(static_cast<std::size_t>(c) * 27);
   for (auto& x : in) x = geo_rand(h, 1.0f);

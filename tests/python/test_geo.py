@@ -109,3 +109,19 @@ def test_configs_round_trip_and_paper_variants_unchanged():
     assert back == geo
     with pytest.raises(ValueError):
         GeoHeadConfig(block="sparse")
+
+
+def test_converter_refuses_a_head_the_runtime_cannot_run(tmp_path):
+    head = GeoHead(GeoHeadConfig(block="dense", dilations=(1,))).eval()
+    pt = tmp_path / "dense.pt"
+    torch.save(model_file(head, 0, {}), pt)
+    export = tmp_path / "export"
+    subprocess.run(["/usr/bin/python3", "-m", "occwm.export", "--from-export", str(BASE_EXPORT),
+                    "--geo", str(pt), "--out", str(export)], check=True, cwd=REPO,
+                   env=dict(os.environ, PYTHONPATH=str(REPO / "tools" / "python")))
+    out = tmp_path / "dense.occwm"
+    r = subprocess.run([occwm_bin(), "convert", str(export), "-o", str(out)], capture_output=True,
+                       text=True)
+    assert r.returncode == 1, r.stderr
+    assert "block 'dense' is not supported by the runtime" in r.stderr
+    assert not out.exists()

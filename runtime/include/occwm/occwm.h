@@ -120,6 +120,12 @@ occwm_status occwm_session_observe(occwm_session* session, const uint8_t* labels
                                    const occwm_pose* pose);
 occwm_status occwm_session_observe_tokens(occwm_session* session, const int32_t* tokens,
                                           size_t count, const occwm_pose* pose);
+/* A forecast fed back as the next frame (as a rollout does): its tokens drive the world model,
+ * its labels (voxel count, 0..11) are what a geometry head (variant roboocc-geo) warps next;
+ * without a geometry head the labels are not read (observe_tokens). */
+occwm_status occwm_session_observe_forecast(occwm_session* session, const int32_t* tokens,
+                                            size_t token_count, const uint8_t* labels,
+                                            size_t label_count, const occwm_pose* pose);
 occwm_status occwm_session_predict(occwm_session* session, const occwm_pose* next_pose,
                                    const occwm_forecast* out);
 occwm_status occwm_session_rollout(occwm_session* session, const occwm_pose* future_poses, size_t k,

@@ -3,6 +3,10 @@
 #include <algorithm>
 #include <cmath>
 
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#include <immintrin.h>
+#endif
+
 #include "kernels/parallel.h"
 
 namespace occwm::kernels {
@@ -77,7 +81,12 @@ inline std::uint8_t code_at(const std::uint8_t* labels, int nx, int ny, int nz, 
    const GeoWarp& w, const GeoEmbedTables& tab, const std::uint8_t* token_class,    \
    std::uint8_t* code, float* h)
 
-void embed_portable OCCWM_GEO_EMBED_SIGNATURE { OCCWM_GEO_EMBED_BODY }
+// KC > 0: the channel count known at compile time (16, the trained heads'), so the per-voxel
+// accumulation compiles to whole vector registers.
+template <int KC>
+void embed_portable OCCWM_GEO_EMBED_SIGNATURE {
+  OCCWM_GEO_EMBED_BODY
+}
 
 #define OCCWM_DW_BODY                                                            \
   const int r = k / 2;                                                           \
@@ -116,20 +125,152 @@ void embed_portable OCCWM_GEO_EMBED_SIGNATURE { OCCWM_GEO_EMBED_BODY }
 void dw_portable OCCWM_DW_SIGNATURE { OCCWM_DW_BODY }
 
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define OCCWM_HAVE_DW16_AVX512 1
+// 16 channels = one zmm: the 27 tap weights stay in registers, interior voxels skip the bounds
+// checks. The taps are summed in the same order as the generic loop.
+// The AVX2 twin: 16 channels = two ymm, 4 voxels along z at a time (8 accumulators).
+__attribute__((target("avx2,fma"))) void dw16_edge_avx2(const float* w, const float* in, int nx,
+                                                        int ny, int nz, int d, float* out, int x,
+                                                        int y, int z) {
+  __m256 lo = _mm256_setzero_ps(), hi = lo;
+  int t = 0;
+  for (int i = -1; i <= 1; ++i) {
+    const int xx = x + i * d;
+    for (int j = -1; j <= 1; ++j) {
+      const int yy = y + j * d;
+      for (int l = -1; l <= 1; ++l, ++t) {
+        const int zz = z + l * d;
+        if (xx < 0 || xx >= nx || yy < 0 || yy >= ny || zz < 0 || zz >= nz) continue;
+        const float* src = in + ((static_cast<long>(xx) * ny + yy) * nz + zz) * 16;
+        lo = _mm256_fmadd_ps(_mm256_loadu_ps(w + t * 16), _mm256_loadu_ps(src), lo);
+        hi = _mm256_fmadd_ps(_mm256_loadu_ps(w + t * 16 + 8), _mm256_loadu_ps(src + 8), hi);
+      }
+    }
+  }
+  float* o = out + ((static_cast<long>(x) * ny + y) * nz + z) * 16;
+  _mm256_storeu_ps(o, lo);
+  _mm256_storeu_ps(o + 8, hi);
+}
+
+__attribute__((target("avx2,fma"))) void dw16_avx2(int x0, int x1, const float* in, int nx, int ny,
+                                                   int nz, const float* w, int d, float* out) {
+  const long sx = static_cast<long>(ny) * nz * 16, sy = static_cast<long>(nz) * 16;
+  for (int x = x0; x < x1; ++x) {
+    const bool ix = x >= d && x + d < nx;
+    for (int y = 0; y < ny; ++y) {
+      if (!ix || y < d || y + d >= ny) {
+        for (int z = 0; z < nz; ++z) dw16_edge_avx2(w, in, nx, ny, nz, d, out, x, y, z);
+        continue;
+      }
+      int z = 0;
+      for (; z < d; ++z) dw16_edge_avx2(w, in, nx, ny, nz, d, out, x, y, z);
+      for (; z + 3 + d < nz; z += 4) {
+        const long v = (static_cast<long>(x) * ny + y) * nz + z;
+        __m256 a[8];
+        for (auto& r : a) r = _mm256_setzero_ps();
+        int t = 0;
+        for (int i = -1; i <= 1; ++i)
+          for (int j = -1; j <= 1; ++j) {
+            const float* col = in + v * 16 + d * (i * sx + j * sy);
+            for (int l = -1; l <= 1; ++l, ++t) {
+              const __m256 w0 = _mm256_loadu_ps(w + t * 16), w1 = _mm256_loadu_ps(w + t * 16 + 8);
+              const float* src = col + l * d * 16;
+              for (int q = 0; q < 4; ++q) {
+                a[2 * q] = _mm256_fmadd_ps(w0, _mm256_loadu_ps(src + 16 * q), a[2 * q]);
+                a[2 * q + 1] = _mm256_fmadd_ps(w1, _mm256_loadu_ps(src + 16 * q + 8), a[2 * q + 1]);
+              }
+            }
+          }
+        float* o = out + v * 16;
+        for (int q = 0; q < 8; ++q) _mm256_storeu_ps(o + 8 * q, a[q]);
+      }
+      for (; z < nz; ++z) dw16_edge_avx2(w, in, nx, ny, nz, d, out, x, y, z);
+    }
+  }
+}
+
+// One voxel with bounds checks (the grid's border).
+__attribute__((target("avx512f,fma"))) void dw16_edge(const __m512* wt, const float* in, int nx,
+                                                      int ny, int nz, int d, float* out, int x,
+                                                      int y, int z) {
+  __m512 acc = _mm512_setzero_ps();
+  int t = 0;
+  for (int i = -1; i <= 1; ++i) {
+    const int xx = x + i * d;
+    for (int j = -1; j <= 1; ++j) {
+      const int yy = y + j * d;
+      for (int l = -1; l <= 1; ++l, ++t) {
+        const int zz = z + l * d;
+        if (xx < 0 || xx >= nx || yy < 0 || yy >= ny || zz < 0 || zz >= nz) continue;
+        const float* src = in + ((static_cast<long>(xx) * ny + yy) * nz + zz) * 16;
+        acc = _mm512_fmadd_ps(wt[t], _mm512_loadu_ps(src), acc);
+      }
+    }
+  }
+  _mm512_storeu_ps(out + ((static_cast<long>(x) * ny + y) * nz + z) * 16, acc);
+}
+
+__attribute__((target("avx512f,fma"))) void dw16_avx512(int x0, int x1, const float* in, int nx,
+                                                        int ny, int nz, const float* w, int d,
+                                                        float* out) {
+  __m512 wt[27];
+  for (int t = 0; t < 27; ++t) wt[t] = _mm512_loadu_ps(w + t * 16);
+  const long sx = static_cast<long>(ny) * nz * 16, sy = static_cast<long>(nz) * 16;
+  for (int x = x0; x < x1; ++x) {
+    const bool ix = x >= d && x + d < nx;
+    for (int y = 0; y < ny; ++y) {
+      if (!ix || y < d || y + d >= ny) {
+        for (int z = 0; z < nz; ++z) dw16_edge(wt, in, nx, ny, nz, d, out, x, y, z);
+        continue;
+      }
+      int z = 0;
+      for (; z < d; ++z) dw16_edge(wt, in, nx, ny, nz, d, out, x, y, z);
+      // Interior: 4 voxels along z at a time, 4 independent accumulators (the FMA latency),
+      // each voxel's taps still summed in tap order.
+      for (; z + 3 + d < nz; z += 4) {
+        const long v = (static_cast<long>(x) * ny + y) * nz + z;
+        __m512 a0 = _mm512_setzero_ps(), a1 = a0, a2 = a0, a3 = a0;
+        int t = 0;
+        for (int i = -1; i <= 1; ++i)
+          for (int j = -1; j <= 1; ++j) {
+            const float* col = in + v * 16 + d * (i * sx + j * sy);
+            for (int l = -1; l <= 1; ++l, ++t) {
+              const float* src = col + l * d * 16;
+              a0 = _mm512_fmadd_ps(wt[t], _mm512_loadu_ps(src), a0);
+              a1 = _mm512_fmadd_ps(wt[t], _mm512_loadu_ps(src + 16), a1);
+              a2 = _mm512_fmadd_ps(wt[t], _mm512_loadu_ps(src + 32), a2);
+              a3 = _mm512_fmadd_ps(wt[t], _mm512_loadu_ps(src + 48), a3);
+            }
+          }
+        float* o = out + v * 16;
+        _mm512_storeu_ps(o, a0);
+        _mm512_storeu_ps(o + 16, a1);
+        _mm512_storeu_ps(o + 32, a2);
+        _mm512_storeu_ps(o + 48, a3);
+      }
+      for (; z < nz; ++z) dw16_edge(wt, in, nx, ny, nz, d, out, x, y, z);
+    }
+  }
+}
+
+template <int KC>
 __attribute__((target("avx2,fma"))) void embed_avx2 OCCWM_GEO_EMBED_SIGNATURE {
   OCCWM_GEO_EMBED_BODY
 }
+template <int KC>
 __attribute__((target("avx512f,fma"))) void embed_avx512 OCCWM_GEO_EMBED_SIGNATURE {
   OCCWM_GEO_EMBED_BODY
 }
 __attribute__((target("avx2,fma"))) void dw_avx2 OCCWM_DW_SIGNATURE { OCCWM_DW_BODY }
 __attribute__((target("avx512f,fma"))) void dw_avx512 OCCWM_DW_SIGNATURE { OCCWM_DW_BODY }
 #else
+template <int KC>
 void embed_avx2 OCCWM_GEO_EMBED_SIGNATURE {
-  embed_portable(x0, x1, labels, nx, ny, nz, unknown, w, tab, token_class, code, h);
+  embed_portable<KC>(x0, x1, labels, nx, ny, nz, unknown, w, tab, token_class, code, h);
 }
+template <int KC>
 void embed_avx512 OCCWM_GEO_EMBED_SIGNATURE {
-  embed_portable(x0, x1, labels, nx, ny, nz, unknown, w, tab, token_class, code, h);
+  embed_portable<KC>(x0, x1, labels, nx, ny, nz, unknown, w, tab, token_class, code, h);
 }
 void dw_avx2 OCCWM_DW_SIGNATURE { dw_portable(x0, x1, in, nx, ny, nz, C, w, k, d, out); }
 void dw_avx512 OCCWM_DW_SIGNATURE { dw_portable(x0, x1, in, nx, ny, nz, C, w, k, d, out); }
@@ -149,18 +290,21 @@ void geo_embed(const std::uint8_t* labels, int nx, int ny, int nz, int unknown_l
   parallel_ranges(
       nx, exec.threads,
       [&](int x0, int x1) {
+        const bool c16 = tab.channels == 16;
         switch (exec.isa) {
           case Isa::kAvx512:
-            embed_avx512(x0, x1, labels, nx, ny, nz, unknown_label, warp, tab, token_class, code,
-                         h);
+            (c16 ? embed_avx512<16> : embed_avx512<0>)(x0, x1, labels, nx, ny, nz, unknown_label,
+                                                       warp, tab, token_class, code, h);
             return;
           case Isa::kAvx2:
-            embed_avx2(x0, x1, labels, nx, ny, nz, unknown_label, warp, tab, token_class, code, h);
+            (c16 ? embed_avx2<16> : embed_avx2<0>)(x0, x1, labels, nx, ny, nz, unknown_label, warp,
+                                                   tab, token_class, code, h);
             return;
           case Isa::kPortable:
             break;
         }
-        embed_portable(x0, x1, labels, nx, ny, nz, unknown_label, warp, tab, token_class, code, h);
+        (c16 ? embed_portable<16> : embed_portable<0>)(x0, x1, labels, nx, ny, nz, unknown_label,
+                                                       warp, tab, token_class, code, h);
       },
       static_cast<long>(nx) * ny * nz * tab.channels * 12);
 }
@@ -173,9 +317,21 @@ void depthwise3d(const float* in, int nx, int ny, int nz, int channels, const fl
       [&](int x0, int x1) {
         switch (exec.isa) {
           case Isa::kAvx512:
+#if defined(OCCWM_HAVE_DW16_AVX512)
+            if (channels == 16 && k == 3) {
+              dw16_avx512(x0, x1, in, nx, ny, nz, w, dilation, out);
+              return;
+            }
+#endif
             dw_avx512(x0, x1, in, nx, ny, nz, channels, w, k, dilation, out);
             return;
           case Isa::kAvx2:
+#if defined(OCCWM_HAVE_DW16_AVX512)
+            if (channels == 16 && k == 3) {
+              dw16_avx2(x0, x1, in, nx, ny, nz, w, dilation, out);
+              return;
+            }
+#endif
             dw_avx2(x0, x1, in, nx, ny, nz, channels, w, k, dilation, out);
             return;
           case Isa::kPortable:

@@ -224,6 +224,9 @@ def main(argv=None) -> None:
         start, wall = ck["step"], ck.get("wall_s", 0.0)
         run.truncate_log(start)
         say(f"resumed at step {start}")
+    if (cfg.stop_at > 0 and start >= cfg.stop_at) or start >= steps:
+        say(f"{run.path}: already at step {start}; nothing to do")
+        return
     run.write_config({"train": config_dict(cfg), "head": dataclasses.asdict(hcfg)})
 
     t_load = time.perf_counter()
@@ -278,7 +281,8 @@ def main(argv=None) -> None:
                    "prior_scale": float(head.prior_scale)}
             run.log(rec)
             prog.print(prog.line(done, {"loss": float(loss)}, lr))
-        last_step = done == steps
+        stopping = cfg.stop_at > 0 and done >= cfg.stop_at  # as if interrupted: schedule kept
+        last_step = done == steps or stopping
         if val is not None and ((cfg.eval_every and done % cfg.eval_every == 0) or last_step):
             t0 = time.perf_counter()
             v = validate(head, val, tok_val, tok_val_ar)
@@ -299,6 +303,9 @@ def main(argv=None) -> None:
             # The step's sample stream continues from a fresh generator seeded by the step, so a
             # resumed run draws what an uninterrupted one would from here on.
             rng = np.random.default_rng(cfg.seed * 7919 + done)
+        if stopping:
+            say(f"stopped at step {done} (--stop-at); --resume continues the {steps}-step schedule")
+            return
     write_json(run.path / "done.json", {"steps": steps, "wall_s": wall + time.perf_counter() - t_run})
 
 

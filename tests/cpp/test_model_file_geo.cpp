@@ -1,0 +1,97 @@
+// Model format 1.1, the roboocc-geo head: the shipped geometry model loads with its head, and
+// damaged geo blocks are refused with messages that name the problem.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <limits>
+
+#include "occwm/error.h"
+#include "occwm/model_file.h"
+#include "test_model_file_helpers.h"
+
+namespace occwm {
+namespace {
+
+using Bytes = std::vector<std::uint8_t>;
+
+const Bytes& geo_file() {
+  static const Bytes b =
+      test::file_bytes(std::filesystem::path(OCCWM_REPO_DIR) / "models" / "roboocc-geo-small.occwm");
+  return b;
+}
+
+std::string refusal(const Bytes& bytes) {
+  try {
+    (void)load_model_from_memory(bytes);
+  } catch (const FormatError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+void expect_refused(const Bytes& bytes, const std::string& needle) {
+  const std::string msg = refusal(bytes);
+  ASSERT_FALSE(msg.empty()) << "loaded, expected a refusal mentioning \"" << needle << "\"";
+  EXPECT_NE(msg.find(needle), std::string::npos) << msg;
+}
+
+TEST(ModelFileGeo, TheShippedGeometryModelLoadsWithItsHead) {
+  const ModelFile f = load_model_from_memory(geo_file());
+  EXPECT_EQ(f.graph.info.format_major, 1u);
+  EXPECT_EQ(f.graph.info.format_minor, 1u);
+  ASSERT_TRUE(f.graph.has_world_model);
+  ASSERT_TRUE(f.graph.has_geo_head);
+  EXPECT_EQ(f.graph.geo.hidden, 16);
+  ASSERT_EQ(f.graph.geo.blocks.size(), 3u);
+  EXPECT_EQ(f.graph.geo.blocks[2].depthwise.dilation, 4);
+  EXPECT_TRUE(std::isfinite(f.graph.geo.prior_scale));
+}
+
+TEST(ModelFileGeo, AGeoHeadNeedsFormat11) {
+  test::ModelFileEditor e(geo_file());
+  e.root["version_minor"] = 0;
+  expect_refused(e.build(), "a geometry head needs model format 1.1");
+}
+
+TEST(ModelFileGeo, BadBlocksAreRefusedByName) {
+  {
+    test::ModelFileEditor e(geo_file());
+    e.root["geo_head"]["blocks"][1]["depthwise"]["dilation"] = 9;
+    expect_refused(e.build(), "geo_head.blocks.1.depthwise: dilation = 9 is outside 1..8");
+  }
+  {
+    test::ModelFileEditor e(geo_file());
+    e.root["geo_head"]["blocks"][0]["depthwise"]["kernel"] = 4;
+    expect_refused(e.build(), "kernel 4 is not odd");
+  }
+  {
+    test::ModelFileEditor e(geo_file());
+    e.root["geo_head"]["token_embed"] = e.root["geo_head"]["code_embed"];
+    expect_refused(e.build(), "token_embed is set but token_input is false");
+  }
+  {
+    test::ModelFileEditor e(geo_file());
+    e.root["geo_head"]["hidden"] = 8;
+    expect_refused(e.build(), "geo_head");
+  }
+  {
+    test::ModelFileEditor e(geo_file());
+    e.root.erase("world_model");
+    expect_refused(e.build(), "a geometry head needs a world model");
+  }
+}
+
+TEST(ModelFileGeo, NonFinitePriorScaleIsRefused) {
+  test::ModelFileEditor e(geo_file());
+  const int t = e.tensor_index("geo_head.prior_scale");
+  ASSERT_GE(t, 0);
+  const auto buffer = e.root["tensors"][t]["buffer"].get<int>();
+  const auto offset = e.root["buffers"][buffer]["offset"].get<std::uint64_t>();
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  std::memcpy(e.weights.data() + offset, &nan, sizeof nan);
+  expect_refused(e.build(), "prior_scale is not finite");
+}
+
+}  // namespace
+}  // namespace occwm
