@@ -12,6 +12,11 @@ Operations (the same as the runtime's, with the same inputs):
   recomputes the whole window, as OccWorld's inference does.
 - rollout_step / rollout6: the autoregressive task: 6 such forecasts, each feeding its argmax
   codes back as the newest history frame (window slides), each decoded to classes.
+- A roboocc-geo export (with a geometry head, occwm.model.geo): a forecast is the last frame
+  (in a rollout: the last forecast) warped into the next grid (`warp_features`) and the head's
+  argmax; a token-input head also gets the world model's forecast above, decoded. A token-free
+  head needs no world model for its classes, so none runs (as the runtime's predict when no
+  tokens are asked for).
 
 Fairness (reported in the JSON `config`): eval mode, `torch.no_grad()`, `torch.set_num_threads`
 = the runtime's thread count, inter-op threads 1, and the caller (`occwm bench`) removes
@@ -31,7 +36,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from occwm.export import load_export
+from occwm.export import load_export, load_export_geo
+from occwm.model.geo import source_coords, warp_features
 from occwm.train.data import read_scene
 
 
@@ -75,6 +81,9 @@ def main(argv=None) -> dict:
         raise SystemExit(f"{args.export}: tokenizer-only export, nothing to forecast with")
     tok.eval()
     world.eval()
+    geo = load_export_geo(args.export)
+    from occwm import sequence as occseq
+    voxel = float(occseq.read_sequence(args.sequence).grid.voxel_size)
     hist = args.history or cfg.world_model.attn_window
     scene = read_scene(args.sequence)
     if len(scene) < hist + 7:
@@ -104,6 +113,28 @@ def main(argv=None) -> dict:
                 codes, _ = forecast(window[-hist:], poses[:, i:i + hist])
                 window = torch.cat([window, codes.unsqueeze(0)])
 
+        if geo is not None:
+            dims = tuple(cfg.tokenizer.grid)
+
+            def geo_forecast(src, t_from, t_to, token_class=None):
+                q = source_coords(scene.grid_to_world[t_from], scene.grid_to_world[t_to], dims, voxel)
+                code, soft, off = warp_features(src, q)
+                tc = None if token_class is None else token_class.long()
+                return geo(code[None], soft[None], off[None], tc).argmax(1)[0].to(torch.uint8).numpy()
+
+            def predict():
+                tc = forecast(tokens, poses[:, :hist])[1] if geo.cfg.token_input else None
+                geo_forecast(scene.labels[hist - 1], hist - 1, hist, tc)
+
+            def rollout(k):
+                window, src = tokens, scene.labels[hist - 1]
+                for i in range(k):
+                    tc = None
+                    if geo.cfg.token_input:
+                        codes, tc = forecast(window[-hist:], poses[:, i:i + hist])
+                        window = torch.cat([window, codes.unsqueeze(0)])
+                    src = geo_forecast(src, hist - 1 + i, hist + i, tc)
+
         result = {
             "observe_ms": timed(observe, args.warmup, args.reps),
             "predict_ms": timed(predict, args.warmup, args.reps),
@@ -115,7 +146,8 @@ def main(argv=None) -> dict:
         "threads": torch.get_num_threads(), "interop_threads": torch.get_num_interop_threads(),
         "history": hist, "eval_mode": True, "no_grad": True, "path": "forward_full over the window each step",
         "openblas_env_unset": not any(k in os.environ for k in ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE")),
-        "blas": _blas_info(), "preset": cfg.name, "variant": cfg.world_model.variant,
+        "blas": _blas_info(), "preset": cfg.name,
+        "variant": cfg.variant if geo is not None else cfg.world_model.variant,
     }
     text = json.dumps(result, indent=2, sort_keys=True)
     if args.json:

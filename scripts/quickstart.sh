@@ -8,7 +8,7 @@
 #   DATA   benchmark directory (default data/mini), reused when it already holds a complete one
 #   SPLIT  the synth split generated into DATA when it is missing (default mini)
 #   OUT    receives the forecasts and pictures (default out/quickstart)
-#   MODEL  the model file (default: the shipped default model)
+#   MODEL  the model file (default: the shipped default model, models/roboocc-geo-small.occwm)
 #   BENCH_REPS  repetitions of the latency measurement (default 10)
 #   OCCWM_BIN   an already built `occwm`: skips the install and build steps (the quick-start
 #               test, tests/cli/quickstart.cmake, runs the script this way on the tiny split)
@@ -28,7 +28,7 @@ fi
 data="${DATA:-data/mini}"
 split="${SPLIT:-mini}"
 out="${OUT:-out/quickstart}"
-model="${MODEL:-models/roboocc-small.occwm}"
+model="${MODEL:-models/roboocc-geo-small.occwm}"
 reps="${BENCH_REPS:-10}"
 
 if [ ! -f "$data/index.json" ]; then

@@ -50,3 +50,17 @@ set_tests_properties(apps_embed_c PROPERTIES FIXTURES_REQUIRED "occwm_apps_data;
 add_test(NAME apps_embed_c_bad_model COMMAND occwm_embed ${_apps_seq} ${_apps_seq})
 set_tests_properties(apps_embed_c_bad_model PROPERTIES FIXTURES_REQUIRED occwm_apps_data
   LABELS cli WILL_FAIL TRUE)
+
+# The shipped roboocc-geo model (format 1.1, geometry head): predict (a rollout warps its own
+# forecasts), eval, bench and the embedding example all run it.
+set(_geo ${PROJECT_SOURCE_DIR}/models/roboocc-geo-small.occwm)
+occwm_apps_test(apps_geo_predict_autoregressive ok "\"rollout_ms\""
+  "predict|--model|${_geo}|--sequence|${_apps_seq}|--task|autoregressive|--out|apps_geo_ar|--json"
+  -DOUTFILE=${CMAKE_CURRENT_BINARY_DIR}/apps_geo_ar/scene_0004.autoregressive.occseq)
+occwm_apps_test(apps_geo_eval ok "\"miou\".*\"method\": \"pose-warp\".*\"task\": \"next\""
+  "eval|--model|${_geo}|--baseline|pose-warp|--task|next|--data|${_apps_data}|--json")
+occwm_apps_test(apps_geo_bench ok "\"rollout6_ms_p50\""
+  "bench|--model|${_geo}|--sequence|${_apps_seq}|--no-pytorch|--threads|1|--warmup|0|--reps|2|--load-reps|1|--json")
+add_test(NAME apps_embed_c_geo COMMAND occwm_embed ${_geo} ${_apps_seq} 1000 1)
+set_tests_properties(apps_embed_c_geo PROPERTIES FIXTURES_REQUIRED occwm_apps_data
+  LABELS cli PASS_REGULAR_EXPRESSION "worst .* ms per observe[+]predict.*heap in use before / after the loop")

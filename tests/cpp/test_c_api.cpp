@@ -11,6 +11,7 @@
 
 #include "c_api_internal.h"
 #include "occwm/occwm.h"
+#include "test_geo_model.h"
 #include "test_session_util.h"
 
 extern "C" int occwm_test_c_header_smoke(void);
@@ -132,6 +133,38 @@ TEST(CApi, ErrorsAreStatusesWithMessages) {
   occwm_session_free(s);
   occwm_session_free(nullptr);
   occwm_model_free(nullptr);
+}
+
+TEST(CApi, ObserveForecastFeedsAGeometryHeadLikeTheCppApi) {
+  const auto m = geo_model();
+  occwm_model* cm = wrap_model_for_c(m);
+  occwm_session* s = nullptr;
+  ASSERT_EQ(occwm_session_create(cm, nullptr, nullptr, 0, &s), OCCWM_OK);
+  Session cpp(m);
+  const auto labels = stream_labels(0);
+  const occwm_pose p0 = c_pose(0), p1 = c_pose(1), p2 = c_pose(2);
+  ASSERT_EQ(occwm_session_observe(s, labels.data(), labels.size(), &p0), OCCWM_OK);
+  ASSERT_TRUE(cpp.observe(labels, stream_pose(0)));
+  Forecast a(*m, 1, false), b(*m, 1, false);
+  ASSERT_TRUE(cpp.predict(stream_pose(1), a.buffers()));
+  EXPECT_EQ(occwm_session_observe_forecast(s, a.tokens.data(), a.tokens.size(), nullptr, 5, &p1),
+            OCCWM_INVALID_ARGUMENT);
+  EXPECT_EQ(
+      occwm_session_observe_forecast(s, a.tokens.data(), a.tokens.size(), a.labels.data(), 10, &p1),
+      OCCWM_INVALID_ARGUMENT);
+  ASSERT_EQ(occwm_session_observe_forecast(s, a.tokens.data(), a.tokens.size(), a.labels.data(),
+                                           a.labels.size(), &p1),
+            OCCWM_OK);
+  ASSERT_TRUE(cpp.observe_forecast(a.tokens, a.labels, stream_pose(1)));
+  std::vector<uint8_t> c_labels(a.labels.size());
+  occwm_forecast f = {};
+  f.labels = c_labels.data();
+  f.labels_size = c_labels.size();
+  ASSERT_EQ(occwm_session_predict(s, &p2, &f), OCCWM_OK);
+  ASSERT_TRUE(cpp.predict(stream_pose(2), b.buffers()));
+  EXPECT_EQ(c_labels, b.labels);
+  occwm_session_free(s);
+  occwm_model_free(cm);
 }
 
 TEST(CApi, CreationFailuresNeverThrow) {

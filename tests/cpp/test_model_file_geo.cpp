@@ -16,8 +16,8 @@ namespace {
 using Bytes = std::vector<std::uint8_t>;
 
 const Bytes& geo_file() {
-  static const Bytes b =
-      test::file_bytes(std::filesystem::path(OCCWM_REPO_DIR) / "models" / "roboocc-geo-small.occwm");
+  static const Bytes b = test::file_bytes(std::filesystem::path(OCCWM_REPO_DIR) / "models" /
+                                          "roboocc-geo-small.occwm");
   return b;
 }
 
@@ -37,15 +37,15 @@ void expect_refused(const Bytes& bytes, const std::string& needle) {
 }
 
 TEST(ModelFileGeo, TheShippedGeometryModelLoadsWithItsHead) {
-  const ModelFile f = load_model_from_memory(geo_file());
-  EXPECT_EQ(f.graph.info.format_major, 1u);
-  EXPECT_EQ(f.graph.info.format_minor, 1u);
-  ASSERT_TRUE(f.graph.has_world_model);
-  ASSERT_TRUE(f.graph.has_geo_head);
-  EXPECT_EQ(f.graph.geo.hidden, 16);
-  ASSERT_EQ(f.graph.geo.blocks.size(), 3u);
-  EXPECT_EQ(f.graph.geo.blocks[2].depthwise.dilation, 4);
-  EXPECT_TRUE(std::isfinite(f.graph.geo.prior_scale));
+  const ModelGraph g = load_model_from_memory(geo_file());
+  EXPECT_EQ(g.info.format_major, 1u);
+  EXPECT_EQ(g.info.format_minor, 1u);
+  ASSERT_TRUE(g.has_world_model);
+  ASSERT_TRUE(g.has_geo_head);
+  EXPECT_EQ(g.geo.hidden, 16);
+  ASSERT_EQ(g.geo.blocks.size(), 3u);
+  EXPECT_EQ(g.geo.blocks[2].depthwise.dilation, 4);
+  EXPECT_TRUE(std::isfinite(g.geo.prior_scale));
 }
 
 TEST(ModelFileGeo, AGeoHeadNeedsFormat11) {
