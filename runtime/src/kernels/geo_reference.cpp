@@ -74,7 +74,7 @@ std::vector<float> geo_project(const GeoFeatures& f, const float* code_embed, in
     if (token_embed)
       for (int d = 0; d < e; ++d) x[k++] = token_embed[token_class[v] * e + d];
     for (int o = 0; o < channels; ++o) {
-      double s = b_in[o];
+      double s = static_cast<double>(b_in[o]);
       for (int i = 0; i < in; ++i)
         s += static_cast<double>(w_in[o * in + i]) * static_cast<double>(x[i]);
       h[v * channels + o] = s > 0 ? static_cast<float>(s) : 0.0f;
