@@ -40,6 +40,13 @@ def data(tmp_path_factory):
     return out
 
 
+def export_geo(pt, export) -> None:
+    """occwm.export --from-export: the shipped paper model's tokenizer and world model + the head."""
+    subprocess.run(["/usr/bin/python3", "-m", "occwm.export", "--from-export", str(BASE_EXPORT),
+                    "--geo", str(pt), "--out", str(export)], check=True, cwd=REPO,
+                   env=dict(os.environ, PYTHONPATH=str(REPO / "tools" / "python")))
+
+
 def random_head(seed=3) -> GeoHead:
     torch.manual_seed(seed)
     head = GeoHead(GeoHeadConfig(hidden=16, dilations=(1, 2)))
@@ -78,9 +85,7 @@ def test_runtime_agrees_with_the_reference(data, tmp_path):
     pt = tmp_path / "geo.pt"
     torch.save(model_file(head, 0, {}), pt)
     export = tmp_path / "export"
-    subprocess.run(["/usr/bin/python3", "-m", "occwm.export", "--from-export", str(BASE_EXPORT),
-                    "--geo", str(pt), "--out", str(export)], check=True, cwd=REPO,
-                   env=dict(os.environ, PYTHONPATH=str(REPO / "tools" / "python")))
+    export_geo(pt, export)
     back = load_export_geo(export)
     for k, t in head.state_dict().items():
         assert torch.equal(back.state_dict()[k], t), k
@@ -116,9 +121,7 @@ def test_converter_refuses_a_head_the_runtime_cannot_run(tmp_path):
     pt = tmp_path / "dense.pt"
     torch.save(model_file(head, 0, {}), pt)
     export = tmp_path / "export"
-    subprocess.run(["/usr/bin/python3", "-m", "occwm.export", "--from-export", str(BASE_EXPORT),
-                    "--geo", str(pt), "--out", str(export)], check=True, cwd=REPO,
-                   env=dict(os.environ, PYTHONPATH=str(REPO / "tools" / "python")))
+    export_geo(pt, export)
     out = tmp_path / "dense.occwm"
     r = subprocess.run([occwm_bin(), "convert", str(export), "-o", str(out)], capture_output=True,
                        text=True)
