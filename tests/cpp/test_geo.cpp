@@ -241,6 +241,22 @@ TEST(GeoSession, AnUntrainedHeadForecastsPoseWarp) {
   EXPECT_GT(outside, 0);  // the trajectory moves: some space has no source
 }
 
+TEST(GeoSession, HugeTranslationsWarpFromOutsideTheGrid) {
+  // A finite rigid pose 1e30 m away: every source is outside; the warp's integer conversions
+  // stay defined (clamped), the forecast is valid classes.
+  GeoWeights o;
+  o.zero_out = true;
+  const auto m = geo_model(o);
+  Session s(m, {1, 0});
+  ASSERT_TRUE(s.observe(stream_labels(0), stream_pose(0)));
+  FramePose far = stream_pose(1);
+  far.grid_to_world[3] = 1e30;
+  far.cam_to_world[3] = 1e30;
+  Forecast f(*m, 1);
+  ASSERT_TRUE(s.predict(far, f.buffers()));
+  for (const std::uint8_t v : f.labels) ASSERT_EQ(v, 0);
+}
+
 TEST(GeoSession, BadForecastFeedbackIsRefusedAndChangesNothing) {
   const auto m = geo_model();
   Session s(m, {1, 0});

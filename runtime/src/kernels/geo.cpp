@@ -14,6 +14,13 @@ namespace {
 
 constexpr int kMaxGeoChannels = 256;
 
+// A floored coordinate as an index: values beyond the grid (hostile poses: huge translations,
+// inf, NaN) clamp to just outside it, so the conversion to an integer is always defined.
+inline long grid_index(double v, int n) {
+  const double lo = -2.0, hi = static_cast<double>(n) + 1.0;
+  return static_cast<long>(v > lo ? (v < hi ? v : hi) : lo);
+}
+
 inline std::uint8_t code_at(const std::uint8_t* labels, int nx, int ny, int nz, int unknown,
                             long ix, long iy, long iz) {
   if (ix < 0 || iy < 0 || iz < 0 || ix >= nx || iy >= ny || iz >= nz) return kGeoOutsideCode;
@@ -22,58 +29,58 @@ inline std::uint8_t code_at(const std::uint8_t* labels, int nx, int ny, int nz, 
 }
 
 // One loop body per kernel; the target attributes only change the vector width it compiles to.
-#define OCCWM_GEO_EMBED_BODY                                                                  \
-  const int C = tab.channels;                                                                 \
-  for (int x = x0; x < x1; ++x) {                                                             \
-    for (int y = 0; y < ny; ++y) {                                                            \
-      const double cx = x + 0.5, cy = y + 0.5;                                                \
-      double row[3];                                                                          \
-      for (int a = 0; a < 3; ++a) row[a] = (w.r[a][0] * cx + w.r[a][1] * cy) + w.t[a];        \
-      for (int z = 0; z < nz; ++z) {                                                          \
-        const long v = (static_cast<long>(x) * ny + y) * nz + z;                              \
-        const double cz = z + 0.5;                                                            \
-        double q[3], f[3];                                                                    \
-        for (int a = 0; a < 3; ++a) {                                                         \
-          q[a] = row[a] + w.r[a][2] * cz;                                                     \
-          f[a] = std::floor(q[a]);                                                            \
-        }                                                                                     \
-        const std::uint8_t c0 = code_at(labels, nx, ny, nz, unknown, static_cast<long>(f[0]), \
-                                        static_cast<long>(f[1]), static_cast<long>(f[2]));    \
-        code[v] = c0;                                                                         \
-        float acc[kMaxGeoChannels];                                                           \
-        const float* ct = tab.code_tab + c0 * C;                                              \
-        for (int c = 0; c < C; ++c) acc[c] = ct[c];                                           \
-        if (tab.tok_tab != nullptr) {                                                         \
-          const float* tt = tab.tok_tab + token_class[v] * C;                                 \
-          for (int c = 0; c < C; ++c) acc[c] += tt[c];                                        \
-        }                                                                                     \
-        for (int a = 0; a < 3; ++a) {                                                         \
-          const float o = static_cast<float>(q[a] - f[a] - 0.5);                              \
-          const float* ow = tab.off_w + a * C;                                                \
-          for (int c = 0; c < C; ++c) acc[c] += o * ow[c];                                    \
-        }                                                                                     \
-        double u0[3], w1[3];                                                                  \
-        for (int a = 0; a < 3; ++a) {                                                         \
-          const double u = q[a] - 0.5;                                                        \
-          u0[a] = std::floor(u);                                                              \
-          w1[a] = u - u0[a];                                                                  \
-        }                                                                                     \
-        for (int dx = 0; dx < 2; ++dx)                                                        \
-          for (int dy = 0; dy < 2; ++dy)                                                      \
-            for (int dz = 0; dz < 2; ++dz) {                                                  \
-              const double wt = ((dx ? w1[0] : 1.0 - w1[0]) * (dy ? w1[1] : 1.0 - w1[1])) *   \
-                                (dz ? w1[2] : 1.0 - w1[2]);                                   \
-              const std::uint8_t cc =                                                         \
-                  code_at(labels, nx, ny, nz, unknown, static_cast<long>(u0[0]) + dx,         \
-                          static_cast<long>(u0[1]) + dy, static_cast<long>(u0[2]) + dz);      \
-              const float wf = static_cast<float>(wt);                                        \
-              const float* ht = tab.hist_tab + cc * C;                                        \
-              for (int c = 0; c < C; ++c) acc[c] += wf * ht[c];                               \
-            }                                                                                 \
-        float* o = h + v * C;                                                                 \
-        for (int c = 0; c < C; ++c) o[c] = acc[c] > 0.0f ? acc[c] : 0.0f;                     \
-      }                                                                                       \
-    }                                                                                         \
+#define OCCWM_GEO_EMBED_BODY                                                                \
+  const int C = tab.channels;                                                               \
+  for (int x = x0; x < x1; ++x) {                                                           \
+    for (int y = 0; y < ny; ++y) {                                                          \
+      const double cx = x + 0.5, cy = y + 0.5;                                              \
+      double row[3];                                                                        \
+      for (int a = 0; a < 3; ++a) row[a] = (w.r[a][0] * cx + w.r[a][1] * cy) + w.t[a];      \
+      for (int z = 0; z < nz; ++z) {                                                        \
+        const long v = (static_cast<long>(x) * ny + y) * nz + z;                            \
+        const double cz = z + 0.5;                                                          \
+        double q[3], f[3];                                                                  \
+        for (int a = 0; a < 3; ++a) {                                                       \
+          q[a] = row[a] + w.r[a][2] * cz;                                                   \
+          f[a] = std::floor(q[a]);                                                          \
+        }                                                                                   \
+        const std::uint8_t c0 = code_at(labels, nx, ny, nz, unknown, grid_index(f[0], nx),  \
+                                        grid_index(f[1], ny), grid_index(f[2], nz));        \
+        code[v] = c0;                                                                       \
+        float acc[kMaxGeoChannels];                                                         \
+        const float* ct = tab.code_tab + c0 * C;                                            \
+        for (int c = 0; c < C; ++c) acc[c] = ct[c];                                         \
+        if (tab.tok_tab != nullptr) {                                                       \
+          const float* tt = tab.tok_tab + token_class[v] * C;                               \
+          for (int c = 0; c < C; ++c) acc[c] += tt[c];                                      \
+        }                                                                                   \
+        for (int a = 0; a < 3; ++a) {                                                       \
+          const float o = static_cast<float>(q[a] - f[a] - 0.5);                            \
+          const float* ow = tab.off_w + a * C;                                              \
+          for (int c = 0; c < C; ++c) acc[c] += o * ow[c];                                  \
+        }                                                                                   \
+        double u0[3], w1[3];                                                                \
+        for (int a = 0; a < 3; ++a) {                                                       \
+          const double u = q[a] - 0.5;                                                      \
+          u0[a] = std::floor(u);                                                            \
+          w1[a] = u - u0[a];                                                                \
+        }                                                                                   \
+        for (int dx = 0; dx < 2; ++dx)                                                      \
+          for (int dy = 0; dy < 2; ++dy)                                                    \
+            for (int dz = 0; dz < 2; ++dz) {                                                \
+              const double wt = ((dx ? w1[0] : 1.0 - w1[0]) * (dy ? w1[1] : 1.0 - w1[1])) * \
+                                (dz ? w1[2] : 1.0 - w1[2]);                                 \
+              const std::uint8_t cc =                                                       \
+                  code_at(labels, nx, ny, nz, unknown, grid_index(u0[0], nx) + dx,          \
+                          grid_index(u0[1], ny) + dy, grid_index(u0[2], nz) + dz);          \
+              const float wf = static_cast<float>(wt);                                      \
+              const float* ht = tab.hist_tab + cc * C;                                      \
+              for (int c = 0; c < C; ++c) acc[c] += wf * ht[c];                             \
+            }                                                                               \
+        float* o = h + v * C;                                                               \
+        for (int c = 0; c < C; ++c) o[c] = acc[c] > 0.0f ? acc[c] : 0.0f;                   \
+      }                                                                                     \
+    }                                                                                       \
   }
 
 #define OCCWM_GEO_EMBED_SIGNATURE                                                   \

@@ -6,6 +6,11 @@
 namespace occwm::kernels::ref {
 namespace {
 
+long grid_index(double v, int n) {  // as kernels/geo.cpp: beyond the grid clamps outside it
+  const double lo = -2.0, hi = static_cast<double>(n) + 1.0;
+  return static_cast<long>(v > lo ? (v < hi ? v : hi) : lo);
+}
+
 int code_at(const std::uint8_t* labels, int nx, int ny, int nz, int unknown, long ix, long iy,
             long iz) {
   if (ix < 0 || iy < 0 || iz < 0 || ix >= nx || iy >= ny || iz >= nz) return kGeoOutsideCode;
@@ -30,9 +35,9 @@ GeoFeatures geo_features(const std::uint8_t* labels, int nx, int ny, int nz, int
         double q[3];
         for (int a = 0; a < 3; ++a)
           q[a] = ((w.r[a][0] * c[0] + w.r[a][1] * c[1]) + w.t[a]) + w.r[a][2] * c[2];
-        const long fx = static_cast<long>(std::floor(q[0]));
-        const long fy = static_cast<long>(std::floor(q[1]));
-        const long fz = static_cast<long>(std::floor(q[2]));
+        const long fx = grid_index(std::floor(q[0]), nx);
+        const long fy = grid_index(std::floor(q[1]), ny);
+        const long fz = grid_index(std::floor(q[2]), nz);
         f.code[v] =
             static_cast<std::uint8_t>(code_at(labels, nx, ny, nz, unknown_label, fx, fy, fz));
         for (int a = 0; a < 3; ++a)
@@ -43,7 +48,7 @@ GeoFeatures geo_features(const std::uint8_t* labels, int nx, int ny, int nz, int
         double w1[3];
         for (int a = 0; a < 3; ++a) {
           const double u = q[a] - 0.5;
-          u0[a] = static_cast<long>(std::floor(u));
+          u0[a] = grid_index(std::floor(u), a == 0 ? nx : a == 1 ? ny : nz);
           w1[a] = u - std::floor(u);
         }
         for (int dx = 0; dx < 2; ++dx)
