@@ -1,5 +1,6 @@
 // occwm bench: latency of the runtime per operation, with a thread sweep, and in the same run the
-// PyTorch reference executing the same weights on the same inputs (tools/bench, docs/benchmarks.md).
+// PyTorch reference executing the same weights on the same inputs (tools/bench,
+// docs/benchmarks.md).
 #include <spdlog/spdlog.h>
 
 #include <cstdio>
@@ -63,12 +64,13 @@ void run_bench(const BenchArgs& a) {
   report["machine"] = bench::to_json(bench::machine_info());
   report["build"] = bench::to_json(bench::build_info());
   const auto& info = model->info();
-  report["model"] = {{"path", model_path.string()},
-                     {"name", info.name},
-                     {"preset", info.preset},
-                     {"variant", model->graph().world.variant},
-                     {"file_bytes", fs::file_size(model_path)},
-                     {"load_ms", bench::to_json(bench::time_model_load(model_path, a.load_reps))}};
+  report["model"] = {
+      {"path", model_path.string()},
+      {"name", info.name},
+      {"preset", info.preset},
+      {"variant", model->graph().world.variant + (model->graph().has_geo_head ? "-geo" : "")},
+      {"file_bytes", fs::file_size(model_path)},
+      {"load_ms", bench::to_json(bench::time_model_load(model_path, a.load_reps))}};
   report["sequence"] = a.sequence;
   report["warmup"] = a.warmup;
   report["reps"] = a.reps;
@@ -76,8 +78,9 @@ void run_bench(const BenchArgs& a) {
   fs::path reference = a.reference.empty() ? default_reference(model_path) : fs::path(a.reference);
   const bool with_pytorch = !a.no_pytorch && !reference.empty();
   if (!a.no_pytorch && reference.empty()) {
-    spdlog::warn("bench: no reference export found beside {} (give --reference DIR); PyTorch skipped",
-                 model_path.string());
+    spdlog::warn(
+        "bench: no reference export found beside {} (give --reference DIR); PyTorch skipped",
+        model_path.string());
   }
   std::string fairness =
       "PyTorch: eval mode, no_grad, the full-window forward each step (as OccWorld), same thread "
@@ -139,7 +142,9 @@ void register_bench(CLI::App& app) {
   auto* cmd = app.add_subcommand(
       "bench", "Latency per operation (runtime and the PyTorch reference side by side)");
   auto a = std::make_shared<BenchArgs>();
-  cmd->add_option("--model", a->model, "The .occwm model file")->required()->check(CLI::ExistingFile);
+  cmd->add_option("--model", a->model, "The .occwm model file")
+      ->required()
+      ->check(CLI::ExistingFile);
   cmd->add_option("--sequence", a->sequence, "A .occseq sequence (at least window + 8 frames)")
       ->required()
       ->check(CLI::ExistingFile);
