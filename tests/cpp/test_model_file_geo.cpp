@@ -21,14 +21,7 @@ const Bytes& geo_file() {
   return b;
 }
 
-std::string refusal(const Bytes& bytes) {
-  try {
-    (void)load_model_from_memory(bytes);
-  } catch (const FormatError& e) {
-    return e.what();
-  }
-  return "";
-}
+std::string refusal(const Bytes& bytes) { return test::load_refusal(bytes); }
 
 void expect_refused(const Bytes& bytes, const std::string& needle) {
   const std::string msg = refusal(bytes);

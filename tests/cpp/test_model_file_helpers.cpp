@@ -10,6 +10,7 @@
 #include <memory>
 #include <stdexcept>
 
+#include "occwm/error.h"
 #include "occwm/file_io.h"
 #include "occwm/model_file.h"
 
@@ -103,6 +104,15 @@ int run_cli(const std::string& args, std::string& output) {
   while ((n = std::fread(buf.data(), 1, buf.size(), pipe)) > 0) output.append(buf.data(), n);
   const int status = ::pclose(pipe);
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+std::string load_refusal(std::span<const std::uint8_t> bytes) {
+  try {
+    (void)load_model_from_memory(bytes);
+  } catch (const FormatError& e) {
+    return e.what();
+  }
+  return "";
 }
 
 }  // namespace occwm::test

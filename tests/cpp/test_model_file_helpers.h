@@ -37,6 +37,9 @@ class ModelFileEditor {
   int tensor_index(const std::string& name) const;
 };
 
+// The loader's FormatError message for `bytes`, or "" when the file loads.
+std::string load_refusal(std::span<const std::uint8_t> bytes);
+
 // Runs the occwm CLI; returns the exit status, stdout+stderr in `output`.
 int run_cli(const std::string& args, std::string& output);
 

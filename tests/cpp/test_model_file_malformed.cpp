@@ -39,14 +39,7 @@ const Bytes& base_file() {
 }
 
 // The loader's message for `bytes`, or "" when it loads.
-std::string refusal(const Bytes& bytes) {
-  try {
-    (void)load_model_from_memory(bytes);
-  } catch (const FormatError& e) {
-    return e.what();
-  }
-  return "";
-}
+std::string refusal(const Bytes& bytes) { return test::load_refusal(bytes); }
 
 void expect_refused(const Bytes& bytes, const std::string& needle) {
   const std::string msg = refusal(bytes);
