@@ -12,6 +12,7 @@
 #include "kernels/geo.h"
 #include "kernels/geo_reference.h"
 #include "kernels/isa.h"
+#include "kernels/ops.h"
 #include "test_geo_model.h"
 #include "test_session_util.h"
 
@@ -163,8 +164,9 @@ TEST(GeoKernels, FinishAddsThePriorAndMatchesReference) {
   const auto want = kernels::ref::geo_finish(ref_logits, classes, code, 3.0f);
   std::vector<std::uint8_t> labels(n);
   std::vector<float> probs(logits.size());
-  kernels::geo_finish(n, classes, code.data(), 3.0f, logits.data(), labels.data(), probs.data(),
+  kernels::geo_finish(n, classes, code.data(), 3.0f, logits.data(), labels.data(),
                       Exec{1, Isa::kPortable});
+  kernels::softmax_rows(n, classes, logits.data(), probs.data(), Exec{1, Isa::kPortable});
   EXPECT_EQ(labels, want);
   EXPECT_EQ(logits, ref_logits);
   for (int v = 0; v < n; ++v) {

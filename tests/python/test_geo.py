@@ -26,16 +26,10 @@ REPO = Path(os.environ.get("OCCWM_SOURCE_DIR", Path(__file__).resolve().parents[
 BASE_EXPORT = REPO / "models" / "roboocc-small"
 
 
-def occwm_bin() -> str:
-    b = os.environ.get("OCCWM_BIN", str(REPO / "build" / "tools" / "cli" / "occwm"))
-    assert Path(b).exists(), f"{b}: build the CLI first"
-    return b
-
-
 @pytest.fixture(scope="module")
-def data(tmp_path_factory):
+def data(tmp_path_factory, occwm_bin):
     out = tmp_path_factory.mktemp("geo")
-    subprocess.run([occwm_bin(), "synth", "--split", "tiny", "--seed", "12", "--frames", "20",
+    subprocess.run([str(occwm_bin), "synth", "--split", "tiny", "--seed", "12", "--frames", "20",
                     "--out", str(out), "--quiet", "--threads", "1"], check=True)
     return out
 
@@ -69,10 +63,10 @@ def test_untrained_head_is_pose_warp(data):
     assert float(off.abs().max()) <= 0.5
 
 
-def test_reference_warp_scores_like_the_cpp_pose_warp(data):
+def test_reference_warp_scores_like_the_cpp_pose_warp(data, occwm_bin):
     v = validate(GeoHead(GeoHeadConfig()).eval(), Frames(data, "val", 0, NEXT_FRAMES))
     for task, key in [("next", "val_next_pw"), ("autoregressive", "val_ar_pw")]:
-        r = subprocess.run([occwm_bin(), "eval", "--baseline", "pose-warp", "--task", task,
+        r = subprocess.run([str(occwm_bin), "eval", "--baseline", "pose-warp", "--task", task,
                             "--data", str(data), "--json"], check=True, capture_output=True, text=True)
         cpp = json.loads(r.stdout)
         cpp = cpp["results"][0] if "results" in cpp else cpp
@@ -80,7 +74,7 @@ def test_reference_warp_scores_like_the_cpp_pose_warp(data):
         assert cpp["miou"] == pytest.approx(v[key + "_miou"], abs=1e-9)
 
 
-def test_runtime_agrees_with_the_reference(data, tmp_path):
+def test_runtime_agrees_with_the_reference(data, tmp_path, occwm_bin):
     head = random_head()
     pt = tmp_path / "geo.pt"
     torch.save(model_file(head, 0, {}), pt)
@@ -90,15 +84,15 @@ def test_runtime_agrees_with_the_reference(data, tmp_path):
     for k, t in head.state_dict().items():
         assert torch.equal(back.state_dict()[k], t), k
     model = tmp_path / "geo.occwm"
-    subprocess.run([occwm_bin(), "convert", str(export), "-o", str(model)], check=True,
+    subprocess.run([str(occwm_bin), "convert", str(export), "-o", str(model)], check=True,
                    capture_output=True)
-    info = json.loads(subprocess.run([occwm_bin(), "inspect", str(model), "--json"], check=True,
+    info = json.loads(subprocess.run([str(occwm_bin), "inspect", str(model), "--json"], check=True,
                                      capture_output=True, text=True).stdout)
     assert info["format_version"] == "1.1" and info["variant"] == "roboocc-geo"
     v = validate(head, Frames(data, "val", 0, NEXT_FRAMES))
     assert abs(v["val_next_iou"] - v["val_next_pw_iou"]) > 0.05  # the head does change things
     for task, key in [("next", "val_next"), ("autoregressive", "val_ar")]:
-        r = subprocess.run([occwm_bin(), "eval", "--model", str(model), "--task", task,
+        r = subprocess.run([str(occwm_bin), "eval", "--model", str(model), "--task", task,
                             "--data", str(data), "--json"], check=True, capture_output=True, text=True)
         cpp = json.loads(r.stdout)
         assert cpp["iou"] == pytest.approx(v[key + "_iou"], abs=0.01), task
@@ -116,14 +110,14 @@ def test_configs_round_trip_and_paper_variants_unchanged():
         GeoHeadConfig(block="sparse")
 
 
-def test_converter_refuses_a_head_the_runtime_cannot_run(tmp_path):
+def test_converter_refuses_a_head_the_runtime_cannot_run(tmp_path, occwm_bin):
     head = GeoHead(GeoHeadConfig(block="dense", dilations=(1,))).eval()
     pt = tmp_path / "dense.pt"
     torch.save(model_file(head, 0, {}), pt)
     export = tmp_path / "export"
     export_geo(pt, export)
     out = tmp_path / "dense.occwm"
-    r = subprocess.run([occwm_bin(), "convert", str(export), "-o", str(out)], capture_output=True,
+    r = subprocess.run([str(occwm_bin), "convert", str(export), "-o", str(out)], capture_output=True,
                        text=True)
     assert r.returncode == 1, r.stderr
     assert "block 'dense' is not supported by the runtime" in r.stderr

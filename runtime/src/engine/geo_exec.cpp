@@ -2,25 +2,14 @@
 
 #include <utility>
 
+#include "engine/pose.h"
+
 namespace occwm::engine {
 
 kernels::GeoWarp geo_warp(const FramePose& from, const FramePose& to, float voxel_size) noexcept {
-  // m = inv(G_from) G_to (rigid inverse: R^T, -R^T t), then q = R c + t / s in voxel units.
-  const auto& a = from.grid_to_world;
-  const auto& b = to.grid_to_world;
-  double inv[16] = {};
-  for (int i = 0; i < 3; ++i) {
-    for (int j = 0; j < 3; ++j) inv[i * 4 + j] = a[j * 4 + i];
-    inv[i * 4 + 3] = -(a[0 * 4 + i] * a[3] + a[1 * 4 + i] * a[7] + a[2 * 4 + i] * a[11]);
-  }
-  inv[15] = 1.0;
+  // m = inv(G_from) G_to, then q = R c + t / s in voxel units.
   double m[16];
-  for (int i = 0; i < 4; ++i)
-    for (int j = 0; j < 4; ++j) {
-      double s = 0.0;
-      for (int k = 0; k < 4; ++k) s += inv[i * 4 + k] * b[k * 4 + j];
-      m[i * 4 + j] = s;
-    }
+  relative_transform(from.grid_to_world, to.grid_to_world, m);
   kernels::GeoWarp w;
   const double vs = static_cast<double>(voxel_size);
   for (int i = 0; i < 3; ++i) {
@@ -56,7 +45,8 @@ void run_geo_head(const GeoP& g, const TokenizerP& t, const GeoBufs& b, const st
   }
   float* logits = b.u;
   kernels::linear(g.proj_out.view(), voxels, h, c, logits, g.classes, kernels::Act::kNone, e);
-  kernels::geo_finish(voxels, g.classes, b.code, g.prior_scale, logits, labels, probs, e);
+  kernels::geo_finish(voxels, g.classes, b.code, g.prior_scale, logits, labels, e);
+  if (probs != nullptr) kernels::softmax_rows(voxels, g.classes, logits, probs, e);
   const int lrow = t.gz * g.classes;
   trace_map(trace, "geo_head.logits", true, frame, {logits, t.gx, t.gy, 0, lrow, lrow});
 }

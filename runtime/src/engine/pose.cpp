@@ -9,8 +9,10 @@ namespace {
 
 constexpr double kTol = 1e-3;
 
-// inv(a) b for rigid a (R^T, -R^T t), row-major 4x4.
-void relative(const std::array<double, 16>& a, const std::array<double, 16>& b, double out[16]) {
+}  // namespace
+
+void relative_transform(const std::array<double, 16>& a, const std::array<double, 16>& b,
+                        double out[16]) noexcept {
   double inv[16] = {};
   for (int i = 0; i < 3; ++i) {
     for (int j = 0; j < 3; ++j) inv[i * 4 + j] = a[j * 4 + i];
@@ -24,6 +26,8 @@ void relative(const std::array<double, 16>& a, const std::array<double, 16>& b, 
       out[i * 4 + j] = s;
     }
 }
+
+namespace {
 
 void to_9d(const double m[16], float* out) {
   const int src[9] = {3, 7, 11, 0, 4, 8, 1, 5, 9};  // t, then columns 0 and 1 of R
@@ -71,9 +75,9 @@ Status check_pose(const FramePose& p, const char* what) noexcept {
 
 void encode_pose(const FramePose& cur, const FramePose& next, float out[kPoseDim]) noexcept {
   double rel[16];
-  relative(cur.cam_to_world, next.cam_to_world, rel);
+  relative_transform(cur.cam_to_world, next.cam_to_world, rel);
   to_9d(rel, out);
-  relative(cur.grid_to_world, next.grid_to_world, rel);
+  relative_transform(cur.grid_to_world, next.grid_to_world, rel);
   to_9d(rel, out + 9);
 }
 

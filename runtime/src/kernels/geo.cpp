@@ -350,7 +350,7 @@ void depthwise3d(const float* in, int nx, int ny, int nz, int channels, const fl
 }
 
 void geo_finish(int voxels, int classes, const std::uint8_t* code, float prior_scale, float* logits,
-                std::uint8_t* labels, float* probs, const Exec& exec) noexcept {
+                std::uint8_t* labels, const Exec& exec) noexcept {
   parallel_ranges(
       voxels, exec.threads,
       [&](int v0, int v1) {
@@ -363,18 +363,6 @@ void geo_finish(int voxels, int classes, const std::uint8_t* code, float prior_s
             for (int c = 1; c < classes; ++c)
               if (l[c] > l[best]) best = c;
             labels[v] = static_cast<std::uint8_t>(best);
-          }
-          if (probs != nullptr) {
-            float m = l[0];
-            for (int c = 1; c < classes; ++c) m = std::max(m, l[c]);
-            float* pr = probs + static_cast<long>(v) * classes;
-            float sum = 0.0f;
-            for (int c = 0; c < classes; ++c) {
-              pr[c] = std::exp(l[c] - m);
-              sum += pr[c];
-            }
-            const float inv = 1.0f / sum;
-            for (int c = 0; c < classes; ++c) pr[c] *= inv;
           }
         }
       },

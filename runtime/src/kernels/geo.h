@@ -46,9 +46,9 @@ void depthwise3d(const float* in, int nx, int ny, int nz, int channels, const fl
                  int dilation, float* out, const Exec& exec) noexcept;
 
 // logits[v][p(v)] += prior_scale where p(v) is the pose-warp class of code[v] (codes 12, 13 ->
-// class 0); then labels (argmax, lowest index on ties) and/or probs (softmax), either may be
-// nullptr. `classes` logits per voxel.
+// class 0); then labels (argmax, lowest index on ties) unless nullptr. `classes` logits per
+// voxel. Probabilities: softmax_rows (ops.h) over the result.
 void geo_finish(int voxels, int classes, const std::uint8_t* code, float prior_scale, float* logits,
-                std::uint8_t* labels, float* probs, const Exec& exec) noexcept;
+                std::uint8_t* labels, const Exec& exec) noexcept;
 
 }  // namespace occwm::kernels

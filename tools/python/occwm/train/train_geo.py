@@ -32,6 +32,7 @@ import torch
 import torch.nn.functional as F
 
 from occwm import metrics
+from occwm import sequence as occseq
 from occwm.model.geo import (NUM_CLASSES, GeoHead, GeoHeadConfig, pose_warp_classes, source_coords,
                              warp_features)
 from occwm.train.common import (Progress, RunDir, TrainConfig, arg, atomic_torch_save, check_resume_config,
@@ -69,8 +70,6 @@ class Frames:
         self.labels = np.stack([s.labels[:n] for s in scenes])
         self.g2w = np.stack([s.grid_to_world[:n] for s in scenes])
         self.dims = tuple(self.labels.shape[2:])
-        self.voxel = 0.08
-        from occwm import sequence as occseq
         self.voxel = float(occseq.read_sequence(files[0]).grid.voxel_size)
 
     def warp(self, last_labels, s: int, t_last: int, t_next: int):
