@@ -13,7 +13,8 @@ Operations (the same as the runtime's, with the same inputs):
 - rollout_step / rollout6: the autoregressive task: 6 such forecasts, each feeding its argmax
   codes back as the newest history frame (window slides), each decoded to classes.
 - A roboocc-geo export (with a geometry head, occwm.model.geo): a forecast is the last frame
-  (in a rollout: the last forecast) warped into the next grid (`warp_features`) and the head's
+  or the last `history` frames (a history-1 rollout: the last forecast) warped into the next grid
+  (`warp_features`, `fuse_history`) and the head's
   argmax; a token-input head also gets the world model's forecast above, decoded. A token-free
   head needs no world model for its classes, so none runs (as the runtime's predict when no
   tokens are asked for).
@@ -37,7 +38,7 @@ import numpy as np
 import torch
 
 from occwm.export import load_export, load_export_geo
-from occwm.model.geo import source_coords, warp_features
+from occwm.model.geo import fuse_history, source_coords, warp_features
 from occwm.train.data import read_scene
 
 
@@ -116,24 +117,31 @@ def main(argv=None) -> dict:
         if geo is not None:
             dims = tuple(cfg.tokenizer.grid)
 
-            def geo_forecast(src, t_from, t_to, token_class=None):
-                q = source_coords(scene.grid_to_world[t_from], scene.grid_to_world[t_to], dims, voxel)
-                code, soft, off = warp_features(src, q)
+            # The head's sources: the observed frames of its history, newest first (a rollout of a
+            # history head fuses them at every pose; a history-1 head feeds its forecast back).
+            observed = [(scene.labels[t], t) for t in range(hist - 1, max(-1, hist - 1 - geo.cfg.history), -1)]
+
+            def geo_forecast(sources, t_to, token_class=None):
+                feats = [warp_features(lab, source_coords(scene.grid_to_world[t], scene.grid_to_world[t_to],
+                                                          dims, voxel)) for lab, t in sources]
+                code, soft, off = fuse_history(feats)
                 tc = None if token_class is None else token_class.long()
                 return geo(code[None], soft[None], off[None], tc).argmax(1)[0].to(torch.uint8).numpy()
 
             def predict():
                 tc = forecast(tokens, poses[:, :hist])[1] if geo.cfg.token_input else None
-                geo_forecast(scene.labels[hist - 1], hist - 1, hist, tc)
+                geo_forecast(observed, hist, tc)
 
             def rollout(k):
-                window, src = tokens, scene.labels[hist - 1]
+                window, sources = tokens, observed
                 for i in range(k):
                     tc = None
                     if geo.cfg.token_input:
                         codes, tc = forecast(window[-hist:], poses[:, i:i + hist])
                         window = torch.cat([window, codes.unsqueeze(0)])
-                    src = geo_forecast(src, hist - 1 + i, hist + i, tc)
+                    out = geo_forecast(sources, hist + i, tc)
+                    if geo.cfg.rollout_feedback:
+                        sources = [(out, hist + i)]
 
         result = {
             "observe_ms": timed(observe, args.warmup, args.reps),

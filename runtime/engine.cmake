@@ -7,6 +7,7 @@ target_sources(occwm_runtime PRIVATE
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/gemm_avx512.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/gemm_portable.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/geo.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/geo_history.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/geo_reference.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/isa.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/ops.cpp

@@ -1,5 +1,6 @@
-// The geometry-grounded head of variant roboocc-geo (format 1.1): hyperparameters, then every
-// block with the widths they imply. Weights must be finite (prior_scale is read as a number).
+// The geometry-grounded head of variant roboocc-geo (format 1.1; history and soft prior 1.2):
+// hyperparameters, then every block with the widths they imply. Weights must be finite (prior_scale
+// is read as a number).
 #include <cmath>
 #include <string>
 
@@ -11,6 +12,7 @@ namespace {
 constexpr int kMaxGeoBlocks = 16;
 constexpr int kMaxDilation = 8;
 constexpr int kMaxGeoKernel = 7;
+constexpr int kMaxGeoHistory = 64;
 
 DepthwiseConv3d read_depthwise(GraphReader& r, const fbm::DepthwiseConv3d* b,
                                const std::string& where, int channels) {
@@ -65,6 +67,38 @@ GeoHeadGraph read_geo_head(GraphReader& r, const fbm::GeoHead* g, const Tokenize
   const TensorView s = r.tensor(where, "prior_scale", h.prior_scale(), {1});
   o.prior_scale = s.data[0];
   if (!std::isfinite(o.prior_scale)) r.fail(where, "prior_scale is not finite");
+  o.history = r.in_range(where, "history", h.history(), 1, kMaxGeoHistory);
+  switch (h.prior()) {
+    case fbm::GeoPrior::Nearest:
+      o.prior = GeoHeadGraph::Prior::kNearest;
+      break;
+    case fbm::GeoPrior::Soft:
+      o.prior = GeoHeadGraph::Prior::kSoft;
+      break;
+    default:
+      r.fail(where, "prior " + std::to_string(static_cast<int>(h.prior())) + " is unknown");
+  }
+  o.empty_scale = h.empty_scale();
+  if (!(o.empty_scale > 0.0f && o.empty_scale <= 1.0f)) {
+    r.fail(where, "empty_scale " + std::to_string(o.empty_scale) + " is outside (0, 1]");
+  }
+  if (o.prior == GeoHeadGraph::Prior::kNearest && o.empty_scale != 1.0f)
+    r.fail(where, "empty_scale applies to the soft prior only");
+  switch (h.head_region()) {
+    case fbm::GeoRegion::All:
+      o.head_unknown_only = false;
+      break;
+    case fbm::GeoRegion::Unknown:
+      o.head_unknown_only = true;
+      break;
+    default:
+      r.fail(where,
+             "head_region " + std::to_string(static_cast<int>(h.head_region())) + " is unknown");
+  }
+  o.rollout_feedback = h.rollout_feedback();
+  if (o.rollout_feedback && o.history != 1)
+    r.fail(where, "rollout_feedback needs history 1 (the history is " + std::to_string(o.history) +
+                      " frames)");
   return o;
 }
 

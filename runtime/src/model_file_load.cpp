@@ -136,6 +136,18 @@ ModelFile decode(std::span<const std::uint8_t> bytes, std::shared_ptr<const void
     }
     if (!g.has_world_model) throw FormatError(name + ": a geometry head needs a world model");
     g.geo = detail::read_geo_head(reader, m.geo_head(), g.tokenizer);
+    if (g.geo.uses_format_1_2() && layout.version_major == 1 && layout.version_minor < 2) {
+      throw FormatError(name +
+                        ": the geometry head's history / soft prior need model format 1.2, "
+                        "the file says 1." +
+                        std::to_string(layout.version_minor));
+    }
+    // A head written by a newer minor may carry fields this reader would silently ignore.
+    if (layout.version_major == kModelFormatMajor && layout.version_minor > kModelFormatMinor) {
+      throw FormatError(name + ": its geometry head is of model format 1." +
+                        std::to_string(layout.version_minor) + ", this reader knows up to 1." +
+                        std::to_string(kModelFormatMinor) + " (update occwm)");
+    }
   }
   reader.check_all_used();
   read_metadata(name, m, g, out.metadata);

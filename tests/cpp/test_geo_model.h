@@ -16,7 +16,24 @@ struct GeoWeights {
   bool zero_out = false;  // proj_out = 0: the head forecasts exactly pose-warp
   float prior_scale = 2.0f;
   std::vector<int> dilations{1, 2, 4};
+  // format 1.2 (defaults: a 1.1 head)
+  int history = 1;
+  bool soft_prior = false;
+  float empty_scale = 1.0f;
+  bool unknown_only = false;
+  bool rollout_feedback = true;
 };
+
+// The shipped default's kind of head: 16 frames, soft prior, head on unknown voxels only.
+inline GeoWeights history_head(int history = 16) {
+  GeoWeights o;
+  o.history = history;
+  o.soft_prior = true;
+  o.empty_scale = 0.8f;
+  o.unknown_only = true;
+  o.rollout_feedback = false;
+  return o;
+}
 
 inline float geo_rand(std::uint64_t& h, float scale) {
   h = h * 6364136223846793005ull + 1442695040888963407ull;
@@ -64,6 +81,11 @@ inline std::shared_ptr<const ModelGraph> geo_graph(const GeoWeights& o = {}) {
   geo.proj_out = {c, classes, make({classes, c}, o.zero_out ? 0.0f : 0.6f, "proj_out.weight"),
                   make({classes}, o.zero_out ? 0.0f : 0.3f, "proj_out.bias")};
   geo.prior_scale = o.prior_scale;
+  geo.history = o.history;
+  geo.prior = o.soft_prior ? GeoHeadGraph::Prior::kSoft : GeoHeadGraph::Prior::kNearest;
+  geo.empty_scale = o.empty_scale;
+  geo.head_unknown_only = o.unknown_only;
+  geo.rollout_feedback = o.rollout_feedback;
   g->has_geo_head = true;
   g->storage = st;
   return g;

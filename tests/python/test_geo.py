@@ -6,6 +6,8 @@ and the C++ runtime agreeing with the reference end to end (issue: geometry-grou
 - a head with random non-zero weights, exported on top of the shipped default model's
   tokenizer and world model and converted by `occwm convert`, scores the same in the runtime
   (`occwm eval --model`) as in the reference on both protocols (within 0.01 points);
+- the same for format 1.2 heads (a history of frames, the soft prior, the head on unknown voxels
+  only); an untrained history head forecasts the vote of its frames;
 - configs round-trip and the paper variants' configs are unchanged (no geo_head key).
 """
 import json
@@ -19,7 +21,7 @@ import torch
 
 from occwm.export import load_export_geo
 from occwm.model.config import GeoHeadConfig, ModelConfig, get_config
-from occwm.model.geo import GeoHead, pose_warp_classes, source_coords, warp_features
+from occwm.model.geo import GeoHead, fuse_history, pose_warp_classes, source_coords, warp_features
 from occwm.train.train_geo import NEXT_FRAMES, Frames, model_file, validate
 
 REPO = Path(os.environ.get("OCCWM_SOURCE_DIR", Path(__file__).resolve().parents[2]))
@@ -41,9 +43,16 @@ def export_geo(pt, export) -> None:
                    env=dict(os.environ, PYTHONPATH=str(REPO / "tools" / "python")))
 
 
-def random_head(seed=3) -> GeoHead:
+HISTORY_HEADS = {  # format 1.2 heads: the shipped default's kind, and a soft prior on all voxels
+    "history-unknown": dict(history=4, prior="soft", empty_scale=0.8, head_region="unknown",
+                            rollout_feedback=False),
+    "history-all": dict(history=3, prior="soft", empty_scale=0.9, rollout_feedback=False),
+}
+
+
+def random_head(seed=3, **cfg) -> GeoHead:
     torch.manual_seed(seed)
-    head = GeoHead(GeoHeadConfig(hidden=16, dilations=(1, 2)))
+    head = GeoHead(GeoHeadConfig(hidden=16, dilations=(1, 2), **cfg))
     with torch.no_grad():  # a head that changes the forecast (the trained one's scale)
         head.proj_out.weight.normal_(0.0, 1.0)
         head.proj_out.bias.normal_(0.0, 0.5)
@@ -74,8 +83,9 @@ def test_reference_warp_scores_like_the_cpp_pose_warp(data, occwm_bin):
         assert cpp["miou"] == pytest.approx(v[key + "_miou"], abs=1e-9)
 
 
-def test_runtime_agrees_with_the_reference(data, tmp_path, occwm_bin):
-    head = random_head()
+@pytest.mark.parametrize("kind", ["1.1", *HISTORY_HEADS])
+def test_runtime_agrees_with_the_reference(data, tmp_path, occwm_bin, kind):
+    head = random_head(**HISTORY_HEADS.get(kind, {}))
     pt = tmp_path / "geo.pt"
     torch.save(model_file(head, 0, {}), pt)
     export = tmp_path / "export"
@@ -88,7 +98,8 @@ def test_runtime_agrees_with_the_reference(data, tmp_path, occwm_bin):
                    capture_output=True)
     info = json.loads(subprocess.run([str(occwm_bin), "inspect", str(model), "--json"], check=True,
                                      capture_output=True, text=True).stdout)
-    assert info["format_version"] == "1.1" and info["variant"] == "roboocc-geo"
+    assert info["format_version"] == ("1.1" if kind == "1.1" else "1.2")
+    assert info["variant"] == "roboocc-geo"
     v = validate(head, Frames(data, "val", 0, NEXT_FRAMES))
     assert abs(v["val_next_iou"] - v["val_next_pw_iou"]) > 0.05  # the head does change things
     for task, key in [("next", "val_next"), ("autoregressive", "val_ar")]:
@@ -97,6 +108,36 @@ def test_runtime_agrees_with_the_reference(data, tmp_path, occwm_bin):
         cpp = json.loads(r.stdout)
         assert cpp["iou"] == pytest.approx(v[key + "_iou"], abs=0.01), task
         assert cpp["miou"] == pytest.approx(v[key + "_miou"], abs=0.01), task
+
+
+def test_an_untrained_history_head_is_the_vote_of_its_frames(data):
+    """Zero output layer, soft prior: the forecast is the argmax of the mean trilinear histogram
+    of the history (empty share scaled), empty where no frame knows the voxel."""
+    frames = Frames(data, "val", 0, NEXT_FRAMES)
+    head = GeoHead(GeoHeadConfig(**HISTORY_HEADS["history-unknown"])).eval()
+    feats = [frames.warp(frames.labels[0, t], 0, t, 6) for t in (5, 4, 3, 2)]
+    code, soft, off = fuse_history(feats)
+    mean = sum(f[1].double() for f in feats) / 4
+    assert torch.equal(soft, mean.float())
+    assert torch.equal(code, feats[0][0])
+    vote = soft[:12].clone()
+    vote[0] *= 0.8
+    with torch.no_grad():
+        out = head(code[None], soft[None], off[None]).argmax(1)[0]
+    assert torch.equal(out, vote.argmax(0))
+    assert bool((soft[:12].sum(0) == 0).any())  # some voxels have no known source: empty there
+    assert bool((out[soft[:12].sum(0) == 0] == 0).all())
+
+
+def test_history_head_configs_are_checked():
+    with pytest.raises(ValueError, match="rollout_feedback needs history 1"):
+        GeoHeadConfig(history=4)
+    with pytest.raises(ValueError, match="soft prior only"):
+        GeoHeadConfig(empty_scale=0.5)
+    with pytest.raises(ValueError):
+        GeoHeadConfig(history=0)
+    with pytest.raises(ValueError):
+        GeoHeadConfig(head_region="some")
 
 
 def test_configs_round_trip_and_paper_variants_unchanged():

@@ -130,11 +130,20 @@ std::vector<Block> blocks_of(const ModelGraph& g) {
   if (!g.has_geo_head) return out;
   const GeoHeadGraph& h = g.geo;
   const std::string gp = "geo_head.";
-  out.push_back({gp + "warp",
-                 "GeoWarp",
-                 {{"codes", GeoHeadGraph::kNumCodes},
-                  {"features", "nearest code, trilinear code histogram, sub-voxel offset"},
-                  {"source", "the last frame (a rollout: its last forecast)"}}});
+  out.push_back(
+      {gp + "warp",
+       "GeoWarp",
+       {{"codes", GeoHeadGraph::kNumCodes},
+        {"features", h.history > 1 ? "nearest code, trilinear code histogram averaged over the "
+                                     "history, sub-voxel offset"
+                                   : "nearest code, trilinear code histogram, sub-voxel offset"},
+        {"history", h.history},
+        {"source", h.rollout_feedback
+                       ? "the last frame (a rollout: its last forecast)"
+                       : "the observed history (a rollout: the same, at every pose)"},
+        {"prior", h.prior == GeoHeadGraph::Prior::kSoft ? "soft" : "nearest"},
+        {"empty_scale", num(h.empty_scale)},
+        {"head_region", h.head_unknown_only ? "unknown" : "all"}}});
   out.push_back({gp + "proj_in",
                  "GeoEmbed",
                  {{"in", h.proj_in.in},

@@ -141,6 +141,34 @@ GeoConfig read_geo_config(const json& j, const std::string& where) {
     c.dilations.push_back(
         json_int(holder, "d", where + ".dilations[" + std::to_string(i) + "]", 1, 8));
   }
+  // Format 1.2 fields; an export written before them has none and means format 1.1's head.
+  if (j.contains("history")) c.history = json_int(j, "history", where, 1, 64);
+  if (j.contains("prior")) {
+    const std::string prior = json_string(j, "prior", where);
+    if (prior != "nearest" && prior != "soft")
+      throw FormatError(where + ": prior '" + prior + "' is not 'nearest' or 'soft'");
+    c.soft_prior = prior == "soft";
+  }
+  if (j.contains("empty_scale")) {
+    c.empty_scale = json_number(j, "empty_scale", where);
+    if (!(c.empty_scale > 0.0 && c.empty_scale <= 1.0))
+      throw FormatError(where + ": 'empty_scale' must be in (0, 1]");
+    if (!c.soft_prior && c.empty_scale != 1.0)
+      throw FormatError(where + ": 'empty_scale' applies to the soft prior only");
+  }
+  if (j.contains("head_region")) {
+    const std::string region = json_string(j, "head_region", where);
+    if (region != "all" && region != "unknown")
+      throw FormatError(where + ": head_region '" + region + "' is not 'all' or 'unknown'");
+    c.head_unknown_only = region == "unknown";
+  }
+  if (j.contains("rollout_feedback")) {
+    const json& f = json_member(j, "rollout_feedback", where);
+    if (!f.is_boolean()) throw FormatError(where + ": 'rollout_feedback' is not a boolean");
+    c.rollout_feedback = f.get<bool>();
+  }
+  if (c.rollout_feedback && c.history != 1)
+    throw FormatError(where + ": 'rollout_feedback' needs 'history' 1");
   return c;
 }
 

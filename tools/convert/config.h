@@ -30,6 +30,16 @@ struct GeoConfig {
   int embed_dim = 0, hidden = 0, kernel = 3;
   std::vector<int> dilations;
   bool token_input = false;
+  // format 1.2 (absent from older exports: these defaults, format 1.1's head)
+  int history = 1;
+  bool soft_prior = false;
+  double empty_scale = 1.0;
+  bool head_unknown_only = false;
+  bool rollout_feedback = true;
+  bool uses_format_1_2() const {
+    return history != 1 || soft_prior || empty_scale != 1.0 || head_unknown_only ||
+           !rollout_feedback;
+  }
 };
 
 // `where` names the JSON object for messages (e.g. "model.json: config.tokenizer").

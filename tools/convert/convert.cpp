@@ -46,7 +46,7 @@ std::vector<std::uint8_t> lay_out(flatbuffers::FlatBufferBuilder& fb,
                                   flatbuffers::Offset<fbm::Metadata> meta,
                                   flatbuffers::Offset<fbm::Tokenizer> tok,
                                   flatbuffers::Offset<fbm::WorldModel> world,
-                                  flatbuffers::Offset<fbm::GeoHead> geo,
+                                  flatbuffers::Offset<fbm::GeoHead> geo, std::uint16_t minor,
                                   const std::vector<OutTensor>& outs) {
   std::vector<fbm::Buffer> buffers;
   std::vector<flatbuffers::Offset<fbm::Tensor>> tensors;
@@ -67,9 +67,9 @@ std::vector<std::uint8_t> lay_out(flatbuffers::FlatBufferBuilder& fb,
   const auto buffers_v = fb.CreateVectorOfStructs(buffers);
   // weights_offset is patched below, once the FlatBuffer's size is known; a non-default
   // placeholder makes sure the field is stored.
-  // A file without a geometry head uses nothing of format 1.1: it says 1.0, so that readers
-  // older than 1.1 keep loading it.
-  const std::uint16_t minor = geo.IsNull() ? 0 : kModelFormatMinor;
+  // A file says the oldest minor whose readers run it right (`minor`: 1.0 without a geometry
+  // head, 1.1 for a head without history or soft prior, else 1.2), so that older readers keep
+  // loading what they can.
   const auto root = fbm::CreateModel(fb, kModelFormatMajor, minor, meta, tok, world, tensors_v,
                                      buffers_v, /*weights_offset=*/1,
                                      /*weights_size=*/at, geo);
@@ -136,7 +136,8 @@ std::vector<std::uint8_t> convert_export(const std::filesystem::path& export_dir
     throw FormatError(export_dir.string() + ": " + e.what());
   }
   const auto meta = build_metadata(fb, in.doc, options, wc ? wc->attn_window : 0);
-  auto out = lay_out(fb, meta, tok, world, geo, pool.outputs());
+  const std::uint16_t minor = !gc ? 0 : gc->uses_format_1_2() ? 2 : 1;
+  auto out = lay_out(fb, meta, tok, world, geo, minor, pool.outputs());
   try {
     (void)load_model_from_memory(out);
   } catch (const FormatError& e) {

@@ -31,8 +31,11 @@ Offset<fbm::GeoHead> build_geo_head(BlockBuilder& b, const GeoConfig& c, int num
   const auto blocks_v = fb.CreateVector(blocks);
   const auto proj_out = b.linear("proj_out", h, num_classes);
   const int prior = b.copy("prior_scale", {1});
-  return fbm::CreateGeoHead(fb, h, e, kNumCodes, c.token_input, code_embed, token_embed, proj_in,
-                            blocks_v, proj_out, prior);
+  return fbm::CreateGeoHead(
+      fb, h, e, kNumCodes, c.token_input, code_embed, token_embed, proj_in, blocks_v, proj_out,
+      prior, c.history, c.soft_prior ? fbm::GeoPrior::Soft : fbm::GeoPrior::Nearest,
+      static_cast<float>(c.empty_scale),
+      c.head_unknown_only ? fbm::GeoRegion::Unknown : fbm::GeoRegion::All, c.rollout_feedback);
 }
 
 }  // namespace occwm::convert

@@ -20,8 +20,10 @@ namespace occwm {
 
 inline constexpr std::uint16_t kModelFormatMajor = 1;
 // 1.1 added the optional geometry head (Model.geo_head); a file without one is written as 1.0,
-// so that older readers keep loading every paper variant.
-inline constexpr std::uint16_t kModelFormatMinor = 1;
+// so that older readers keep loading every paper variant. 1.2 added the head's history of source
+// frames and soft prior; a head that uses neither is written as 1.1. A reader refuses a geometry
+// head of a newer minor than its own (its new fields would change the forecast).
+inline constexpr std::uint16_t kModelFormatMinor = 2;
 inline constexpr std::size_t kModelAlignment = 64;    // weight region and every buffer
 inline constexpr std::size_t kModelTrailerSize = 16;  // "OCWMSUM1" + uint64 checksum
 inline constexpr const char* kModelFileExtension = ".occwm";

@@ -191,7 +191,8 @@ struct WorldModelGraph {
 // Per voxel of the next grid: warp features of the last frame (nearest source code 0..13,
 // trilinear code histogram, sub-voxel offset), h = ReLU(proj_in([code_embed[code], histogram,
 // offset, token_embed[token class]])), then per block h = ReLU(h + pointwise(depthwise(h))),
-// logits = proj_out(h) + prior_scale * one-hot(pose-warp class).
+// logits = proj_out(h) + prior_scale * one-hot(pose-warp class). Format 1.2 adds a history of
+// source frames and a soft prior (below).
 struct DepthwiseConv3d {
   int channels = 0, kernel = 3, dilation = 1;
   TensorView weight;  // (channels, 1, k, k, k), axes (x, y, z)
@@ -212,6 +213,22 @@ struct GeoHeadGraph {
   std::vector<GeoBlock> blocks;
   Linear proj_out;  // (num_classes, C)
   float prior_scale = 0.0f;
+  // Format 1.2 (the defaults are format 1.1's head): the warp's sources are the last `history`
+  // frames, their histograms averaged; the prior is a one-hot of the nearest source's class or
+  // (soft) the averaged class histogram with its empty share scaled by empty_scale; with
+  // head_unknown_only the head's logits decide only where no source is known; a rollout feeds
+  // its forecasts back (history 1) or fuses the observed frames at every step.
+  enum class Prior { kNearest = 0, kSoft = 1 };
+  int history = 1;
+  Prior prior = Prior::kNearest;
+  float empty_scale = 1.0f;
+  bool head_unknown_only = false;
+  bool rollout_feedback = true;
+  // True when the head uses anything of format 1.2.
+  bool uses_format_1_2() const noexcept {
+    return history != 1 || prior != Prior::kNearest || empty_scale != 1.0f || head_unknown_only ||
+           !rollout_feedback;
+  }
 };
 
 struct ModelInfo {

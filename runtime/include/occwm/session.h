@@ -98,7 +98,9 @@ class Session {
   Status observe_tokens(std::span<const std::int32_t> tokens, const FramePose& pose) noexcept;
   // A forecast fed back as the next frame, as a rollout does: its tokens (the world model's
   // argmax codes) drive the world model, its labels (0..11) are what a geometry head
-  // (roboocc-geo) warps next. For models without a geometry head this is observe_tokens.
+  // (roboocc-geo) warps next. A head with a history of observed frames (format 1.2, no rollout
+  // feedback) keeps that history as it is: its rollouts fuse observations only. For models
+  // without a geometry head this is observe_tokens.
   Status observe_forecast(std::span<const std::int32_t> tokens,
                           std::span<const std::uint8_t> labels, const FramePose& pose) noexcept;
   // Forecast of the next frame at `next_pose` (speculative).

@@ -19,8 +19,8 @@ kernels::GeoWarp geo_warp(const FramePose& from, const FramePose& to, float voxe
   return w;
 }
 
-void run_geo_head(const GeoP& g, const TokenizerP& t, const GeoBufs& b, const std::uint8_t* source,
-                  const kernels::GeoWarp& warp, const std::uint8_t* token_class,
+void run_geo_head(const GeoP& g, const TokenizerP& t, const GeoBufs& b,
+                  const kernels::GeoSource* sources, int count, const std::uint8_t* token_class,
                   std::uint8_t* labels, float* probs, long frame, const Exec& e,
                   BlockTrace* trace) noexcept {
   const int c = g.channels, voxels = t.gx * t.gy * t.gz;
@@ -31,8 +31,14 @@ void run_geo_head(const GeoP& g, const TokenizerP& t, const GeoBufs& b, const st
   tab.hist_tab = g.hist_tab.data();
   tab.off_w = g.off_w.data();
   tab.tok_tab = g.token_input ? g.tok_tab.data() : nullptr;
-  kernels::geo_embed(source, t.gx, t.gy, t.gz, t.unknown_label, warp, tab,
-                     g.token_input ? token_class : nullptr, b.code, b.h0, e);
+  const std::uint8_t* tok = g.token_input ? token_class : nullptr;
+  if (g.history_path()) {
+    kernels::geo_embed_history(sources, count, t.gx, t.gy, t.gz, t.unknown_label, tab, tok,
+                               g.classes, g.empty_scale, b.code, b.prior, b.h0, e);
+  } else {
+    kernels::geo_embed(sources[0].labels, t.gx, t.gy, t.gz, t.unknown_label, sources[0].warp, tab,
+                       tok, b.code, b.h0, e);
+  }
   trace_map(trace, "geo_head.proj_in", true, frame, {b.h0, t.gx, t.gy, 0, row, row});
   float* h = b.h0;
   float* next = b.h1;
@@ -45,7 +51,12 @@ void run_geo_head(const GeoP& g, const TokenizerP& t, const GeoBufs& b, const st
   }
   float* logits = b.u;
   kernels::linear(g.proj_out.view(), voxels, h, c, logits, g.classes, kernels::Act::kNone, e);
-  kernels::geo_finish(voxels, g.classes, b.code, g.prior_scale, logits, labels, e);
+  if (g.history_path()) {
+    kernels::geo_finish_history(voxels, g.classes, b.code, b.prior, g.soft_prior, g.unknown_only,
+                                g.prior_scale, logits, labels, e);
+  } else {
+    kernels::geo_finish(voxels, g.classes, b.code, g.prior_scale, logits, labels, e);
+  }
   if (probs != nullptr) kernels::softmax_rows(voxels, g.classes, logits, probs, e);
   const int lrow = t.gz * g.classes;
   trace_map(trace, "geo_head.logits", true, frame, {logits, t.gx, t.gy, 0, lrow, lrow});

@@ -1,5 +1,6 @@
-// The roboocc-geo head on one forecast: warp the source frame (the last observed frame, or in a
-// rollout the previous forecast) into the next grid, run the head, write classes/probabilities.
+// The roboocc-geo head on one forecast: warp the source frames (the last observed frame or, with
+// a history, the last observed frames; in a feedback rollout the previous forecast) into the
+// next grid, run the head, write classes/probabilities.
 #pragma once
 
 #include <cstdint>
@@ -16,8 +17,9 @@ kernels::GeoWarp geo_warp(const FramePose& from, const FramePose& to, float voxe
 
 // token_class: the token model's decoded forecast (token_input heads only, else nullptr);
 // labels / probs may be nullptr. `frame` labels the trace.
-void run_geo_head(const GeoP& g, const TokenizerP& t, const GeoBufs& b, const std::uint8_t* source,
-                  const kernels::GeoWarp& warp, const std::uint8_t* token_class,
+// sources: `count` frames newest first (count 1 unless the head has a history).
+void run_geo_head(const GeoP& g, const TokenizerP& t, const GeoBufs& b,
+                  const kernels::GeoSource* sources, int count, const std::uint8_t* token_class,
                   std::uint8_t* labels, float* probs, long frame, const Exec& e,
                   BlockTrace* trace) noexcept;
 

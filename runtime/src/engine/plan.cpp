@@ -118,6 +118,8 @@ void plan_geo(Bump& b, const GeoP& g, std::size_t voxels, GeoBufs& o) {
   o.h0 = b.take<float>(voxels * c);
   o.h1 = b.take<float>(voxels * c);
   o.u = b.take<float>(voxels * std::max(c, static_cast<std::size_t>(g.classes)));
+  o.prior =
+      g.history_path() ? b.take<float>(voxels * static_cast<std::size_t>(g.classes)) : nullptr;
 }
 
 }  // namespace
@@ -136,7 +138,9 @@ std::size_t plan_buffers(std::byte* base, const Prepared& p, int max_rollout, Bu
       o.world.dec.push_back(layer_state(b, l, p.world, t.hx, t.hy));
   }
   const std::size_t voxels = static_cast<std::size_t>(t.gx) * t.gy * t.gz;
-  o.geo_last = p.has_geo ? b.take<std::uint8_t>(voxels) : nullptr;
+  const std::size_t history = p.has_geo ? static_cast<std::size_t>(p.geo.history) : 0;
+  o.geo_hist = p.has_geo ? b.take<std::uint8_t>(voxels * history) : nullptr;
+  o.geo_pose = p.has_geo ? b.take<FramePose>(history) : nullptr;
   o.state_end = b.offset();
   o.rollout_begin = o.state_end;
   for (auto* v : {&o.world.enc, &o.world.dec})

@@ -128,6 +128,13 @@ struct GeoP {
   std::vector<GeoBlockP> blocks;
   PackedWeights proj_out;  // (classes, C)
   float prior_scale = 0.0f;
+  // format 1.2 (GeoHeadGraph): the history of source frames and the soft prior
+  int history = 1;
+  bool soft_prior = false, unknown_only = false, rollout_feedback = true;
+  float empty_scale = 1.0f;
+  // The history kernels (geo_embed_history / geo_finish_history) run this head; format 1.1
+  // heads keep the kernels they were measured with.
+  bool history_path() const noexcept { return history > 1 || soft_prior || unknown_only; }
 };
 
 struct Prepared {

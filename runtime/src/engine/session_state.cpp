@@ -243,8 +243,8 @@ Status SessionState::observe(std::span<const std::uint8_t> labels, const FramePo
   if (Status s = check_pose(pose, "observe: pose"); !s) return s;
   commit_pending(pose);
   encode_into(labels.data(), b_.pending_tokens);
-  // The geometry head warps the last observed frame itself (unknown voxels included).
-  if (p_->has_geo) std::memcpy(b_.geo_last, labels.data(), labels.size());
+  // The geometry head warps the observed frames themselves (unknown voxels included).
+  if (p_->has_geo) std::memcpy(geo_push(pose), labels.data(), labels.size());
   append(pose);
   return Status::ok();
 }
@@ -256,7 +256,7 @@ Status SessionState::observe_tokens(std::span<const std::int32_t> tokens,
   commit_pending(pose);
   std::memmove(b_.pending_tokens, tokens.data(), tokens.size() * sizeof(std::int32_t));
   // Without labels, the geometry head warps the tokenizer's reconstruction of the tokens.
-  if (p_->has_geo) decode_into(b_.pending_tokens, b_.geo_last, nullptr, nullptr);
+  if (p_->has_geo) decode_into(b_.pending_tokens, geo_push(pose), nullptr, nullptr);
   append(pose);
   return Status::ok();
 }
@@ -270,7 +270,9 @@ Status SessionState::observe_forecast(std::span<const std::int32_t> tokens,
   if (Status s = check_pose(pose, "observe_forecast: pose"); !s) return s;
   commit_pending(pose);
   std::memmove(b_.pending_tokens, tokens.data(), tokens.size() * sizeof(std::int32_t));
-  std::memcpy(b_.geo_last, labels.data(), labels.size());
+  // A head that fuses observations only (no rollout feedback) keeps its history of observed
+  // frames: the forecast goes to the world model alone, as in a rollout.
+  if (p_->geo.rollout_feedback) std::memcpy(geo_push(pose), labels.data(), labels.size());
   append(pose);
   return Status::ok();
 }
@@ -303,7 +305,6 @@ Status SessionState::rollout(std::span<const FramePose> poses,
   const bool geo = p_->has_geo && decode;
   const std::int32_t* in = b_.pending_tokens;
   const FramePose* prev = &pending_pose_;
-  const std::uint8_t* source = b_.geo_last;  // the geometry head's warp source
   // A geometry head without token input forecasts from the warp alone: when the caller asks
   // for no tokens either, the speculative world steps are skipped (observe then runs the
   // committed one itself).
@@ -325,10 +326,8 @@ Status SessionState::rollout(std::span<const FramePose> poses,
       std::memcpy(out.token_logits.data() + j * c * codes, b_.world.logits,
                   c * codes * sizeof(float));
     if (geo) {
-      geo_forecast(source, *prev, poses[j], static_cast<long>(j),
-                   out.labels.empty() ? nullptr : out.labels.data() + j * v,
+      geo_forecast(j, poses, out.labels.empty() ? nullptr : out.labels.data() + j * v,
                    out.class_probs.empty() ? nullptr : out.class_probs.data() + j * v * classes);
-      source = b_.geo_prev;
     } else if (decode) {
       decode_into(b_.feed_tokens, out.labels.empty() ? nullptr : out.labels.data() + j * v,
                   out.class_probs.empty() ? nullptr : out.class_probs.data() + j * v * classes,
@@ -340,20 +339,43 @@ Status SessionState::rollout(std::span<const FramePose> poses,
   return Status::ok();
 }
 
-void SessionState::geo_forecast(const std::uint8_t* source, const FramePose& from,
-                                const FramePose& to, long step, std::uint8_t* labels,
-                                float* probs) noexcept {
+std::uint8_t* SessionState::geo_push(const FramePose& pose) noexcept {
+  const int h = p_->geo.history;
+  geo_newest_ = geo_count_ == 0 ? 0 : (geo_newest_ + 1) % h;
+  if (geo_count_ < h) ++geo_count_;
+  b_.geo_pose[geo_newest_] = pose;
+  return b_.geo_hist + static_cast<std::size_t>(geo_newest_) * static_cast<std::size_t>(voxels_);
+}
+
+void SessionState::geo_forecast(std::size_t step, std::span<const FramePose> poses,
+                                std::uint8_t* labels, float* probs) noexcept {
   const std::uint8_t* token_class = nullptr;
   if (p_->geo.token_input) {
     decode_into(b_.feed_tokens, b_.geo_tok, nullptr, nullptr);
     token_class = b_.geo_tok;
   }
-  const kernels::GeoWarp warp = geo_warp(from, to, p_->geo.voxel_size);
-  // The forecast's classes always land in geo_prev: the next rollout step warps them. The head
-  // reads `source` (possibly geo_prev itself) only in its first kernel, before it writes.
+  const FramePose& to = poses[step];
+  const int h = p_->geo.history;
+  kernels::GeoSource src[kMaxGeoHistory];
+  int count = 0;
+  if (p_->geo.rollout_feedback && step > 0) {
+    // A feedback rollout warps its previous forecast (history 1: prepare() checks).
+    src[count++] = {b_.geo_prev, geo_warp(poses[step - 1], to, p_->geo.voxel_size)};
+  } else {
+    // The observed frames, newest first, each warped from its own pose.
+    for (int a = 0; a < geo_count_ && a < kMaxGeoHistory; ++a) {
+      const int slot = (geo_newest_ - a + h) % h;
+      src[count++] = {
+          b_.geo_hist + static_cast<std::size_t>(slot) * static_cast<std::size_t>(voxels_),
+          geo_warp(b_.geo_pose[slot], to, p_->geo.voxel_size)};
+    }
+  }
+  // The forecast's classes always land in geo_prev: a feedback rollout's next step warps them.
+  // The head reads its sources (possibly geo_prev itself) only in its first kernel, before it
+  // writes.
   auto stage = [&]() noexcept {
-    run_geo_head(p_->geo, p_->tok, b_.geo, source, warp, token_class, b_.geo_prev, probs,
-                 committed_ + step, exec_, trace_);
+    run_geo_head(p_->geo, p_->tok, b_.geo, src, count, token_class, b_.geo_prev, probs,
+                 committed_ + static_cast<long>(step), exec_, trace_);
   };
   pool_->run(stage);
   if (labels != nullptr) std::memcpy(labels, b_.geo_prev, static_cast<std::size_t>(voxels_));
@@ -396,6 +418,8 @@ void SessionState::reset() noexcept {
   frames_ = 0;
   committed_ = 0;
   head_valid_ = false;
+  geo_count_ = 0;
+  geo_newest_ = 0;
   std::memset(arena_ + b_.state_begin, 0, b_.state_end - b_.state_begin);
 }
 

@@ -66,10 +66,12 @@ class SessionState {
   void encode_into(const std::uint8_t* labels, std::int32_t* tokens) noexcept;
   void decode_into(const std::int32_t* tokens, std::uint8_t* labels, float* probs,
                    float* logits) noexcept;
-  // The geometry head's forecast at `to` from `source` (a frame at `from`), into geo_prev and
-  // the optional outputs.
-  void geo_forecast(const std::uint8_t* source, const FramePose& from, const FramePose& to,
-                    long step, std::uint8_t* labels, float* probs) noexcept;
+  // The next slot of the geometry head's history (its pose recorded); the caller fills it.
+  std::uint8_t* geo_push(const FramePose& pose) noexcept;
+  // The geometry head's forecast of rollout step `step` at poses[step] (from the observed
+  // history, or a feedback rollout's previous forecast), into geo_prev and the optional outputs.
+  void geo_forecast(std::size_t step, std::span<const FramePose> poses, std::uint8_t* labels,
+                    float* probs) noexcept;
 
   struct ArenaDelete {
     std::size_t size;
@@ -95,6 +97,10 @@ class SessionState {
   // The head slot holds a speculative step of the pending frame with this condition.
   bool head_valid_ = false;
   float head_cond_[18] = {};
+  // The geometry head's history ring (Buffers::geo_hist): geo_count_ frames held, the newest in
+  // slot geo_newest_.
+  static constexpr int kMaxGeoHistory = 64;
+  int geo_count_ = 0, geo_newest_ = 0;
   BlockTrace* trace_ = nullptr;
 };
 

@@ -8,6 +8,7 @@
 
 #include "engine/prepared.h"
 #include "kernels/types.h"
+#include "occwm/session.h"
 
 namespace occwm::engine {
 
@@ -70,17 +71,21 @@ struct TokBufs {
 
 // The roboocc-geo head: activations (one member of the scratch union) and its frames.
 struct GeoBufs {
-  std::uint8_t* code = nullptr;  // [voxels] warp codes
+  std::uint8_t* code = nullptr;                      // [voxels] warp codes
   float *h0 = nullptr, *h1 = nullptr, *u = nullptr;  // [voxels][C]; u also holds the logits
+  float* prior = nullptr;  // [voxels][classes] the history head's soft prior (history_path)
 };
 
 struct Buffers {
   TokBufs tok;
   WorldBufs world;
   GeoBufs geo;
-  std::uint8_t* geo_last = nullptr;  // committed state: the latest observed frame's labels
-  std::uint8_t* geo_prev = nullptr;  // a rollout's previous forecast (the next warp source)
-  std::uint8_t* geo_tok = nullptr;   // the token model's decoded forecast (token_input only)
+  // committed state: the last `history` observed frames' labels ([history][voxels], a ring) and
+  // poses; SessionState knows which slots hold frames
+  std::uint8_t* geo_hist = nullptr;
+  FramePose* geo_pose = nullptr;
+  std::uint8_t* geo_prev = nullptr;        // a rollout's previous forecast (the next warp source)
+  std::uint8_t* geo_tok = nullptr;         // the token model's decoded forecast (token_input only)
   std::int32_t* pending_tokens = nullptr;  // the latest observed frame's tokens
   std::int32_t* feed_tokens = nullptr;     // a rollout's fed-back tokens
   // byte ranges of the arena, for reset() and the memory report

@@ -51,4 +51,31 @@ void depthwise3d(const float* in, int nx, int ny, int nz, int channels, const fl
 void geo_finish(int voxels, int classes, const std::uint8_t* code, float prior_scale, float* logits,
                 std::uint8_t* labels, const Exec& exec) noexcept;
 
+// One source frame of the history warp (format 1.2 heads): its labels and the warp from the
+// target grid into its grid.
+struct GeoSource {
+  const std::uint8_t* labels = nullptr;
+  GeoWarp warp;
+};
+
+// The warp over a history of `count` >= 1 sources, newest first (kernels/geo_history.cpp).
+// Per voxel v: each source's trilinear code histogram (double, rounded to float as geo_embed's
+// reference does), averaged over the sources in double, newest first, then rounded to float:
+// hist(v). code(v) and the offset are the newest source's. Writes code, h =
+// ReLU(code_tab[code] + sum_k hist_k hist_tab[k] + sum_a off_a off_w[a] + tok_tab[token]) and
+// prior[v][c] = hist_c(v) for the `classes` classes, prior[v][0] scaled by empty_scale (zero
+// everywhere: no source of the history knows the voxel).
+void geo_embed_history(const GeoSource* sources, int count, int nx, int ny, int nz,
+                       int unknown_label, const GeoEmbedTables& tab,
+                       const std::uint8_t* token_class, int classes, float empty_scale,
+                       std::uint8_t* code, float* prior, float* h, const Exec& exec) noexcept;
+
+// The finish of a history head: p(v) = prior[v] (soft) or the one-hot of code[v]'s pose-warp
+// class (nearest, soft == false); known(v) = some prior[v][c] > 0. logits[v] += prior_scale *
+// p(v), or with unknown_only, logits[v] = prior_scale * p(v) where known(v). Then labels
+// (argmax, lowest index on ties) unless nullptr.
+void geo_finish_history(int voxels, int classes, const std::uint8_t* code, const float* prior,
+                        bool soft, bool unknown_only, float prior_scale, float* logits,
+                        std::uint8_t* labels, const Exec& exec) noexcept;
+
 }  // namespace occwm::kernels

@@ -64,6 +64,20 @@ GeoFeatures geo_features(const std::uint8_t* labels, int nx, int ny, int nz, int
   return f;
 }
 
+GeoFeatures geo_features_history(const GeoSource* sources, int count, int nx, int ny, int nz,
+                                 int unknown_label) {
+  GeoFeatures f = geo_features(sources[0].labels, nx, ny, nz, unknown_label, sources[0].warp);
+  if (count == 1) return f;
+  std::vector<double> acc(f.hist.begin(), f.hist.end());
+  for (int s = 1; s < count; ++s) {
+    const GeoFeatures g =
+        geo_features(sources[s].labels, nx, ny, nz, unknown_label, sources[s].warp);
+    for (std::size_t i = 0; i < acc.size(); ++i) acc[i] += static_cast<double>(g.hist[i]);
+  }
+  for (std::size_t i = 0; i < acc.size(); ++i) f.hist[i] = static_cast<float>(acc[i] / count);
+  return f;
+}
+
 std::vector<float> geo_project(const GeoFeatures& f, const float* code_embed, int e,
                                const float* token_embed, const std::uint8_t* token_class,
                                const float* w_in, const float* b_in, int channels) {
@@ -117,6 +131,29 @@ std::vector<std::uint8_t> geo_finish(std::vector<float>& logits, int classes,
   for (std::size_t v = 0; v < code.size(); ++v) {
     float* l = logits.data() + v * classes;
     l[code[v] >= classes ? 0 : code[v]] += prior_scale;
+    int best = 0;
+    for (int c = 1; c < classes; ++c)
+      if (l[c] > l[best]) best = c;
+    labels[v] = static_cast<std::uint8_t>(best);
+  }
+  return labels;
+}
+
+std::vector<std::uint8_t> geo_finish_history(std::vector<float>& logits, int classes,
+                                             const GeoFeatures& f, bool soft, float empty_scale,
+                                             bool unknown_only, float prior_scale) {
+  std::vector<std::uint8_t> labels(f.code.size());
+  for (std::size_t v = 0; v < f.code.size(); ++v) {
+    float* l = logits.data() + v * classes;
+    const float* hist = f.hist.data() + v * kGeoCodes;
+    bool known = false;
+    for (int c = 0; c < classes; ++c) known = known || hist[c] > 0.0f;
+    const int nearest = f.code[v] >= classes ? 0 : f.code[v];
+    for (int c = 0; c < classes; ++c) {
+      float p = soft ? hist[c] : (c == nearest ? 1.0f : 0.0f);
+      if (soft && c == 0) p = hist[0] * empty_scale;
+      l[c] = unknown_only && known ? prior_scale * p : l[c] + prior_scale * p;
+    }
     int best = 0;
     for (int c = 1; c < classes; ++c)
       if (l[c] > l[best]) best = c;

@@ -119,11 +119,37 @@ class GeoHeadConfig:
     block: str = "separable"
     token_input: bool = False
     prior_scale_init: float = 4.0
+    # The warp's source frames: the last `history` frames seen (1 = the last frame only).
+    history: int = 1
+    # The prior added to the logits: "nearest", one-hot of the pose-warp class of the last frame;
+    # "soft", the trilinear class histogram fused over the history, its empty share scaled by
+    # `empty_scale`.
+    prior: str = "nearest"
+    empty_scale: float = 1.0
+    # Where the head's logits decide: "all" voxels, or only "unknown" ones (no known source in
+    # the history: the prior alone decides the others).
+    head_region: str = "all"
+    # A rollout feeds its own forecasts back as the next step's last frame (True), or fuses the
+    # observed frames only, warped to each pose (False).
+    rollout_feedback: bool = True
 
     def __post_init__(self) -> None:
         self.dilations = tuple(self.dilations)
         if self.block not in ("separable", "dense"):
             raise ValueError(f"unknown geo head block {self.block!r}")
+        if not 1 <= self.history <= 64:
+            raise ValueError(f"geo head history must be 1..64 frames, got {self.history}")
+        if self.prior not in ("nearest", "soft"):
+            raise ValueError(f"unknown geo head prior {self.prior!r}")
+        if self.head_region not in ("all", "unknown"):
+            raise ValueError(f"unknown geo head region {self.head_region!r}")
+        if not 0.0 < self.empty_scale <= 1.0:
+            raise ValueError(f"geo head empty_scale must be in (0, 1], got {self.empty_scale}")
+        if self.prior == "nearest" and self.empty_scale != 1.0:
+            raise ValueError("geo head empty_scale applies to the soft prior only")
+        if self.rollout_feedback and self.history != 1:
+            raise ValueError("geo head rollout_feedback needs history 1 (a history head's rollout "
+                             "fuses the observed frames)")
 
     @property
     def in_channels(self) -> int:

@@ -27,6 +27,12 @@ Head (GeoHead), channels-first here, channels-last in the runtime:
                                               a depthwise dilated conv, then a pointwise C x C
                                               ("separable", the default; "dense": a full conv)
     logits = W_out h + b + prior_scale * onehot(warp class)
+With `history` > 1 the input histogram is the mean of the last `history` frames' histograms
+(fuse_history), and with prior "soft" the last term is that fused histogram (empty share scaled
+by `empty_scale`) instead of a one-hot: pose-warp's nearest source becomes a vote of every known
+source seen from several lattices, which undoes most of the aliasing between unsnapped grids and
+fills space the last frame did not see. With head_region "unknown" the head's logits decide only
+where no frame of the history has a known source; elsewhere the prior alone does.
 The last term is the pose-warp forecast itself (codes 12, 13 -> empty, the baseline's fill
 rule) with a learned scale: with W_out zero-initialised the untrained head *is* pose-warp,
 and training learns only corrections to it.
@@ -110,6 +116,19 @@ def warp_features(last_labels, q: torch.Tensor):
     return code, soft.float(), offset
 
 
+def fuse_history(features):
+    """Warp features of the history (newest first, each from warp_features) -> the head's input:
+    the newest frame's code and offset, and the mean of the frames' trilinear histograms (in
+    double, newest first, then float32), so that every known source seen in the history votes."""
+    code, soft, offset = features[0]
+    if len(features) == 1:
+        return code, soft, offset
+    acc = soft.double()
+    for _, s, _ in features[1:]:
+        acc = acc + s.double()
+    return code, (acc / len(features)).float(), offset
+
+
 def pose_warp_classes(code: torch.Tensor) -> torch.Tensor:
     """The pose-warp baseline from the warp codes: no source or unknown source -> empty."""
     return torch.where(code >= NUM_CLASSES, torch.zeros_like(code), code)
@@ -185,5 +204,22 @@ class GeoHead(nn.Module):
             if self.points is not None:
                 u = self.points[i](u)
             h = F.relu(h + u)
-        prior = F.one_hot(pose_warp_classes(code), NUM_CLASSES).permute(0, 4, 1, 2, 3)
-        return self.proj_out(h) + self.prior_scale * prior.to(h.dtype)
+        logits = self.proj_out(h)
+        prior = self.prior(code, soft).to(h.dtype)
+        if self.cfg.head_region == "unknown":
+            known = soft[:, :NUM_CLASSES].sum(1, keepdim=True) > 0
+            return torch.where(known, self.prior_scale * prior, logits)
+        return logits + self.prior_scale * prior
+
+    def prior(self, code: torch.Tensor, soft: torch.Tensor) -> torch.Tensor:
+        """(B, 12, X, Y, Z): one-hot of the pose-warp class ("nearest") or the fused class
+        histogram with its empty share scaled ("soft"; zero where no source is known)."""
+        if self.cfg.prior == "nearest":
+            return F.one_hot(pose_warp_classes(code), NUM_CLASSES).permute(0, 4, 1, 2, 3)
+        scale = torch.ones(NUM_CLASSES, dtype=soft.dtype)
+        scale[0] = self.cfg.empty_scale
+        return soft[:, :NUM_CLASSES] * scale.view(1, -1, 1, 1, 1)
+
+    def unknown_mask(self, soft: torch.Tensor) -> torch.Tensor:
+        """(B, X, Y, Z) bool: voxels with no known source in the history."""
+        return soft[:, :NUM_CLASSES].sum(1) <= 0

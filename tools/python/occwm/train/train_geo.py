@@ -33,8 +33,8 @@ import torch.nn.functional as F
 
 from occwm import metrics
 from occwm import sequence as occseq
-from occwm.model.geo import (NUM_CLASSES, GeoHead, GeoHeadConfig, pose_warp_classes, source_coords,
-                             warp_features)
+from occwm.model.geo import (NUM_CLASSES, GeoHead, GeoHeadConfig, fuse_history, pose_warp_classes,
+                             source_coords, warp_features)
 from occwm.train.common import (Progress, RunDir, TrainConfig, arg, atomic_torch_save, check_resume_config,
                                 config_dict, grad_norm_clip, lr_at, parse_config, say, seed_everything,
                                 set_lr, set_threads, torch_load, write_json)
@@ -76,6 +76,11 @@ class Frames:
         q = source_coords(self.g2w[s, t_last], self.g2w[s, t_next], self.dims, self.voxel)
         return warp_features(last_labels, q)
 
+    def fused(self, sources, s: int, t_next: int):
+        """The head's input for frame t_next of scene s from `sources`, (labels, frame index)
+        pairs newest first (the history), through fuse_history."""
+        return fuse_history([self.warp(lab, s, t, t_next) for lab, t in sources])
+
 
 def batch_features(items):
     code, soft, off = zip(*items)
@@ -98,10 +103,16 @@ def targets(labels: np.ndarray) -> torch.Tensor:
 # Forecasting with the head (used by validation and by occwm.evaluate)
 
 
+def history_of(labels, t: int, n: int):
+    """The last n frames up to t of one scene as (labels, index) pairs, newest first."""
+    return [(labels[b], b) for b in range(t, max(-1, t - n), -1)]
+
+
 @torch.no_grad()
-def forecast(head: GeoHead, frames: Frames, s: int, last_labels, t_last: int, t_next: int,
+def forecast(head: GeoHead, frames: Frames, s: int, sources, t_next: int,
              token_class=None) -> np.ndarray:
-    code, soft, off = frames.warp(last_labels, s, t_last, t_next)
+    """The head's forecast of frame t_next of scene s from `sources` (history_of)."""
+    code, soft, off = frames.fused(sources, s, t_next)
     tok = None if token_class is None else torch.from_numpy(np.asarray(token_class)).long()[None]
     logits = head(code[None], soft[None], off[None], tok)
     return logits.argmax(1)[0].to(torch.uint8).numpy()
@@ -113,6 +124,7 @@ def validate(head: GeoHead, frames: Frames, tokens=None, tokens_ar=None) -> dict
     forecasts: `tokens` teacher-forced for next-state, `tokens_ar` its own rollout) the fusion
     floor of design (a): pose-warp where the warp has a known source, the token model elsewhere."""
     head.eval()
+    k_hist = head.cfg.history
     nxt, nxt_pw, nxt_fu = metrics.Confusion(), metrics.Confusion(), metrics.Confusion()
     ar = [metrics.Confusion() for _ in range(AR_STEPS)]
     ar_pw = [metrics.Confusion() for _ in range(AR_STEPS)]
@@ -121,17 +133,20 @@ def validate(head: GeoHead, frames: Frames, tokens=None, tokens_ar=None) -> dict
         lab = frames.labels[s]
         for t in range(NEXT_FRAMES - 1):
             tok = None if tokens is None else tokens[s, t + 1]
-            nxt.add(lab[t + 1], forecast(head, frames, s, lab[t], t, t + 1, tok))
+            nxt.add(lab[t + 1], forecast(head, frames, s, history_of(lab, t, k_hist), t + 1, tok))
             code, _, _ = frames.warp(lab[t], s, t, t + 1)
             pw = pose_warp_classes(code).to(torch.uint8).numpy()
             nxt_pw.add(lab[t + 1], pw)
             if tokens is not None:
                 nxt_fu.add(lab[t + 1], np.where(code.numpy() < NUM_CLASSES, pw, tokens[s, t + 1]))
-        last = last_pw = last_fu = lab[AR_CONTEXT - 1]
+        last_pw = last_fu = lab[AR_CONTEXT - 1]
+        hist = history_of(lab, AR_CONTEXT - 1, k_hist)
         for k in range(AR_STEPS):
             f = AR_CONTEXT + k
             tok = None if tokens_ar is None else tokens_ar[s, k]  # the token model's own rollout
-            last = forecast(head, frames, s, last, f - 1, f, tok)
+            last = forecast(head, frames, s, hist, f, tok)
+            if head.cfg.rollout_feedback:  # else every step fuses the observed frames only
+                hist = ([(last, f)] + hist)[:k_hist]
             code, _, _ = frames.warp(last_pw, s, f - 1, f)
             last_pw = pose_warp_classes(code).to(torch.uint8).numpy()
             ar[k].add(lab[f], last)
@@ -259,17 +274,29 @@ def main(argv=None) -> None:
         for _ in range(cfg.batch_size):
             s = int(rng.integers(n_scenes))
             t = int(rng.integers(1, n_frames - 1))  # last frame t, target t + 1
-            last = train.labels[s, t]
-            if rng.random() < cfg.feedback_prob:  # the head's own forecast of t, from t - 1
+            # A stream's history fills up frame by frame: train on every length it will see.
+            n_hist = int(rng.integers(1, hcfg.history + 1)) if hcfg.history > 1 else 1
+            sources = history_of(train.labels[s], t, n_hist)
+            if hcfg.rollout_feedback and rng.random() < cfg.feedback_prob:
+                # the head's own forecast of t, from the history before it
                 tok = None if tok_train is None else tok_train[s, t]
-                last = forecast(head, train, s, train.labels[s, t - 1], t - 1, t, tok)
-            items.append(train.warp(last, s, t, t + 1))
-            tgts.append(targets(train.labels[s, t + 1]))
+                own = forecast(head, train, s, history_of(train.labels[s], t - 1, n_hist), t, tok)
+                sources[0] = (own, t)
+            feats = train.fused(sources, s, t + 1)
+            items.append(feats)
+            tgt = targets(train.labels[s, t + 1])
+            if hcfg.head_region == "unknown":  # the prior alone decides where a source is known
+                tgt = tgt.masked_fill(~head.unknown_mask(feats[1][None])[0], -100)
+            tgts.append(tgt)
             if tok_train is not None:
                 toks.append(torch.from_numpy(np.asarray(tok_train[s, t + 1])).long())
         code, soft, off = batch_features(items)
+        tgt = torch.stack(tgts)
         logits = head(code, soft, off, torch.stack(toks) if toks else None)
-        loss = F.cross_entropy(logits, torch.stack(tgts), weight=weights, ignore_index=-100)
+        if bool((tgt != -100).any()):
+            loss = F.cross_entropy(logits, tgt, weight=weights, ignore_index=-100)
+        else:  # nothing the head decides in this batch: a zero step keeps the schedule
+            loss = logits.sum() * 0.0
         opt.zero_grad(set_to_none=True)
         loss.backward()
         gn = grad_norm_clip(head, cfg.grad_clip)
