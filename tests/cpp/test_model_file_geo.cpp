@@ -86,5 +86,80 @@ TEST(ModelFileGeo, NonFinitePriorScaleIsRefused) {
   expect_refused(e.build(), "prior_scale is not finite");
 }
 
+// Format 1.2: the history / soft prior fields, as the shipped default carries them.
+test::ModelFileEditor history_head() {
+  test::ModelFileEditor e(geo_file());
+  e.root["version_minor"] = 2;
+  auto& h = e.root["geo_head"];
+  h["history"] = 16;
+  h["prior"] = "Soft";
+  h["empty_scale"] = 0.8;
+  h["head_region"] = "Unknown";
+  h["rollout_feedback"] = false;
+  return e;
+}
+
+TEST(ModelFileGeo, HistoryHeadsLoadAndFormat11HeadsKeepLoading) {
+  {
+    const ModelGraph g = load_model_from_memory(history_head().build());
+    EXPECT_EQ(g.info.format_minor, 2u);
+    EXPECT_EQ(g.geo.history, 16);
+    EXPECT_EQ(g.geo.prior, GeoHeadGraph::Prior::kSoft);
+    EXPECT_FLOAT_EQ(g.geo.empty_scale, 0.8f);
+    EXPECT_TRUE(g.geo.head_unknown_only);
+    EXPECT_FALSE(g.geo.rollout_feedback);
+  }
+  {  // a format 1.1 head: none of the new fields, which mean its behaviour
+    test::ModelFileEditor e(geo_file());
+    e.root["version_minor"] = 1;
+    for (const char* k : {"history", "prior", "empty_scale", "head_region", "rollout_feedback"})
+      e.root["geo_head"].erase(k);
+    const ModelGraph g = load_model_from_memory(e.build());
+    EXPECT_EQ(g.info.format_minor, 1u);
+    EXPECT_EQ(g.geo.history, 1);
+    EXPECT_EQ(g.geo.prior, GeoHeadGraph::Prior::kNearest);
+    EXPECT_TRUE(g.geo.rollout_feedback);
+    EXPECT_FALSE(g.geo.uses_format_1_2());
+  }
+}
+
+TEST(ModelFileGeo, BadHistoryFieldsAreRefusedByName) {
+  {
+    auto e = history_head();
+    e.root["version_minor"] = 1;
+    expect_refused(e.build(), "need model format 1.2, the file says 1.1");
+  }
+  {
+    auto e = history_head();
+    e.root["version_minor"] = 3;
+    expect_refused(e.build(), "this reader knows up to 1.2");
+  }
+  {
+    auto e = history_head();
+    e.root["geo_head"]["history"] = 65;
+    expect_refused(e.build(), "history = 65 is outside 1..64");
+  }
+  {
+    auto e = history_head();
+    e.root["geo_head"]["rollout_feedback"] = true;
+    expect_refused(e.build(), "rollout_feedback needs history 1");
+  }
+  {
+    auto e = history_head();
+    e.root["geo_head"]["empty_scale"] = 1.5;
+    expect_refused(e.build(), "empty_scale 1.500000 is outside (0, 1]");
+  }
+  {
+    auto e = history_head();
+    e.root["geo_head"]["prior"] = "Nearest";
+    expect_refused(e.build(), "empty_scale applies to the soft prior only");
+  }
+  {
+    auto e = history_head();
+    e.root["geo_head"]["prior"] = 7;
+    expect_refused(e.build(), "prior 7 is unknown");
+  }
+}
+
 }  // namespace
 }  // namespace occwm

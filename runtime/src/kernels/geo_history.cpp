@@ -27,10 +27,10 @@ inline void source_point(const GeoWarp& w, double cx, double cy, double cz, doub
   for (int a = 0; a < 3; ++a) q[a] = ((w.r[a][0] * cx + w.r[a][1] * cy) + w.t[a]) + w.r[a][2] * cz;
 }
 
-// acc[k] += float(trilinear histogram of one source at q)[k], the corners in (dx, dy, dz) order.
+// acc[k] += float(trilinear histogram of one source at q)[k], the corners summed in (dx, dy, dz)
+// order in double as the reference does; only the (at most 8) codes the corners hit are touched.
 inline void add_histogram(const std::uint8_t* labels, int nx, int ny, int nz, int unknown,
                           const double q[3], double acc[kGeoCodes]) {
-  double hist[kGeoCodes] = {};
   long u0[3];
   double w1[3];
   const int n[3] = {nx, ny, nz};
@@ -40,14 +40,50 @@ inline void add_histogram(const std::uint8_t* labels, int nx, int ny, int nz, in
     u0[a] = grid_index(f, n[a]);
     w1[a] = u - f;
   }
+  const bool inside =
+      u0[0] >= 0 && u0[1] >= 0 && u0[2] >= 0 && u0[0] + 1 < nx && u0[1] + 1 < ny && u0[2] + 1 < nz;
+  const bool outside =
+      u0[0] + 1 < 0 || u0[1] + 1 < 0 || u0[2] + 1 < 0 || u0[0] >= nx || u0[1] >= ny || u0[2] >= nz;
+  if (outside) {  // every corner outside: the weights, summed in the same order, in one bin
+    double s = 0.0;
+    for (int dx = 0; dx < 2; ++dx)
+      for (int dy = 0; dy < 2; ++dy)
+        for (int dz = 0; dz < 2; ++dz)
+          s += ((dx ? w1[0] : 1.0 - w1[0]) * (dy ? w1[1] : 1.0 - w1[1])) *
+               (dz ? w1[2] : 1.0 - w1[2]);
+    acc[kGeoOutsideCode] += static_cast<double>(static_cast<float>(s));
+    return;
+  }
+  double hist[kGeoCodes];
+  int codes[8];
+  int c = 0;
   for (int dx = 0; dx < 2; ++dx)
     for (int dy = 0; dy < 2; ++dy)
-      for (int dz = 0; dz < 2; ++dz) {
+      for (int dz = 0; dz < 2; ++dz, ++c) {
         const double wt =
             ((dx ? w1[0] : 1.0 - w1[0]) * (dy ? w1[1] : 1.0 - w1[1])) * (dz ? w1[2] : 1.0 - w1[2]);
-        hist[code_at(labels, nx, ny, nz, unknown, u0[0] + dx, u0[1] + dy, u0[2] + dz)] += wt;
+        int k;
+        if (inside) {
+          const int v = labels[((u0[0] + dx) * ny + (u0[1] + dy)) * nz + (u0[2] + dz)];
+          k = v == unknown ? kGeoUnknownCode : v;
+        } else {
+          k = code_at(labels, nx, ny, nz, unknown, u0[0] + dx, u0[1] + dy, u0[2] + dz);
+        }
+        bool seen = false;
+        for (int i = 0; i < c; ++i) seen = seen || codes[i] == k;
+        if (seen) {
+          hist[k] += wt;
+        } else {
+          hist[k] = wt;  // 0 + wt, exactly
+        }
+        codes[c] = k;
       }
-  for (int k = 0; k < kGeoCodes; ++k) acc[k] += static_cast<double>(static_cast<float>(hist[k]));
+  for (int i = 0; i < 8; ++i) {
+    const int k = codes[i];
+    bool first = true;
+    for (int j = 0; j < i; ++j) first = first && codes[j] != k;
+    if (first) acc[k] += static_cast<double>(static_cast<float>(hist[k]));
+  }
 }
 
 template <int KC>
