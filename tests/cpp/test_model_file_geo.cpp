@@ -1,5 +1,6 @@
-// Model format 1.1, the roboocc-geo head: the shipped geometry model loads with its head, and
-// damaged geo blocks are refused with messages that name the problem.
+// Model formats 1.1 / 1.2, the roboocc-geo head: the shipped geometry model loads with its head,
+// 1.1 heads keep loading, and damaged geo blocks and fields are refused with messages that name
+// the problem.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -32,10 +33,14 @@ void expect_refused(const Bytes& bytes, const std::string& needle) {
 TEST(ModelFileGeo, TheShippedGeometryModelLoadsWithItsHead) {
   const ModelGraph g = load_model_from_memory(geo_file());
   EXPECT_EQ(g.info.format_major, 1u);
-  EXPECT_EQ(g.info.format_minor, 1u);
+  EXPECT_EQ(g.info.format_minor, 2u);
   ASSERT_TRUE(g.has_world_model);
   ASSERT_TRUE(g.has_geo_head);
   EXPECT_EQ(g.geo.hidden, 16);
+  EXPECT_EQ(g.geo.history, 16);
+  EXPECT_EQ(g.geo.prior, GeoHeadGraph::Prior::kSoft);
+  EXPECT_TRUE(g.geo.head_unknown_only);
+  EXPECT_FALSE(g.geo.rollout_feedback);
   ASSERT_EQ(g.geo.blocks.size(), 3u);
   EXPECT_EQ(g.geo.blocks[2].depthwise.dilation, 4);
   EXPECT_TRUE(std::isfinite(g.geo.prior_scale));

@@ -139,10 +139,10 @@ TEST(ModelFileMalformed, NewerMajorVersionNamesBothVersions) {
   auto e = editor();
   e.root["version_major"] = 2;
   e.root["version_minor"] = 3;
-  expect_refused(e.build(), "model format version 2.3 is newer than this reader (1.1)");
+  expect_refused(e.build(), "model format version 2.3 is newer than this reader (1.2)");
   e.root["version_major"] = 0;
   expect_refused(e.build(), "missing model format version");
-  // A newer minor version is readable.
+  // A newer minor version is readable (a file without a geometry head).
   e.root["version_major"] = 1;
   e.root["version_minor"] = 9;
   EXPECT_EQ(refusal(e.build()), "");
