@@ -164,9 +164,10 @@ TEST(NoAllocation, StepsAllocateNothing) {
 }
 
 TEST(NoAllocation, GeometryHeadStepsAllocateNothing) {
-  for (bool token_input : {false, true}) {
-    GeoWeights o;
-    o.token_input = token_input;
+  for (int kind : {0, 1, 2}) {  // one-frame head, with token input, a 3-frame history head
+    GeoWeights o = kind == 2 ? history_head(3) : GeoWeights{};
+    o.token_input = kind == 1;
+    const bool token_input = o.token_input;
     const auto m = geo_model(o);
     Session s(m, {2, 0});
     const auto labels = stream_labels(0);
@@ -190,7 +191,8 @@ TEST(NoAllocation, GeometryHeadStepsAllocateNothing) {
       steps();
       n = c.count();
     }
-    EXPECT_EQ(n, 0) << "token_input " << token_input << ": heap allocations on the step path";
+    EXPECT_EQ(n, 0) << "head kind " << kind << " (token_input " << token_input
+                    << "): heap allocations on the step path";
   }
 }
 
