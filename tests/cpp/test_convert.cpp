@@ -3,11 +3,15 @@
 // message naming every offending tensor, and nothing may be written.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstring>
+#include <iterator>
 #include <map>
+#include <tuple>
 
 #include "occwm/convert/convert.h"
 #include "occwm/convert/safetensors.h"
+#include "occwm/convert/tensor_checks.h"
 #include "occwm/error.h"
 #include "occwm/file_io.h"
 #include "occwm/model_file.h"
@@ -48,8 +52,14 @@ struct Export {
 
   // Keeps model.json's tensor table in step with the files (as the exporter writes it).
   void set(const std::string& part, const std::string& name, Tensor t) {
-    doc[part]["tensors"][name] = {{"dtype", t.dtype}, {"shape", t.shape}, {"sha256", ""}};
+    doc[part]["tensors"][name] = {
+        {"dtype", t.dtype}, {"shape", t.shape}, {"sha256", convert::sha256_hex(t.data)}};
     parts[part][name] = std::move(t);
+  }
+  // After editing a tensor's bytes in place: model.json's sha256 follows, as an exporter that
+  // wrote those values would record it.
+  void rehash(const std::string& part, const std::string& name) {
+    doc[part]["tensors"][name]["sha256"] = convert::sha256_hex(parts.at(part).at(name).data);
   }
   void erase(const std::string& part, const std::string& name) {
     doc[part]["tensors"].erase(name);
@@ -162,9 +172,36 @@ TEST_F(ConvertExport, CodebookMustEqualTheTokenizersBitForBit) {
   Export e = base();
   auto& cb = e.parts["world_model"]["input_embed.codebook"].data;
   cb[400] ^= 1;  // one bit of element 100
+  e.rehash("world_model", "input_embed.codebook");
   expect_refused(e,
                  {"input_embed.codebook differs from the tokenizer's codebook.embedding.weight in "
                   "1 elements (first at flat index 100)"});
+}
+
+TEST_F(ConvertExport, TensorBytesMustHaveModelJsonsSha256) {
+  Export e = base();
+  auto& t = e.parts["world_model"].begin()->second;
+  const std::string name = e.parts["world_model"].begin()->first;
+  t.data[3] ^= 0x01;  // one flipped bit, model.json unchanged
+  Export missing = base();
+  const std::string tok = missing.parts["tokenizer"].begin()->first;
+  missing.doc["tokenizer"]["tensors"][tok].erase("sha256");
+  expect_refused(e, {"sha256 differs from model.json", name});
+  expect_refused(missing, {"sha256 differs from model.json", tok + " (no sha256 in model.json)"});
+}
+
+TEST_F(ConvertExport, NonFiniteWeightsAreRefusedByName) {
+  Export e = base();
+  const std::string a = std::next(e.parts["world_model"].begin(), 1)->first;
+  const std::string b = std::next(e.parts["world_model"].begin(), 2)->first;
+  for (const auto& [name, v] : {std::pair<std::string, float>{a, std::nanf("")},
+                                std::pair<std::string, float>{b, -INFINITY}}) {
+    auto& t = e.parts["world_model"][name].data;
+    ASSERT_GE(t.size(), 8u);
+    std::memcpy(t.data() + 4, &v, sizeof v);
+    e.rehash("world_model", name);  // only the values are wrong, not the table
+  }
+  expect_refused(e, {"non-finite weights", a + " (element 1)", b + " (element 1)"});
 }
 
 TEST_F(ConvertExport, BadSafetensorsHeader) {
@@ -210,6 +247,7 @@ TEST_F(ConvertExport, BatchNormWithNegativeVarianceIsRefused) {
   auto& v = e.parts["world_model"]["encoder.layers.0.hsta.short.norm.running_var"].data;
   const float bad = -1.0f;
   std::memcpy(v.data() + 8, &bad, 4);
+  e.rehash("world_model", "encoder.layers.0.hsta.short.norm.running_var");
   expect_refused(e, {"world_model.encoder.layers.0.hsta.short.norm: running_var[2] + eps"});
 }
 

@@ -1,4 +1,6 @@
 # occwm::convert: reference export (model.json + safetensors) -> .occwm model file.
+# sha256 of the exported tensors (tensor_checks.cpp): Debian's libssl-dev.
+find_package(OpenSSL REQUIRED COMPONENTS Crypto)
 add_library(occwm_convert
   block_builder.cpp
   config.cpp
@@ -7,6 +9,7 @@ add_library(occwm_convert
   metadata_builder.cpp
   rewrites.cpp
   safetensors.cpp
+  tensor_checks.cpp
   tensor_pool.cpp
   tokenizer_builder.cpp
   world_builder.cpp
@@ -19,4 +22,4 @@ target_include_directories(occwm_convert
 target_compile_definitions(occwm_convert PRIVATE OCCWM_VERSION="${PROJECT_VERSION}")
 target_link_libraries(occwm_convert
   PUBLIC occwm::runtime nlohmann_json::nlohmann_json
-  PRIVATE occwm_project_options flatbuffers::flatbuffers)
+  PRIVATE occwm_project_options flatbuffers::flatbuffers OpenSSL::Crypto)

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "config.h"
+#include "occwm/convert/tensor_checks.h"
 #include "occwm/error.h"
 #include "occwm/file_io.h"
 
@@ -30,11 +31,12 @@ fs::path part_file(const fs::path& dir, const json& part, const std::string& whe
   return dir / file;
 }
 
-// model.json's tensor table and the file's header must list the same tensors alike.
+// model.json's tensor table and the file's header must list the same tensors alike, each
+// tensor's bytes must have the sha256 model.json records, and float weights must be finite.
 void check_tensor_table(const json& part, const SafetensorsFile& f, const std::string& where) {
   const json& table = json_member(part, "tensors", where);
   if (!table.is_object()) throw FormatError(where + ": 'tensors' is not an object");
-  std::vector<std::string> only_json, only_file, differ;
+  std::vector<std::string> only_json, only_file, differ, bad_hash, non_finite;
   for (const auto& [name, e] : table.items()) {
     const auto it = f.tensors.find(name);
     if (it == f.tensors.end()) {
@@ -48,7 +50,22 @@ void check_tensor_table(const json& part, const SafetensorsFile& f, const std::s
     }
     const auto dt = e.find("dtype");
     const bool same_dtype = dt != e.end() && dt->is_string() && *dt == it->second.dtype;
-    if (!same_dtype || shape != it->second.shape) differ.push_back(name);
+    if (!same_dtype || shape != it->second.shape) {
+      differ.push_back(name);
+      continue;
+    }
+    const auto bytes = f.data(it->second);
+    const auto h = e.find("sha256");
+    const std::string got = sha256_hex(bytes);
+    if (h == e.end() || !h->is_string()) {
+      bad_hash.push_back(name + " (no sha256 in model.json)");
+    } else if (h->get<std::string>() != got) {
+      bad_hash.push_back(name + " (model.json " + h->get<std::string>() + ", bytes " + got + ")");
+    }
+    if (it->second.dtype == "F32") {
+      const long i = first_non_finite_f32(bytes);
+      if (i >= 0) non_finite.push_back(name + " (element " + std::to_string(i) + ")");
+    }
   }
   for (const auto& [name, t] : f.tensors) {
     if (!table.contains(name)) only_file.push_back(name);
@@ -57,6 +74,8 @@ void check_tensor_table(const json& part, const SafetensorsFile& f, const std::s
   if (!only_json.empty()) msg += "; listed in model.json but not in the file: " + join(only_json);
   if (!only_file.empty()) msg += "; in the file but not listed in model.json: " + join(only_file);
   if (!differ.empty()) msg += "; dtype or shape differs from model.json: " + join(differ);
+  if (!bad_hash.empty()) msg += "; sha256 differs from model.json: " + join(bad_hash);
+  if (!non_finite.empty()) msg += "; non-finite weights (NaN or infinity): " + join(non_finite);
   if (!msg.empty()) throw FormatError(f.name + ": disagrees with model.json" + msg);
 }
 
