@@ -30,29 +30,9 @@ std::vector<Isa> isas() {
   return out;
 }
 
-std::vector<std::uint8_t> random_labels(int n, unsigned seed) {
-  std::mt19937 rng(seed);
-  std::vector<std::uint8_t> l(static_cast<std::size_t>(n));
-  for (auto& v : l) {
-    const auto r = rng() % 100;
-    v = r < 70 ? 0 : r < 80 ? 255 : static_cast<std::uint8_t>(1 + rng() % 11);
-  }
-  return l;
-}
+std::vector<std::uint8_t> random_labels(int n, unsigned seed) { return random_geo_labels(n, seed); }
 
-// A yaw of `deg` degrees and a translation of (tx, ty, tz) voxels.
-GeoWarp warp(double deg, double tx, double ty, double tz) {
-  const double a = deg * 3.14159265358979323846 / 180.0;
-  GeoWarp w;
-  w.r[0][0] = std::cos(a);
-  w.r[0][1] = -std::sin(a);
-  w.r[1][0] = std::sin(a);
-  w.r[1][1] = std::cos(a);
-  w.t[0] = tx;
-  w.t[1] = ty;
-  w.t[2] = tz;
-  return w;
-}
+GeoWarp warp(double deg, double tx, double ty, double tz) { return yaw_warp(deg, tx, ty, tz); }
 
 struct Tables {
   std::vector<float> code_embed, w_in, b_in, code_tab, hist_tab, off_w;

@@ -2,9 +2,13 @@
 // memory (no file), for the geometry head's engine tests. Test-only.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <memory>
+#include <random>
 #include <vector>
+
+#include "kernels/geo.h"
 
 #include "occwm/model.h"
 #include "test_golden_model.h"
@@ -39,6 +43,32 @@ inline float geo_rand(std::uint64_t& h, float scale) {
   h = h * 6364136223846793005ull + 1442695040888963407ull;
   const double u = static_cast<double>(h >> 11) / static_cast<double>(1ull << 53);  // [0, 1)
   return static_cast<float>((2.0 * u - 1.0) * static_cast<double>(scale));
+}
+
+// Random source labels: `empty_pct` % empty, 10 % unknown (255) when empty_pct = 70 (the rest
+// up to 80 %), the others classes 1..11.
+inline std::vector<std::uint8_t> random_geo_labels(int n, unsigned seed, unsigned empty_pct = 70) {
+  std::mt19937 rng(seed);
+  std::vector<std::uint8_t> l(static_cast<std::size_t>(n));
+  for (auto& v : l) {
+    const auto r = rng() % 100;
+    v = r < empty_pct ? 0 : r < 80 ? 255 : static_cast<std::uint8_t>(1 + rng() % 11);
+  }
+  return l;
+}
+
+// A yaw of `deg` degrees and a translation of (tx, ty, tz) voxels.
+inline kernels::GeoWarp yaw_warp(double deg, double tx, double ty, double tz) {
+  const double a = deg * 3.14159265358979323846 / 180.0;
+  kernels::GeoWarp w;
+  w.r[0][0] = std::cos(a);
+  w.r[0][1] = -std::sin(a);
+  w.r[1][0] = std::sin(a);
+  w.r[1][1] = std::cos(a);
+  w.t[0] = tx;
+  w.t[1] = ty;
+  w.t[2] = tz;
+  return w;
 }
 
 inline std::shared_ptr<const ModelGraph> geo_graph(const GeoWeights& o = {}) {

@@ -7,26 +7,16 @@
 #include <immintrin.h>
 #endif
 
+#include "kernels/geo_grid.h"
 #include "kernels/parallel.h"
 
 namespace occwm::kernels {
 namespace {
 
+using geo_detail::code_at;
+using geo_detail::grid_index;
+
 constexpr int kMaxGeoChannels = 256;
-
-// A floored coordinate as an index: values beyond the grid (hostile poses: huge translations,
-// inf, NaN) clamp to just outside it, so the conversion to an integer is always defined.
-inline long grid_index(double v, int n) {
-  const double lo = -2.0, hi = static_cast<double>(n) + 1.0;
-  return static_cast<long>(v > lo ? (v < hi ? v : hi) : lo);
-}
-
-inline std::uint8_t code_at(const std::uint8_t* labels, int nx, int ny, int nz, int unknown,
-                            long ix, long iy, long iz) {
-  if (ix < 0 || iy < 0 || iz < 0 || ix >= nx || iy >= ny || iz >= nz) return kGeoOutsideCode;
-  const std::uint8_t v = labels[(ix * ny + iy) * nz + iz];
-  return v == unknown ? static_cast<std::uint8_t>(kGeoUnknownCode) : v;
-}
 
 // One loop body per kernel; the target attributes only change the vector width it compiles to.
 #define OCCWM_GEO_EMBED_BODY                                                                \
@@ -358,12 +348,7 @@ void geo_finish(int voxels, int classes, const std::uint8_t* code, float prior_s
           float* l = logits + static_cast<long>(v) * classes;
           const int p = code[v] >= classes ? 0 : code[v];
           l[p] += prior_scale;
-          if (labels != nullptr) {
-            int best = 0;
-            for (int c = 1; c < classes; ++c)
-              if (l[c] > l[best]) best = c;
-            labels[v] = static_cast<std::uint8_t>(best);
-          }
+          if (labels != nullptr) labels[v] = geo_detail::argmax_lowest(l, classes);
         }
       },
       static_cast<long>(voxels) * classes * 4);

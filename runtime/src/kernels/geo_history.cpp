@@ -4,24 +4,15 @@
 #include <cmath>
 
 #include "kernels/geo.h"
+#include "kernels/geo_grid.h"
 #include "kernels/parallel.h"
 
 namespace occwm::kernels {
 namespace {
 
 constexpr int kMaxChannels = 256;
-
-inline long grid_index(double v, int n) {  // as geo.cpp: beyond the grid clamps outside it
-  const double lo = -2.0, hi = static_cast<double>(n) + 1.0;
-  return static_cast<long>(v > lo ? (v < hi ? v : hi) : lo);
-}
-
-inline int code_at(const std::uint8_t* labels, int nx, int ny, int nz, int unknown, long ix,
-                   long iy, long iz) {
-  if (ix < 0 || iy < 0 || iz < 0 || ix >= nx || iy >= ny || iz >= nz) return kGeoOutsideCode;
-  const int v = labels[(ix * ny + iy) * nz + iz];
-  return v == unknown ? kGeoUnknownCode : v;
-}
+using geo_detail::code_at;
+using geo_detail::grid_index;
 
 inline void source_point(const GeoWarp& w, double cx, double cy, double cz, double q[3]) {
   for (int a = 0; a < 3; ++a) q[a] = ((w.r[a][0] * cx + w.r[a][1] * cy) + w.t[a]) + w.r[a][2] * cz;
@@ -176,12 +167,7 @@ void geo_finish_history(int voxels, int classes, const std::uint8_t* code, const
             const float pc = soft ? p[c] : (c == nearest ? 1.0f : 0.0f);
             l[c] = replace ? prior_scale * pc : l[c] + prior_scale * pc;
           }
-          if (labels != nullptr) {
-            int best = 0;
-            for (int c = 1; c < classes; ++c)
-              if (l[c] > l[best]) best = c;
-            labels[v] = static_cast<std::uint8_t>(best);
-          }
+          if (labels != nullptr) labels[v] = geo_detail::argmax_lowest(l, classes);
         }
       },
       static_cast<long>(voxels) * classes * 4);
