@@ -1,4 +1,5 @@
 // occwm: the command-line tool (synthetic benchmark, statistics, rendering, evaluation).
+#include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
 #include <cstdio>
@@ -7,6 +8,9 @@
 #include "commands.h"
 
 int main(int argc, char** argv) {
+  // stdout carries data (tables, JSON); logs and progress go to stderr, so that
+  // `occwm bench --json > report.json` and the like stay parseable.
+  spdlog::set_default_logger(spdlog::stderr_color_mt("occwm-cli"));
   CLI::App app{"occwm: occupancy world model tools and runtime"};
   app.require_subcommand(1);
   bool verbose = false;
