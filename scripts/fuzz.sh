@@ -40,8 +40,18 @@ for variant in ("roboocc", "occworld"):
     world = RoboOccWorld(cfg.world_model)
     golden_weights(world, codebook=tok.codebook.embedding.weight.detach().clone())
     export(tok.eval(), world.eval(), cfg, Path(sys.argv[1]) / variant, {"generator": "scripts/fuzz.sh seed"})
+    if variant == "roboocc":  # + a format 1.2 geometry head (history, soft prior)
+        import dataclasses
+        import torch
+        from occwm.model.config import GeoHeadConfig
+        from occwm.model.geo import GeoHead
+        torch.manual_seed(0)
+        gcfg = GeoHeadConfig(embed_dim=2, hidden=4, dilations=(1,), history=2, prior="soft",
+                             empty_scale=0.8, head_region="unknown", rollout_feedback=False)
+        export(tok.eval(), world.eval(), dataclasses.replace(cfg, geo_head=gcfg),
+               Path(sys.argv[1]) / "roboocc-geo", {"generator": "scripts/fuzz.sh seed"}, GeoHead(gcfg).eval())
 PY
-for variant in roboocc occworld; do
+for variant in roboocc occworld roboocc-geo; do
   "$cli" convert "$work/exports/$variant" -o "$work/corpus_model/tiny-$variant.occwm" >/dev/null
 done
 
