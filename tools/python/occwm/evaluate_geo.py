@@ -10,7 +10,8 @@ back its own forecast), IoU / mIoU in percent:
 - with --tokens (occwm.train.geo_tokens: the token model's decoded forecasts, teacher-forced for
   next-state, its own rollout for autoregressive): design (a), the fusion floor: pose-warp where
   the warp has a known source (code < 12), the token model's class elsewhere;
-- with --head: the learned head (design (b)).
+- with --head: the learned head (design (b); a history head fuses its last `history` observed
+  frames, and its rollouts fuse the observed frames at every pose).
 Markdown on stdout; --json writes every number.
 """
 from __future__ import annotations

@@ -8,12 +8,16 @@ frames, with the tokenizer and world model frozen (or absent: the head alone).
 A sample is one step t -> t+1 of a train scene: the last frame (ground truth t, or with
 probability --feedback-prob the head's own forecast of t from t-1, so that rollouts see what
 they will be fed) is warped into frame t+1's grid (occwm.model.geo.warp_features) and the head's
-logits are trained with cross-entropy against frame t+1 on its known voxels. Token-input heads
-also get the world model's forecast of frame t+1 (occwm.train.geo_tokens precomputes them).
+logits are trained with cross-entropy against frame t+1 on its known voxels. A history head
+(GeoHeadConfig.history > 1) gets a random 1..history of the frames up to t instead, each warped
+from its own pose and fused (fuse_history); with head_region "unknown" the loss covers only the
+voxels no history frame knows. Token-input heads also get the world model's forecast of frame
+t+1 (occwm.train.geo_tokens precomputes them).
 
 Validation (every --eval-every steps and at the end), on the val split with the protocols of
 docs/metrics.md: next-state (first 17 frames, 16 teacher-forced forecasts) and autoregressive
-(6 ground-truth frames, 6 steps, the head warping its own forecasts), IoU / mIoU in percent,
+(6 ground-truth frames, 6 steps, the head warping its own forecasts, or with a history head
+fusing the observed frames at every pose), IoU / mIoU in percent,
 beside pose-warp on the same frames (the head before training).
 
 Writes RUN_DIR/geo.pt (the head's model file), ckpt.pt (resume with --resume), config.json,
