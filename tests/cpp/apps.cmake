@@ -39,6 +39,9 @@ occwm_apps_test(apps_eval_model_autoregressive ok "\"steps\""
   "eval|--model|${_apps_models}/small-ccsa-only.occwm|--task|autoregressive|--data|${_apps_data}|--json")
 occwm_apps_test(apps_bench_runtime ok "\"rollout6_ms_p50\".*\"threads\": 2"
   "bench|--model|${_m}|--sequence|${_apps_seq}|--no-pytorch|--threads|1,2|--warmup|0|--reps|2|--load-reps|1|--json")
+# Without --sequence: a synthetic scene generated in memory.
+occwm_apps_test(apps_bench_generated_scene ok "\"rollout6_ms_p50\".*\"sequence\": \"generated in memory"
+  "bench|--model|${_m}|--no-pytorch|--threads|1|--warmup|0|--reps|1|--load-reps|1|--json")
 # Side by side with PyTorch on the same weights (the reference export of the fixture).
 occwm_apps_test(apps_bench_pytorch ok "\"openblas_env_unset\": true.*\"ratio\""
   "bench|--model|${_m}|--reference|${_apps_models}/exports/small/roboocc|--sequence|${_apps_seq}|--threads|1|--warmup|0|--reps|1|--load-reps|1|--json|--source-dir|${PROJECT_SOURCE_DIR}")

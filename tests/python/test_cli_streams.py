@@ -27,6 +27,15 @@ def test_bench_json_is_pure_json_and_logs_go_to_stderr(occwm_bin, scene):
     assert "bench: runtime, 1 thread(s)" in r.stderr
 
 
+def test_bench_without_a_sequence_generates_one(occwm_bin):
+    r = subprocess.run([str(occwm_bin), "bench", "--model", str(REPO / "models" / "roboocc-small.occwm"),
+                        "--no-pytorch", "--threads", "1", "--warmup", "0", "--reps", "1",
+                        "--load-reps", "1", "--json"], check=True, capture_output=True, text=True)
+    report = json.loads(r.stdout)
+    assert report["sequence"].startswith("generated in memory")
+    assert report["runtime"]["predict_ms_p50"] > 0
+
+
 def test_eval_json_is_pure_json(occwm_bin, scene):
     r = subprocess.run([str(occwm_bin), "eval", "--baseline", "pose-warp", "--task", "next",
                         "--data", str(scene.parent.parent), "--json"],

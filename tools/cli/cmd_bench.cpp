@@ -3,6 +3,8 @@
 // docs/benchmarks.md).
 #include <spdlog/spdlog.h>
 
+#include <unistd.h>
+
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -14,6 +16,7 @@
 #include "occwm/file_io.h"
 #include "occwm/model.h"
 #include "occwm/sequence.h"
+#include "occwm/synth/generator.h"
 #include "pytorch_runner.h"
 #include "report.h"
 #include "runtime_bench.h"
@@ -56,10 +59,46 @@ fs::path source_dir(const BenchArgs& a) {
   return OCCWM_SOURCE_DIR;
 }
 
+// Without --sequence: one deterministic synthetic scene, generated in memory (synth seed 1,
+// enough frames for the window and the rollouts), written to a temporary file only for the
+// PyTorch side, which reads a file.
+constexpr int kGeneratedFrames = 40;
+
+struct BenchScene {
+  Sequence seq;
+  std::string path;       // for the PyTorch side
+  std::string described;  // the report's "sequence"
+  fs::path temp;          // removed at the end (generated scenes only)
+  ~BenchScene() {
+    std::error_code ec;
+    if (!temp.empty()) fs::remove(temp, ec);
+  }
+};
+
+void bench_scene(const BenchArgs& a, bool need_file, BenchScene& s) {
+  if (!a.sequence.empty()) {
+    s.seq = read_sequence(a.sequence);
+    s.path = a.sequence;
+    s.described = a.sequence;
+    return;
+  }
+  synth::SynthOptions o;
+  o.frames = kGeneratedFrames;
+  s.seq = synth::generate_scene(1, "bench_scene", "bench", o);
+  s.described = "generated in memory: synthetic scene, seed 1, " +
+                std::to_string(kGeneratedFrames) + " frames";
+  spdlog::info("bench: no --sequence; {}", s.described);
+  if (need_file) {
+    s.temp = fs::temp_directory_path() /
+             ("occwm-bench-" + std::to_string(static_cast<long>(::getpid())) + ".occseq");
+    write_sequence(s.temp, s.seq);
+    s.path = s.temp.string();
+  }
+}
+
 void run_bench(const BenchArgs& a) {
   const fs::path model_path = a.model;
   const auto model = Model::load(model_path);
-  const Sequence seq = read_sequence(a.sequence);
   nlohmann::json report;
   report["machine"] = bench::to_json(bench::machine_info());
   report["build"] = bench::to_json(bench::build_info());
@@ -71,12 +110,15 @@ void run_bench(const BenchArgs& a) {
       {"variant", model->graph().world.variant + (model->graph().has_geo_head ? "-geo" : "")},
       {"file_bytes", fs::file_size(model_path)},
       {"load_ms", bench::to_json(bench::time_model_load(model_path, a.load_reps))}};
-  report["sequence"] = a.sequence;
+  fs::path reference = a.reference.empty() ? default_reference(model_path) : fs::path(a.reference);
+  const bool with_pytorch = !a.no_pytorch && !reference.empty();
+  BenchScene scene;
+  bench_scene(a, with_pytorch, scene);
+  const Sequence& seq = scene.seq;
+  report["sequence"] = scene.described;
   report["warmup"] = a.warmup;
   report["reps"] = a.reps;
 
-  fs::path reference = a.reference.empty() ? default_reference(model_path) : fs::path(a.reference);
-  const bool with_pytorch = !a.no_pytorch && !reference.empty();
   if (!a.no_pytorch && reference.empty()) {
     spdlog::warn(
         "bench: no reference export found beside {} (give --reference DIR); PyTorch skipped",
@@ -106,7 +148,7 @@ void run_bench(const BenchArgs& a) {
       req.script = source_dir(a) / "benchmarks" / "pytorch_bench.py";
       req.python_path = source_dir(a) / "tools" / "python";
       req.export_dir = reference;
-      req.sequence = a.sequence;
+      req.sequence = scene.path;
       req.threads = t;
       req.warmup = a.warmup;
       req.reps = a.reps;
@@ -145,8 +187,9 @@ void register_bench(CLI::App& app) {
   cmd->add_option("--model", a->model, "The .occwm model file")
       ->required()
       ->check(CLI::ExistingFile);
-  cmd->add_option("--sequence", a->sequence, "A .occseq sequence (at least window + 8 frames)")
-      ->required()
+  cmd->add_option("--sequence", a->sequence,
+                  "A .occseq sequence (at least window + 8 frames); default: a synthetic scene "
+                  "generated in memory (seed 1, 40 frames)")
       ->check(CLI::ExistingFile);
   cmd->add_option("--reference", a->reference,
                   "The PyTorch reference export of the same weights (default: the model path "
