@@ -12,7 +12,6 @@ namespace {
 constexpr int kMaxGeoBlocks = 16;
 constexpr int kMaxDilation = 8;
 constexpr int kMaxGeoKernel = 7;
-constexpr int kMaxGeoHistory = 64;
 
 DepthwiseConv3d read_depthwise(GraphReader& r, const fbm::DepthwiseConv3d* b,
                                const std::string& where, int channels) {
@@ -67,7 +66,7 @@ GeoHeadGraph read_geo_head(GraphReader& r, const fbm::GeoHead* g, const Tokenize
   const TensorView s = r.tensor(where, "prior_scale", h.prior_scale(), {1});
   o.prior_scale = s.data[0];
   if (!std::isfinite(o.prior_scale)) r.fail(where, "prior_scale is not finite");
-  o.history = r.in_range(where, "history", h.history(), 1, kMaxGeoHistory);
+  o.history = r.in_range(where, "history", h.history(), 1, GeoHeadGraph::kMaxHistory);
   switch (h.prior()) {
     case fbm::GeoPrior::Nearest:
       o.prior = GeoHeadGraph::Prior::kNearest;

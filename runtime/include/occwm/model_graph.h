@@ -219,6 +219,7 @@ struct GeoHeadGraph {
   // head_unknown_only the head's logits decide only where no source is known; a rollout feeds
   // its forecasts back (history 1) or fuses the observed frames at every step.
   enum class Prior { kNearest = 0, kSoft = 1 };
+  static constexpr int kMaxHistory = 64;  // the loader's limit; sessions size their sources by it
   int history = 1;
   Prior prior = Prior::kNearest;
   float empty_scale = 1.0f;

@@ -343,7 +343,8 @@ GeoP prepare_geo(const GeoHeadGraph& g, const TokenizerP& t) {
   }
   p.proj_out = pack_linear(g.proj_out, c, t.classes, where + ".proj_out");
   p.prior_scale = g.prior_scale;
-  need(g.history >= 1 && g.history <= 64, where, "history outside 1..64 frames");
+  need(g.history >= 1 && g.history <= GeoHeadGraph::kMaxHistory, where,
+       "history outside 1.." + std::to_string(GeoHeadGraph::kMaxHistory) + " frames");
   need(!(g.rollout_feedback && g.history != 1), where, "rollout feedback needs history 1");
   p.history = g.history;
   p.soft_prior = g.prior == GeoHeadGraph::Prior::kSoft;

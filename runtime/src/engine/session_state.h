@@ -99,7 +99,7 @@ class SessionState {
   float head_cond_[18] = {};
   // The geometry head's history ring (Buffers::geo_hist): geo_count_ frames held, the newest in
   // slot geo_newest_.
-  static constexpr int kMaxGeoHistory = 64;
+  static constexpr int kMaxGeoHistory = GeoHeadGraph::kMaxHistory;
   int geo_count_ = 0, geo_newest_ = 0;
   BlockTrace* trace_ = nullptr;
 };
