@@ -1,5 +1,5 @@
 # The inference engine (issue 5): kernels, Model/Session, C API. Included by runtime/CMakeLists.txt.
-target_sources(occwm_runtime PRIVATE
+target_sources(occwm_runtime_objects PRIVATE
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/activation.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/conv.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/gemm.cpp
@@ -27,7 +27,7 @@ target_sources(occwm_runtime PRIVATE
   ${CMAKE_CURRENT_LIST_DIR}/src/engine/tokenizer_exec.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/engine/world_exec.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/engine/geo_exec.cpp)
-target_link_libraries(occwm_runtime PRIVATE OpenMP::OpenMP_CXX spdlog::spdlog Threads::Threads)
+
 # exp/SiLU (kernels/fast_math.h) vectorise only when the compiler may if-convert float code;
 # the runtime never enables floating-point traps.
 set_source_files_properties(${CMAKE_CURRENT_LIST_DIR}/src/kernels/ops.cpp

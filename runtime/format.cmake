@@ -1,5 +1,5 @@
 # The model file loader (.occwm, schema/occwm.fbs): included by runtime/CMakeLists.txt.
-target_sources(occwm_runtime PRIVATE
+target_sources(occwm_runtime_objects PRIVATE
   ${CMAKE_CURRENT_LIST_DIR}/src/model_file_blocks.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/model_file_checksum.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/model_file_geo.cpp

@@ -146,7 +146,7 @@ occwm_model* occwm::wrap_model_for_c(std::shared_ptr<const Model> model) {
 
 extern "C" {
 
-const char* occwm_version(void) { return "0.1.0"; }
+const char* occwm_version(void) { return OCCWM_VERSION_STRING; }
 int occwm_api_version(void) { return OCCWM_API_VERSION; }
 
 const char* occwm_status_name(occwm_status status) {

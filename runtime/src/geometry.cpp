@@ -3,25 +3,11 @@
 #include <cmath>
 #include <sstream>
 
+#include "occwm/geometry_eigen.h"
+
 namespace occwm {
 
 Mat4 identity4() { return {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1}; }
-
-Eigen::Matrix4d to_eigen(const Mat4& m) {
-  Eigen::Matrix4d e;
-  for (int r = 0; r < 4; ++r)
-    for (int c = 0; c < 4; ++c)
-      e(r, c) = static_cast<double>(m[static_cast<std::size_t>(r * 4 + c)]);
-  return e;
-}
-
-Mat4 from_eigen(const Eigen::Matrix4d& e) {
-  Mat4 m{};
-  for (int r = 0; r < 4; ++r)
-    for (int c = 0; c < 4; ++c)
-      m[static_cast<std::size_t>(r * 4 + c)] = static_cast<float>(e(r, c));
-  return m;
-}
 
 std::string rigid_transform_problem(const Mat4& m, double tol) {
   for (std::size_t i = 0; i < 16; ++i) {
@@ -49,14 +35,6 @@ std::string rigid_transform_problem(const Mat4& m, double tol) {
     return s.str();
   }
   return {};
-}
-
-Eigen::Matrix4d rigid_inverse(const Eigen::Matrix4d& m) {
-  Eigen::Matrix4d inv = Eigen::Matrix4d::Identity();
-  const Eigen::Matrix3d rt = m.topLeftCorner<3, 3>().transpose();
-  inv.topLeftCorner<3, 3>() = rt;
-  inv.topRightCorner<3, 1>() = -rt * m.topRightCorner<3, 1>();
-  return inv;
 }
 
 }  // namespace occwm

@@ -67,3 +67,5 @@ occwm_apps_test(apps_geo_bench ok "\"rollout6_ms_p50\""
 add_test(NAME apps_embed_c_geo COMMAND occwm_embed ${_geo} ${_apps_seq} 1000 1)
 set_tests_properties(apps_embed_c_geo PROPERTIES FIXTURES_REQUIRED occwm_apps_data
   LABELS cli PASS_REGULAR_EXPRESSION "worst .* ms per observe[+]predict.*heap in use before / after the loop")
+# For tests in other directories (tests/install).
+set(OCCWM_APPS_SEQ ${_apps_seq} PARENT_SCOPE)

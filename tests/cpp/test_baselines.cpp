@@ -8,6 +8,7 @@
 #include "occwm/eval/baselines.h"
 #include "occwm/eval/protocol.h"
 #include "occwm/geometry.h"
+#include "occwm/geometry_eigen.h"
 #include "test_eval_helpers.h"
 
 namespace occwm {

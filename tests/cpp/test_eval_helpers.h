@@ -13,6 +13,7 @@
 
 #include "occwm/classes.h"
 #include "occwm/geometry.h"
+#include "occwm/geometry_eigen.h"
 #include "occwm/sequence.h"
 
 namespace occwm::testing {

@@ -5,6 +5,7 @@
 #include <numbers>
 
 #include "occwm/eval/stats.h"
+#include "occwm/geometry_eigen.h"
 #include "test_eval_helpers.h"
 
 namespace occwm {

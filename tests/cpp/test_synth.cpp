@@ -16,6 +16,7 @@
 
 #include "occwm/classes.h"
 #include "occwm/file_io.h"
+#include "occwm/geometry_eigen.h"
 #include "occwm/sequence.h"
 #include "occwm/synth/dataset.h"
 #include "occwm/synth/generator.h"

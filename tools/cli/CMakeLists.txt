@@ -13,4 +13,6 @@ target_link_libraries(occwm PRIVATE occwm_project_options occwm::runtime occwm::
 if(TARGET occwm::convert)
   target_link_libraries(occwm PRIVATE occwm::convert)
 endif()
-target_compile_definitions(occwm PRIVATE OCCWM_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+target_compile_definitions(occwm PRIVATE OCCWM_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+  OCCWM_VERSION_STRING="${PROJECT_VERSION}")
+install(TARGETS occwm RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -15,7 +15,7 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   bool verbose = false;
   app.add_flag("-v,--verbose", verbose, "Verbose logging");
-  app.set_version_flag("--version", "occwm 0.1.0");
+  app.set_version_flag("--version", "occwm " OCCWM_VERSION_STRING);
   occwm::cli::register_synth(app);
   occwm::cli::register_stats(app);
   occwm::cli::register_render(app);

@@ -1,4 +1,5 @@
 #include "occwm/eval/baselines.h"
+#include "occwm/geometry_eigen.h"
 
 #include <cmath>
 #include <stdexcept>

@@ -1,4 +1,5 @@
 #include "occwm/eval/stats.h"
+#include "occwm/geometry_eigen.h"
 
 #include <fmt/format.h>
 

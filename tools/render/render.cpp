@@ -1,4 +1,5 @@
 #include "occwm/render/render.h"
+#include "occwm/geometry_eigen.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,4 +1,5 @@
 #include "occwm/synth/generator.h"
+#include "occwm/geometry_eigen.h"
 
 #include <cmath>
 #include <cstdio>

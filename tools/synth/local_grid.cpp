@@ -1,4 +1,5 @@
 #include "occwm/synth/local_grid.h"
+#include "occwm/geometry_eigen.h"
 
 #include <cmath>
 #include <stdexcept>

@@ -1,4 +1,5 @@
 // ModelGraph -> Prepared: consistency checks the engine relies on, and weight packing.
+#include <algorithm>
 #include <cmath>
 #include <span>
 #include <stdexcept>
