@@ -10,6 +10,8 @@ PACKAGES=(
   libeigen3-dev libflatbuffers-dev flatbuffers-compiler libspdlog-dev libfmt-dev
   libgtest-dev libgmock-dev libbenchmark-dev libomp-dev libcli11-dev nlohmann-json3-dev
   libzstd-dev zstd libpng-dev libssl-dev
+  # the Python binding of the runtime
+  pybind11-dev python3-dev
   # PyTorch reference and its tests (used through /usr/bin/python3)
   python3 python3-numpy python3-torch python3-flatbuffers python3-zstandard python3-pytest
   libopenblas0-pthread

@@ -12,3 +12,8 @@ foreach(_file ${_pytest_files})
     TIMEOUT 900
     ENVIRONMENT "PYTHONPATH=${CMAKE_SOURCE_DIR}/tools/python;OCCWM_BIN=$<TARGET_FILE:occwm>;OCCWM_SOURCE_DIR=${CMAKE_SOURCE_DIR};OMP_NUM_THREADS=1")
 endforeach()
+# The runtime's Python binding, when it is built (tests/python/test_binding.py).
+if(TARGET occwm_runtime_python)
+  set_property(TEST pytest_test_binding APPEND PROPERTY ENVIRONMENT
+    "OCCWM_RUNTIME_PYTHON=${OCCWM_PYTHON_MODULE_DIR}")
+endif()

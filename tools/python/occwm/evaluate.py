@@ -2,6 +2,12 @@
 
     PYTHONPATH=tools/python /usr/bin/python3 -m occwm.evaluate --data DIR --tokenizer T \
         --world W [--world NAME=W2 ...] --task next|autoregressive|recon [--sliding] [--json out.json]
+    PYTHONPATH=tools/python /usr/bin/python3 -m occwm.evaluate --backend runtime --data DIR \
+        --model M.occwm [--model NAME=M2.occwm ...] --task next|autoregressive|recon [--sliding]
+
+--backend runtime runs .occwm models through the C++ runtime's Python binding (occwm.runtime,
+built into build/python) under the same protocols and metrics (occwm/evaluate_runtime.py); its
+numbers equal `occwm eval --model` (tests/python/test_binding.py checks it).
 
 Protocols (docs/metrics.md, identical to `occwm eval`):
 - next: the first 17 frames of each val scene; 16 teacher-forced forecasts (frame t+1 from
@@ -356,13 +362,32 @@ def parse_worlds(specs: List[str]) -> Dict[str, str]:
     return out
 
 
+def parse_runtime_models(specs: List[str]) -> Dict[str, str]:
+    """['M.occwm', 'name=M2.occwm'] -> {name: path}; an unnamed model is named after its file."""
+    out = {}
+    for spec in specs:
+        name, _, path = spec.rpartition("=") if "=" in spec else ("", "", spec)
+        name = name or Path(path).stem
+        if name in out:
+            raise SystemExit(f"--model name {name!r} given twice: name them NAME=PATH")
+        if not Path(path).is_file():
+            raise SystemExit(f"--model {path}: no such file")
+        out[name] = path
+    return out
+
+
 def main(argv=None) -> dict:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--data", required=True, help="synth output dir (DIR/<split>/) or a dir of .occseq")
     p.add_argument("--split", default="val")
-    p.add_argument("--tokenizer", required=True, help="tokenizer.pt (stage 1 model file)")
-    p.add_argument("--world", action="append", default=[], help="world.pt, or NAME=world.pt; repeatable")
+    p.add_argument("--backend", choices=["pytorch", "runtime"], default="pytorch",
+                   help="pytorch: the reference (--tokenizer, --world); runtime: the C++ runtime through "
+                        "its Python binding (--model)")
+    p.add_argument("--tokenizer", default="", help="tokenizer.pt (stage 1 model file; backend pytorch)")
+    p.add_argument("--world", action="append", default=[], help="world.pt, or NAME=world.pt; repeatable (backend pytorch)")
+    p.add_argument("--model", action="append", default=[],
+                   help="a .occwm model file, or NAME=file.occwm; repeatable (backend runtime)")
     p.add_argument("--task", choices=["next", "autoregressive", "recon"], default="next")
     p.add_argument("--sliding", action="store_true", help="every window on a stride, not only the first")
     p.add_argument("--stride", type=int, default=0, help="window stride with --sliding (0: 16 next, 12 autoregressive)")
@@ -380,21 +405,45 @@ def main(argv=None) -> dict:
     torch.set_num_threads(max(1, a.threads))
     device = torch.device("cuda" if a.device == "auto" and torch.cuda.is_available() else
                           ("cpu" if a.device == "auto" else a.device))
-    if a.task != "recon" and not a.world:
-        p.error(f"--task {a.task} needs at least one --world")
-    tok, tok_mf = load_tokenizer(a.tokenizer, device)
+    runtime_models: Dict[str, object] = {}
+    world_paths: Dict[str, str] = {}
     worlds, variants = {}, {}
-    world_paths = parse_worlds(a.world)
-    for name, path in world_paths.items():
-        w, mf = load_world(path, device)
-        if mf.get("tokenizer_hash") != tok_mf["hash"]:
-            raise SystemExit(f"{path} was trained on the tokens of another tokenizer than {a.tokenizer}")
-        worlds[name], variants[name] = w, mf["config"].world_model.variant
+    if a.backend == "runtime":
+        if a.world or a.tokenizer:
+            p.error("--backend runtime takes --model FILE.occwm, not --tokenizer / --world")
+        if not a.model:
+            p.error("--backend runtime needs at least one --model")
+        from occwm import runtime
+        world_paths = parse_runtime_models(a.model)
+        runtime_models = {name: runtime.Model.load(path) for name, path in world_paths.items()}
+        if a.task != "recon":
+            for name, m in runtime_models.items():
+                if not m.has_world_model:
+                    raise SystemExit(f"{world_paths[name]}: the model has no world model to forecast with")
+    else:
+        if a.model:
+            p.error("--model is for --backend runtime (the pytorch backend takes --tokenizer / --world)")
+        if not a.tokenizer:
+            p.error("--backend pytorch needs --tokenizer")
+        if a.task != "recon" and not a.world:
+            p.error(f"--task {a.task} needs at least one --world")
+        tok, tok_mf = load_tokenizer(a.tokenizer, device)
+        world_paths = parse_worlds(a.world)
+        for name, path in world_paths.items():
+            w, mf = load_world(path, device)
+            if mf.get("tokenizer_hash") != tok_mf["hash"]:
+                raise SystemExit(f"{path} was trained on the tokens of another tokenizer than {a.tokenizer}")
+            worlds[name], variants[name] = w, mf["config"].world_model.variant
 
     files = split_files(a.data, a.split, a.max_scenes)
     scenes = [read_scene(f) for f in files]
     if a.task == "recon":
-        conf = eval_recon(tok, scenes, a.region, device)
+        if runtime_models:
+            from occwm import evaluate_runtime as er
+            conf = er.eval_recon(runtime, next(iter(runtime_models.values())),
+                                 [Unit(s, 0, len(s), False) for s in scenes], region_mask, a.region, a.threads, log)
+        else:
+            conf = eval_recon(tok, scenes, a.region, device)
         res = next_result(conf, "recon", "tokenizer", a.region, len(scenes), sum(len(s) for s in scenes))
         rows = {"tokenizer (recon)": res}
         out = {**res, "methods": {"tokenizer": res}}
@@ -413,13 +462,19 @@ def main(argv=None) -> dict:
             if need_gt_files:
                 write_units(units, gt_dir)
             rows: Dict[str, dict] = {}
+            if runtime_models and pred_dir is not None:
+                raise SystemExit("--save-pred is for the pytorch backend (the C++ CLI writes the runtime's forecasts)")
+            if runtime_models:
+                from occwm import evaluate_runtime as er
             if a.task == "next":
-                conf = eval_next(tok, worlds, units, a.region, device, pred_dir)
+                conf = (er.eval_next(runtime, runtime_models, units, region_mask, a.region, a.threads, log)
+                        if runtime_models else eval_next(tok, worlds, units, a.region, device, pred_dir))
                 n_frames = len(units) * (NEXT_FRAMES - 1)
                 for name, c in conf.items():
                     rows[name] = next_result(c, "next", name, a.region, len(units), n_frames)
             else:
-                confs = eval_autoregressive(tok, worlds, units, a.region, device)
+                confs = (er.eval_autoregressive(runtime, runtime_models, units, region_mask, a.region, a.threads, log)
+                         if runtime_models else eval_autoregressive(tok, worlds, units, a.region, device))
                 for name, cs in confs.items():
                     rows[name] = ar_result(cs, name, a.region, len(units))
             if not a.no_baselines:
@@ -430,8 +485,9 @@ def main(argv=None) -> dict:
                     rows[b] = run_baseline(binary, b, a.task, gt_dir, a.region, a.threads)
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
-        first = next(iter(worlds))
-        order = (["recon"] if "recon" in rows else []) + [b for b in ("copy-last", "pose-warp") if b in rows] + list(worlds)
+        methods = list(runtime_models or worlds)
+        first = methods[0]
+        order = (["recon"] if "recon" in rows else []) + [b for b in ("copy-last", "pose-warp") if b in rows] + methods
         rows = {k: rows[k] for k in order}
         out = {**rows[first], "methods": rows, "sliding": a.sliding,
                "windows": len(units), "window_stride": stride if a.sliding else None}
@@ -447,8 +503,12 @@ def main(argv=None) -> dict:
                   f"Percent.\n\n" + table2(shown) + "\n\nAverage per-class IoU:\n\n" + table1(shown))
         if len(worlds) > 1:
             md += "\n\n" + table4(rows, variants, a.task)
-    out["tokenizer"] = str(a.tokenizer)
-    out["worlds"] = {k: str(v) for k, v in world_paths.items()}
+    out["backend"] = a.backend
+    if runtime_models:
+        out["models"] = {k: str(v) for k, v in world_paths.items()}
+    else:
+        out["tokenizer"] = str(a.tokenizer)
+        out["worlds"] = {k: str(v) for k, v in world_paths.items()}
     print(md)
     if a.markdown:
         Path(a.markdown).write_text(md + "\n")

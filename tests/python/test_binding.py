@@ -1,0 +1,188 @@
+"""The runtime's Python binding (occwm_runtime, bindings/python) against the C++ CLI.
+
+ctest sets OCCWM_RUNTIME_PYTHON to the build's python/ directory; when the binding is built
+(the normal build with pybind11-dev), every test here runs; a missing module then fails. By hand:
+
+    PYTHONPATH=tools/python:build/python /usr/bin/python3 -m pytest -q tests/python/test_binding.py
+
+Checked: forecasts equal `occwm predict` bit for bit (next and autoregressive, a world model
+and the geometry-head default), `occwm.evaluate --backend runtime` equals `occwm eval --model`,
+outputs written in place, the GIL released during a step, every refused call raised with the
+runtime's message and leaving the session as it was.
+"""
+from __future__ import annotations
+
+import json
+import os
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from occwm import sequence as occseq
+
+if not os.environ.get("OCCWM_RUNTIME_PYTHON"):
+    pytest.importorskip("occwm_runtime", reason="the binding is not built (needs pybind11-dev)")
+from occwm import runtime  # noqa: E402
+
+MODELS = ["roboocc-small.occwm", "roboocc-geo-small.occwm"]
+
+
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory, run_occwm):
+    out = tmp_path_factory.mktemp("binding-data")
+    run_occwm("synth", "--split", "tiny", "--seed", "3", "--frames", "20", "--out", str(out), "--quiet")
+    return out
+
+
+@pytest.fixture(scope="module")
+def seq_path(scene) -> Path:
+    return sorted((scene / "val").glob("*.occseq"))[0]
+
+
+def pose(f):
+    return (f.cam_to_world, f.grid_to_world)
+
+
+@pytest.fixture(scope="module", params=MODELS)
+def model_path(request, repo_root) -> Path:
+    return repo_root / "models" / request.param
+
+
+def cli_forecast(run_occwm, tmp_path, model_path, seq_path, task) -> list:
+    run_occwm("predict", "--model", str(model_path), "--sequence", str(seq_path), "--task", task,
+              "--out", str(tmp_path), "--render-frames", "0")
+    (out,) = tmp_path.glob(f"*.{task}.occseq")
+    return occseq.read_sequence(out).frames
+
+
+def test_model_properties(repo_root, run_occwm):
+    m = runtime.Model.load(str(repo_root / "models" / "roboocc-geo-small.occwm"))
+    assert m.grid == (60, 60, 36) and m.token_shape == (30, 30)
+    assert m.voxel_count == 60 * 60 * 36 and m.num_classes == 12 and m.has_world_model
+    assert m.format_version == "1.2" and m.history_window == 16
+    assert run_occwm("--version").stdout.strip() == f"occwm {runtime.__version__}"
+
+
+def test_next_equals_cli_bit_for_bit(run_occwm, tmp_path, model_path, seq_path):
+    cli = cli_forecast(run_occwm, tmp_path, model_path, seq_path, "next")
+    frames = occseq.read_sequence(seq_path).frames
+    s = runtime.Session(runtime.Model.load(str(model_path)), threads=1, max_rollout=1)
+    assert len(cli) == 16
+    for t, fc in enumerate(cli):
+        s.observe(frames[t].labels, pose(frames[t]))
+        pred = s.predict(pose(frames[t + 1]))
+        assert fc.index == frames[t + 1].index
+        assert pred.dtype == np.uint8 and pred.shape == frames[0].labels.shape
+        assert np.array_equal(pred, fc.labels), f"forecast {t} differs from the CLI's"
+
+
+def test_rollout_equals_cli_bit_for_bit(run_occwm, tmp_path, model_path, seq_path):
+    cli = cli_forecast(run_occwm, tmp_path, model_path, seq_path, "autoregressive")
+    frames = occseq.read_sequence(seq_path).frames
+    s = runtime.Session(runtime.Model.load(str(model_path)), threads=2, max_rollout=6)
+    for f in frames[:6]:
+        s.observe(f.labels, pose(f))
+    labels, tokens = s.rollout([pose(f) for f in frames[6:12]], tokens=True)
+    assert labels.shape == (6, 60, 60, 36) and tokens.shape == (6, 30, 30) and tokens.dtype == np.int32
+    assert len(cli) == 6
+    for k, fc in enumerate(cli):
+        assert np.array_equal(labels[k], fc.labels), f"rollout step {k + 1} differs from the CLI's"
+
+
+def test_out_is_written_in_place_and_inputs_need_not_be_contiguous(repo_root, seq_path):
+    frames = occseq.read_sequence(seq_path).frames
+    m = runtime.Model.load(str(repo_root / "models" / "roboocc-small.occwm"))
+    a, b = runtime.Session(m), runtime.Session(m)
+    buf = np.empty(m.grid, np.uint8)
+    a.observe(frames[0].labels, pose(frames[0]))
+    got = a.predict(pose(frames[1]), out=buf)
+    assert got is buf
+    # A Fortran-ordered copy of the same labels (converted by the binding) and a Pose object.
+    b.observe(np.asfortranarray(frames[0].labels), runtime.Pose(*pose(frames[0])))
+    assert np.array_equal(b.predict(runtime.Pose(*pose(frames[1]))), buf)
+    tokens = a.encode(frames[0].labels)
+    assert tokens.shape == m.token_shape and a.decode(tokens).shape == m.grid
+    with pytest.raises(ValueError, match="C-contiguous uint8 array of 129600"):
+        a.predict(pose(frames[1]), out=np.empty(10, np.uint8))
+
+
+def test_refused_calls_raise_and_change_nothing(repo_root, seq_path, tmp_path):
+    frames = occseq.read_sequence(seq_path).frames
+    m = runtime.Model.load(str(repo_root / "models" / "roboocc-geo-small.occwm"))
+    s, twin = runtime.Session(m, max_rollout=2), runtime.Session(m, max_rollout=2)
+    with pytest.raises(runtime.Error, match="failed precondition: .*observe"):
+        s.predict(pose(frames[1]))
+    s.observe(frames[0].labels, pose(frames[0]))
+    twin.observe(frames[0].labels, pose(frames[0]))
+    bad = frames[1].labels.copy()
+    bad.flat[7] = 200
+    with pytest.raises(runtime.Error, match="invalid argument: labels: voxel 7 is 200"):
+        s.observe(bad, pose(frames[1]))
+    skew = frames[1].cam_to_world.copy()
+    skew[0, 0] = 3.0
+    with pytest.raises(runtime.Error, match="invalid argument"):
+        s.observe(frames[1].labels, (skew, frames[1].grid_to_world))
+    with pytest.raises(runtime.Error, match="out of range"):
+        s.rollout([pose(f) for f in frames[1:4]])
+    with pytest.raises(ValueError, match="129600"):
+        s.observe(frames[1].labels[:10], pose(frames[1]))
+    with pytest.raises(ValueError, match="4x4"):
+        s.observe(frames[1].labels, (np.eye(3), np.eye(4)))
+    assert s.frames_observed == twin.frames_observed == 1
+    assert np.array_equal(s.predict(pose(frames[1])), twin.predict(pose(frames[1])))
+    with pytest.raises(Exception, match="no-such-model.occwm"):
+        runtime.Model.load(str(tmp_path / "no-such-model.occwm"))
+    garbage = tmp_path / "garbage.occwm"
+    garbage.write_bytes(b"not a model" * 10)
+    with pytest.raises(Exception, match="garbage.occwm"):
+        runtime.Model.load(str(garbage))
+    with pytest.raises(ValueError, match="isa"):
+        runtime.Session(m, isa="sse9")
+
+
+def test_gil_released_and_threads_share_a_model(repo_root, seq_path):
+    frames = occseq.read_sequence(seq_path).frames
+    m = runtime.Model.load(str(repo_root / "models" / "roboocc-geo-small.occwm"))
+    sessions = [runtime.Session(m, max_rollout=6) for _ in range(2)]
+    for s in sessions:
+        for f in frames[:6]:
+            s.observe(f.labels, pose(f))
+    future = [pose(f) for f in frames[6:12]]
+    results = [None, None]
+
+    def work(i):
+        results[i] = sessions[i].rollout(future)
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(2)]
+    ticks = 0
+    start = time.perf_counter()
+    for t in threads:
+        t.start()
+    while any(t.is_alive() for t in threads):
+        ticks += 1  # runs only while the workers are inside the runtime without the GIL
+        time.sleep(0.001)
+    took = time.perf_counter() - start
+    assert np.array_equal(results[0], results[1])
+    # With the GIL held through the rollouts this loop could not run during them at all.
+    assert ticks >= 20, f"the main thread ran {ticks} times in {took:.2f} s of rollouts"
+
+
+def test_evaluate_backend_runtime_equals_cli_eval(repo_root, scene, run_occwm_json, tmp_path):
+    from occwm import evaluate
+
+    model = repo_root / "models" / "roboocc-geo-small.occwm"
+    for task in ("next", "autoregressive"):
+        out = tmp_path / f"{task}.json"
+        evaluate.main(["--backend", "runtime", "--model", str(model), "--task", task, "--data", str(scene),
+                       "--no-baselines", "--json", str(out)])
+        py = json.loads(out.read_text())
+        cpp = run_occwm_json("eval", "--model", str(model), "--task", task, "--data", str(scene), "--json")
+        assert py["backend"] == "runtime" and py["scenes"] == cpp["scenes"] == 2
+        assert py["iou"] == pytest.approx(cpp["iou"], abs=1e-9)
+        assert py["miou"] == pytest.approx(cpp["miou"], abs=1e-9)
+        if task == "autoregressive":
+            for a, b in zip(py["steps"], cpp["steps"]):
+                assert a["iou"] == pytest.approx(b["iou"], abs=1e-9)
