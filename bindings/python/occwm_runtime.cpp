@@ -92,11 +92,13 @@ class PyModel {
     if (token_shape_[0] == 0)
       throw std::invalid_argument("token grid does not divide the voxel grid");
   }
-  static std::shared_ptr<PyModel> load(const std::string& path) {
+  static std::shared_ptr<PyModel> load(const std::string& path, bool copy) {
+    LoadOptions opts;
+    opts.mode = copy ? LoadMode::kCopy : LoadMode::kMap;
     std::shared_ptr<const Model> m;
     {
       py::gil_scoped_release nogil;
-      m = Model::load(path);
+      m = Model::load(path, opts);
     }
     return std::make_shared<PyModel>(std::move(m));
   }
@@ -347,7 +349,9 @@ PYBIND11_MODULE(occwm_runtime, m) {
 
   py::class_<PyModel, std::shared_ptr<PyModel>>(m, "Model",
                                                 "An immutable model; share it between Sessions")
-      .def_static("load", &PyModel::load, py::arg("path"), "Load and verify a .occwm file")
+      .def_static("load", &PyModel::load, py::arg("path"), py::kw_only(), py::arg("copy") = false,
+                  "Load and verify a .occwm file (copy=True: read it into memory instead of "
+                  "mapping it, so that the file may change afterwards)")
       .def_property_readonly("name", [](const PyModel& p) { return p.model()->info().name; })
       .def_property_readonly("preset", [](const PyModel& p) { return p.model()->info().preset; })
       .def_property_readonly("format_version",

@@ -183,12 +183,24 @@ void occwm_set_log_level(int level) {
 }
 
 occwm_status occwm_model_load(const char* path, occwm_model** out) {
+  return occwm_model_load_ex(path, 0u, out);
+}
+
+occwm_status occwm_model_load_ex(const char* path, uint32_t flags, occwm_model** out) {
   if (out == nullptr) return null_arg("out");
   *out = nullptr;
   if (path == nullptr) return null_arg("path");
+  if ((flags & ~OCCWM_LOAD_COPY) != 0u) {
+    char msg[96];
+    std::snprintf(msg, sizeof msg, "occwm_model_load_ex: unknown flags 0x%x",
+                  static_cast<unsigned>(flags & ~OCCWM_LOAD_COPY));
+    return fail(OCCWM_INVALID_ARGUMENT, msg);
+  }
   return guarded([&] {
     auto m = std::make_unique<occwm_model>();
-    m->model = occwm::Model::load(path);
+    occwm::LoadOptions opts;
+    opts.mode = (flags & OCCWM_LOAD_COPY) != 0u ? occwm::LoadMode::kCopy : occwm::LoadMode::kMap;
+    m->model = occwm::Model::load(path, opts);
     *out = m.release();
     return OCCWM_OK;
   });

@@ -203,7 +203,8 @@ struct AlignedBytes {
   ~AlignedBytes() { ::operator delete(data, std::align_val_t(kModelAlignment)); }
 };
 
-std::shared_ptr<const Mapping> map_file(const std::filesystem::path& path) {
+// Opens a regular, non-empty file for reading; returns the descriptor and sets `size`.
+int open_regular(const std::filesystem::path& path, std::size_t& size) {
   const std::string name = path.string();
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
   if (fd < 0) throw IoError(name + ": cannot open (" + std::strerror(errno) + ")");
@@ -217,11 +218,18 @@ std::shared_ptr<const Mapping> map_file(const std::filesystem::path& path) {
     ::close(fd);
     throw IoError(name + ": not a regular file");
   }
-  const auto size = static_cast<std::size_t>(st.st_size);
+  size = static_cast<std::size_t>(st.st_size);
   if (size == 0) {
     ::close(fd);
     fail(name, "truncated: the file is empty");
   }
+  return fd;
+}
+
+std::shared_ptr<const Mapping> map_file(const std::filesystem::path& path) {
+  const std::string name = path.string();
+  std::size_t size = 0;
+  const int fd = open_regular(path, size);
   // The whole file is read at once anyway (the checksum): populate the mapping in one go.
   int flags = MAP_PRIVATE;
 #ifdef MAP_POPULATE
@@ -234,9 +242,38 @@ std::shared_ptr<const Mapping> map_file(const std::filesystem::path& path) {
   return std::make_shared<const Mapping>(addr, size);
 }
 
+// The whole file read into 64-byte aligned memory owned by the model (LoadMode::kCopy).
+std::shared_ptr<const AlignedBytes> read_file(const std::filesystem::path& path,
+                                              std::size_t& size) {
+  const std::string name = path.string();
+  const int fd = open_regular(path, size);
+  auto bytes = std::make_shared<AlignedBytes>(size);
+  std::size_t done = 0;
+  while (done < size) {
+    const ::ssize_t n = ::read(fd, bytes->data + done, size - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      const int e = errno;
+      ::close(fd);
+      if (n == 0)
+        fail(name, "truncated while reading: " + std::to_string(done) + " of " +
+                       std::to_string(size) + " bytes");
+      throw IoError(name + ": cannot read (" + std::strerror(e) + ")");
+    }
+    done += static_cast<std::size_t>(n);
+  }
+  ::close(fd);
+  return bytes;
+}
+
 }  // namespace
 
-ModelFile open_model_file(const std::filesystem::path& path) {
+ModelFile open_model_file(const std::filesystem::path& path, const LoadOptions& opts) {
+  if (opts.mode == LoadMode::kCopy) {
+    std::size_t size = 0;
+    auto bytes = read_file(path, size);
+    return decode({bytes->data, size}, bytes, path.string());
+  }
   auto map = map_file(path);
   const std::span<const std::uint8_t> bytes(static_cast<const std::uint8_t*>(map->addr), map->size);
   return decode(bytes, map, path.string());
@@ -250,8 +287,8 @@ ModelFile open_model_file_from_memory(std::span<const std::uint8_t> bytes) {
   return decode({copy->data, bytes.size()}, copy, name);
 }
 
-ModelGraph load_model(const std::filesystem::path& path) {
-  return std::move(open_model_file(path).graph);
+ModelGraph load_model(const std::filesystem::path& path, const LoadOptions& opts) {
+  return std::move(open_model_file(path, opts).graph);
 }
 
 ModelGraph load_model_from_memory(std::span<const std::uint8_t> bytes) {

@@ -28,6 +28,9 @@ occwm_apps_test(apps_predict_next ok "predict: median .* ms per forecast over 16
 occwm_apps_test(apps_predict_autoregressive ok "\"rollout_ms\""
   "predict|--model|${_apps_models}/small-hsta-only.occwm|--sequence|${_apps_seq}|--task|autoregressive|--out|apps_pred_ar|--json"
   -DOUTFILE=${CMAKE_CURRENT_BINARY_DIR}/apps_pred_ar/scene_0004.autoregressive.occseq)
+# --load copy: the model read into memory gives the same run.
+occwm_apps_test(apps_predict_load_copy ok "predict: median .* ms per forecast over 16"
+  "predict|--model|${_m}|--sequence|${_apps_seq}|--load|copy|--render-frames|0|--out|apps_pred_copy")
 occwm_apps_test(apps_predict_too_short fail "30 frames, the task needs 36"
   "predict|--model|${_m}|--sequence|${_apps_seq}|--task|autoregressive|--history|30|--out|apps_bad")
 occwm_apps_test(apps_predict_not_a_model fail "scene_0004[.]occseq"

@@ -234,6 +234,57 @@ TEST(CApi, LoadsConvertedModelFiles) {
   occwm_session_free(s);
   occwm_session_free(s2);
 }
+
+// OCCWM_LOAD_COPY: the model keeps its own bytes, so rewriting the file in place and then
+// truncating it (what would change weights under, or fault, a mapped model) changes nothing.
+TEST(CApi, CopyLoadSurvivesTheFileBeingRewrittenAndTruncated) {
+  const std::filesystem::path src =
+      std::filesystem::path(OCCWM_TEST_MODELS_DIR) / "small-roboocc.occwm";
+  if (!std::filesystem::exists(src)) GTEST_SKIP() << "no " << src;
+  const std::filesystem::path file =
+      std::filesystem::path(::testing::TempDir()) / "occwm-copy-load.occwm";
+  std::filesystem::copy_file(src, file, std::filesystem::copy_options::overwrite_existing);
+  occwm_model* m = nullptr;
+  ASSERT_EQ(occwm_model_load_ex(file.c_str(), 0x80u, &m), OCCWM_INVALID_ARGUMENT);
+  EXPECT_NE(std::string(occwm_last_error()).find("unknown flags 0x80"), std::string::npos);
+  EXPECT_EQ(m, nullptr);
+  ASSERT_EQ(occwm_model_load_ex(file.c_str(), OCCWM_LOAD_COPY, &m), OCCWM_OK) << occwm_last_error();
+  occwm_session* s = nullptr;
+  ASSERT_EQ(occwm_session_create(m, nullptr, nullptr, 0, &s), OCCWM_OK);
+  occwm_model_free(m);
+  auto forecast = [&] {
+    occwm_session_reset(s);
+    for (int t = 0; t < 2; ++t) {
+      const auto labels = stream_labels(t);
+      const occwm_pose pose = c_pose(t);
+      EXPECT_EQ(occwm_session_observe(s, labels.data(), labels.size(), &pose), OCCWM_OK);
+    }
+    std::vector<int32_t> tokens(900);
+    occwm_forecast f = {};
+    f.tokens = tokens.data();
+    f.tokens_size = tokens.size();
+    const occwm_pose next = c_pose(2);
+    EXPECT_EQ(occwm_session_predict(s, &next, &f), OCCWM_OK) << occwm_last_error();
+    return tokens;
+  };
+  const auto before = forecast();
+  {  // rewrite every byte in place (same inode), then cut the file to a few bytes
+    const auto size = std::filesystem::file_size(file);
+    std::fstream io(file, std::ios::in | std::ios::out | std::ios::binary);
+    const std::vector<char> junk(size, '\x5a');
+    io.write(junk.data(), static_cast<std::streamsize>(junk.size()));
+  }
+  EXPECT_EQ(forecast(), before);
+  std::filesystem::resize_file(file, 16);
+  EXPECT_EQ(forecast(), before);
+  Session ref(small_model());
+  std::vector<int32_t> want(900);
+  for (int t = 0; t < 2; ++t) ASSERT_TRUE(ref.observe(stream_labels(t), stream_pose(t)));
+  ASSERT_TRUE(ref.predict(stream_pose(2), {{}, {}, want, {}}));
+  EXPECT_EQ(before, want);
+  occwm_session_free(s);
+  std::filesystem::remove(file);
+}
 #endif
 
 }  // namespace

@@ -7,7 +7,8 @@ add_executable(occwm
   cmd_convert.cpp
   cmd_inspect.cpp
   cmd_predict.cpp
-  cmd_bench.cpp)
+  cmd_bench.cpp
+  load_option.cpp)
 target_link_libraries(occwm PRIVATE occwm_project_options occwm::runtime occwm::synth occwm::render
   occwm::eval occwm::bench CLI11::CLI11 nlohmann_json::nlohmann_json spdlog::spdlog fmt::fmt OpenMP::OpenMP_CXX)
 if(TARGET occwm::convert)

@@ -42,6 +42,7 @@ struct BenchArgs {
   int reps = 20;
   int load_reps = 5;
   bool no_pytorch = false;
+  std::string load = "map";
   bool json = false;
   std::string json_out;
 };
@@ -98,7 +99,7 @@ void bench_scene(const BenchArgs& a, bool need_file, BenchScene& s) {
 
 void run_bench(const BenchArgs& a) {
   const fs::path model_path = a.model;
-  const auto model = Model::load(model_path);
+  const auto model = Model::load(model_path, load_options(a.load));
   nlohmann::json report;
   report["machine"] = bench::to_json(bench::machine_info());
   report["build"] = bench::to_json(bench::build_info());
@@ -194,6 +195,7 @@ void register_bench(CLI::App& app) {
   cmd->add_option("--reference", a->reference,
                   "The PyTorch reference export of the same weights (default: the model path "
                   "without .occwm, when it holds model.json)");
+  add_load_option(cmd, a->load);
   cmd->add_option("--threads", a->threads, "Thread counts to sweep")
       ->delimiter(',')
       ->capture_default_str()

@@ -38,6 +38,7 @@ struct PredictArgs {
   int history = 6;
   int steps = 0;  // 0: 16 (next) / 6 (autoregressive)
   int threads = 1;
+  std::string load = "map";
   int render_frames = 4;
   int size = 320;
   bool json = false;
@@ -58,8 +59,8 @@ double median(std::vector<double> v) {
 // Ground truth above, forecast below, for up to n forecast frames spread over the forecast. The
 // forecast is drawn where the ground truth is known (what the metrics score): a forecast also
 // fills the voxels no camera saw, which would hide the rest of the picture.
-render::Image compare_image(const Sequence& gt, const std::vector<std::size_t>& gt_pos,
-                            Sequence fc, int n, int size) {
+render::Image compare_image(const Sequence& gt, const std::vector<std::size_t>& gt_pos, Sequence fc,
+                            int n, int size) {
   for (std::size_t i = 0; i < fc.frames.size(); ++i) {
     auto& l = fc.frames[i].labels;
     const auto& g = gt.frames[gt_pos[i]].labels;
@@ -95,7 +96,7 @@ render::Image compare_image(const Sequence& gt, const std::vector<std::size_t>& 
 void run_predict(const PredictArgs& a) {
   const eval::Task task = eval::parse_task(a.task);
   const bool ar = task == eval::Task::Autoregressive;
-  const auto model = Model::load(a.model);
+  const auto model = Model::load(a.model, load_options(a.load));
   if (!model->has_world_model()) throw std::runtime_error(a.model + ": a tokenizer-only model");
   const Sequence gt = read_sequence(a.sequence);
   const int frames = static_cast<int>(gt.frames.size());
@@ -103,9 +104,10 @@ void run_predict(const PredictArgs& a) {
   const int steps = a.steps > 0 ? a.steps : (ar ? 6 : 16);
   if (history < 1) throw std::invalid_argument("predict: --history must be at least 1");
   if (history + steps > frames) {
-    throw std::runtime_error(a.sequence + ": " + std::to_string(frames) + " frames, the task needs " +
-                             std::to_string(history + steps) + " (history " +
-                             std::to_string(history) + " + " + std::to_string(steps) + " steps)");
+    throw std::runtime_error(a.sequence + ": " + std::to_string(frames) +
+                             " frames, the task needs " + std::to_string(history + steps) +
+                             " (history " + std::to_string(history) + " + " +
+                             std::to_string(steps) + " steps)");
   }
   SessionParams params;
   params.threads = a.threads;
@@ -143,9 +145,11 @@ void run_predict(const PredictArgs& a) {
     buf.labels = labels;
     const auto t0 = std::chrono::steady_clock::now();
     check(session.rollout(poses, buf), "rollout");
-    step_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    step_ms.push_back(
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
     for (int i = 0; i < steps; ++i)
-      push_forecast(static_cast<std::size_t>(history + i), labels.data() + static_cast<std::size_t>(i) * voxels);
+      push_forecast(static_cast<std::size_t>(history + i),
+                    labels.data() + static_cast<std::size_t>(i) * voxels);
   } else {
     for (int i = 0; i < steps; ++i) {
       const auto target = static_cast<std::size_t>(history + i);
@@ -154,7 +158,8 @@ void run_predict(const PredictArgs& a) {
       const auto t0 = std::chrono::steady_clock::now();
       check(session.predict(pose_of_frame(gt.frames[target]), buf),
             "predict frame " + std::to_string(target));
-      step_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      step_ms.push_back(
+          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
       push_forecast(target, labels.data());
       if (i + 1 < steps) {
         check(session.observe(gt.frames[target].labels, pose_of_frame(gt.frames[target])),
@@ -199,7 +204,9 @@ void register_predict(CLI::App& app) {
   auto* cmd = app.add_subcommand(
       "predict", "Forecast a sequence with a model: forecasts (.occseq), a render, scores");
   auto a = std::make_shared<PredictArgs>();
-  cmd->add_option("--model", a->model, "The .occwm model file")->required()->check(CLI::ExistingFile);
+  cmd->add_option("--model", a->model, "The .occwm model file")
+      ->required()
+      ->check(CLI::ExistingFile);
   cmd->add_option("--sequence", a->sequence, "The .occseq sequence to forecast")
       ->required()
       ->check(CLI::ExistingFile);
@@ -212,6 +219,7 @@ void register_predict(CLI::App& app) {
       ->check(CLI::Range(1, 1000));
   cmd->add_option("--steps", a->steps, "Forecasts (default 16 next, 6 autoregressive)")
       ->check(CLI::Range(0, 100000));
+  add_load_option(cmd, a->load);
   cmd->add_option("--threads", a->threads, "Kernel threads of the session")
       ->capture_default_str()
       ->check(CLI::Range(1, 256));

@@ -8,6 +8,7 @@
 #include <memory>
 #include <span>
 
+#include "occwm/load_options.h"
 #include "occwm/model_graph.h"
 
 namespace occwm {
@@ -20,7 +21,9 @@ class Model {
  public:
   // Loads and verifies a .occwm file (model_file.h). Throws FormatError / IoError, or
   // std::invalid_argument when the graph is valid but outside what this runtime executes.
-  static std::shared_ptr<const Model> load(const std::filesystem::path& path);
+  // opts.mode kCopy reads the file into memory instead of mapping it (load_options.h).
+  static std::shared_ptr<const Model> load(const std::filesystem::path& path,
+                                           const LoadOptions& opts = {});
   static std::shared_ptr<const Model> load_from_memory(std::span<const std::uint8_t> bytes);
   // Wraps a graph built elsewhere (the loader, a converter, a test). Throws
   // std::invalid_argument when the graph is inconsistent or unsupported.

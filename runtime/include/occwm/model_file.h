@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "occwm/load_options.h"
 #include "occwm/model_graph.h"
 
 namespace occwm {
@@ -29,7 +30,7 @@ inline constexpr std::size_t kModelTrailerSize = 16;  // "OCWMSUM1" + uint64 che
 inline constexpr const char* kModelFileExtension = ".occwm";
 
 // Maps the file read-only and uses the weights in place (ModelGraph::storage owns the mapping).
-ModelGraph load_model(const std::filesystem::path& path);
+ModelGraph load_model(const std::filesystem::path& path, const LoadOptions& opts = {});
 
 // Copies the bytes into a 64-byte aligned buffer the returned graph owns, then loads that.
 ModelGraph load_model_from_memory(std::span<const std::uint8_t> bytes);
@@ -74,7 +75,7 @@ struct ModelFile {
 };
 
 // The same verification as load_model, keeping the tensor table and the layout.
-ModelFile open_model_file(const std::filesystem::path& path);
+ModelFile open_model_file(const std::filesystem::path& path, const LoadOptions& opts = {});
 ModelFile open_model_file_from_memory(std::span<const std::uint8_t> bytes);
 
 // The file checksum (docs/model-format.md "Checksum"): 64-bit, over `bytes`; the trailer stores

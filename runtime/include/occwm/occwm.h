@@ -103,6 +103,11 @@ const char* occwm_last_error(void);
 void occwm_set_log_level(int level);
 
 occwm_status occwm_model_load(const char* path, occwm_model** out);
+/* Flags of occwm_model_load_ex. 0 = occwm_model_load: the file is mapped (no copy) and must not
+ * be truncated or rewritten in place while the model lives. OCCWM_LOAD_COPY reads it into
+ * memory: afterwards the file may change or vanish. Unknown flags: OCCWM_INVALID_ARGUMENT. */
+#define OCCWM_LOAD_COPY 1u
+occwm_status occwm_model_load_ex(const char* path, uint32_t flags, occwm_model** out);
 occwm_status occwm_model_load_from_memory(const void* data, size_t size, occwm_model** out);
 void occwm_model_free(occwm_model* model); /* NULL is a no-op; sessions keep the model alive */
 occwm_status occwm_model_get_info(const occwm_model* model, occwm_model_info* info);

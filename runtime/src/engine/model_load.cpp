@@ -11,15 +11,16 @@
 namespace occwm {
 
 #if defined(OCCWM_HAVE_MODEL_FILE)
-std::shared_ptr<const Model> Model::load(const std::filesystem::path& path) {
-  return from_graph(std::make_shared<const ModelGraph>(load_model(path)));
+std::shared_ptr<const Model> Model::load(const std::filesystem::path& path,
+                                         const LoadOptions& opts) {
+  return from_graph(std::make_shared<const ModelGraph>(load_model(path, opts)));
 }
 
 std::shared_ptr<const Model> Model::load_from_memory(std::span<const std::uint8_t> bytes) {
   return from_graph(std::make_shared<const ModelGraph>(load_model_from_memory(bytes)));
 }
 #else
-std::shared_ptr<const Model> Model::load(const std::filesystem::path&) {
+std::shared_ptr<const Model> Model::load(const std::filesystem::path&, const LoadOptions&) {
   throw std::runtime_error("Model::load: this build has no model file loader");
 }
 
