@@ -8,6 +8,7 @@ add_library(occwm_runtime_objects OBJECT
   src/metrics.cpp
   src/sequence_io.cpp
   src/sequence_c_api.cpp
+  src/sequence_trailer.cpp
   src/zstd_codec.cpp)
 # Components add their sources: the model file loader (format.cmake) and the inference engine
 # (engine.cmake).
@@ -24,11 +25,11 @@ target_include_directories(occwm_runtime_objects
 # includes it.
 target_link_libraries(occwm_runtime_objects
   PRIVATE occwm_project_options Eigen3::Eigen flatbuffers::flatbuffers PkgConfig::ZSTD
-          OpenMP::OpenMP_CXX spdlog::spdlog Threads::Threads)
+          OpenMP::OpenMP_CXX spdlog::spdlog Threads::Threads ZLIB::ZLIB)
 
 # What linking the runtime's objects needs.
 set(OCCWM_RUNTIME_LINK_DEPS flatbuffers::flatbuffers PkgConfig::ZSTD OpenMP::OpenMP_CXX
-  spdlog::spdlog Threads::Threads)
+  spdlog::spdlog Threads::Threads ZLIB::ZLIB)
 
 function(occwm_runtime_library target kind)
   add_library(${target} ${kind} $<TARGET_OBJECTS:occwm_runtime_objects>)

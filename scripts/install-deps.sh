@@ -9,7 +9,7 @@ PACKAGES=(
   # C++ libraries
   libeigen3-dev libflatbuffers-dev flatbuffers-compiler libspdlog-dev libfmt-dev
   libgtest-dev libgmock-dev libbenchmark-dev libomp-dev libcli11-dev nlohmann-json3-dev
-  libzstd-dev zstd libpng-dev libssl-dev
+  libzstd-dev zstd zlib1g-dev libpng-dev libssl-dev
   # the Python binding of the runtime
   pybind11-dev python3-dev
   # PyTorch reference and its tests (used through /usr/bin/python3)

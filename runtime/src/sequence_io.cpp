@@ -3,11 +3,15 @@
 #include <set>
 #include <string>
 
+#include <spdlog/spdlog.h>
+
+#include "engine/log.h"
 #include "occseq_generated.h"
 #include "occwm/classes.h"
 #include "occwm/error.h"
 #include "occwm/file_io.h"
 #include "occwm/sequence.h"
+#include "sequence_trailer.h"
 #include "zstd_codec.h"
 
 namespace occwm {
@@ -164,10 +168,15 @@ std::vector<std::uint8_t> encode_sequence(const Sequence& seq, const WriteOption
   const auto root = fbs::CreateSequence(fb, kSequenceVersionMajor, kSequenceVersionMinor, scene_id,
                                         split, source, grid, classes_vec, frames_vec);
   fbs::FinishSequenceBuffer(fb, root);
-  return {fb.GetBufferPointer(), fb.GetBufferPointer() + fb.GetSize()};
+  std::vector<std::uint8_t> out(fb.GetBufferPointer(), fb.GetBufferPointer() + fb.GetSize());
+  detail::append_sequence_trailer(out);
+  return out;
 }
 
-Sequence decode_sequence(std::span<const std::uint8_t> bytes, const std::string& name) {
+Sequence decode_sequence(std::span<const std::uint8_t> file, const std::string& name) {
+  // The checksum first: a damaged file is refused as damaged, whatever else it looks like.
+  const detail::SequenceBody body = detail::split_sequence_trailer(file, name);
+  const std::span<const std::uint8_t> bytes = body.bytes;
   if (bytes.size() < 8) {
     fail(name,
          "truncated: " + std::to_string(bytes.size()) + " bytes is too short for a sequence file");
@@ -186,6 +195,19 @@ Sequence decode_sequence(std::span<const std::uint8_t> bytes, const std::string&
                    std::to_string(root->version_minor()) + " is newer than this reader (" +
                    std::to_string(kSequenceVersionMajor) + "." +
                    std::to_string(kSequenceVersionMinor) + "); upgrade occwm");
+  }
+  if (!body.has_trailer) {
+    if (root->version_major() > 1 || root->version_minor() >= 1) {
+      fail(name, "no checksum trailer, but format " + std::to_string(root->version_major()) + "." +
+                     std::to_string(root->version_minor()) +
+                     " files end with one: the file is truncated or damaged");
+    }
+    // Format 1.0 (before the trailer): still read, so that existing data sets keep working,
+    // but damage to it cannot be detected.
+    engine::logger().warn(
+        "{}: sequence format 1.0 carries no checksum, so damage to it cannot be detected; "
+        "rewrite it to add one (any occwm writer does: docs/sequence-format.md)",
+        name);
   }
   Sequence seq;
   if (root->scene_id() != nullptr) seq.scene_id = root->scene_id()->str();

@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <unistd.h>
+#include <algorithm>
 #include <filesystem>
 #include <random>
 
@@ -65,8 +66,28 @@ TEST(Sequence, SameInputSameBytes) {
   EXPECT_EQ(encode_sequence(s), encode_sequence(s));
 }
 
+// The FlatBuffer of an encoded file (without its 16-byte checksum trailer).
+std::vector<std::uint8_t> body_of(std::vector<std::uint8_t> bytes) {
+  bytes.resize(bytes.size() - 16);
+  return bytes;
+}
+
+// Offset of root-table field `index` in a FlatBuffer (0 when absent).
+std::size_t root_field(const std::vector<std::uint8_t>& bytes, int index) {
+  auto u32 = [&](std::size_t at) {
+    return std::uint32_t{bytes[at]} | std::uint32_t{bytes[at + 1]} << 8 |
+           std::uint32_t{bytes[at + 2]} << 16 | std::uint32_t{bytes[at + 3]} << 24;
+  };
+  const std::uint32_t root = u32(0);
+  const auto vt_off = static_cast<std::int32_t>(u32(root));
+  const auto vtable = static_cast<std::size_t>(static_cast<std::int64_t>(root) - vt_off);
+  const auto at = vtable + 4 + 2 * static_cast<std::size_t>(index);
+  const auto field = static_cast<std::uint16_t>(bytes[at] | (bytes[at + 1] << 8));
+  return field == 0 ? 0 : root + field;
+}
+
 TEST(Sequence, RejectsWrongIdentifier) {
-  auto bytes = encode_sequence(make_sequence(1));
+  auto bytes = body_of(encode_sequence(make_sequence(1)));  // a file of another kind
   bytes[4] = 'X';
   EXPECT_THROW(
       {
@@ -110,29 +131,77 @@ TEST(Sequence, BitFlipsNeverCrash) {
 }
 
 TEST(Sequence, RejectsNewerMajorVersion) {
-  auto s = make_sequence(1);
-  auto bytes = encode_sequence(s);
-  // version_major is the first field of the root table: find it through the generated layout
-  // by rewriting with a patched builder is overkill; instead search for the encoded value.
-  // The root table stores version_major (1) and version_minor (0, default, omitted).
-  const std::uint32_t root =
-      bytes[0] | (bytes[1] << 8) | (bytes[2] << 16) | (static_cast<std::uint32_t>(bytes[3]) << 24);
-  const std::int32_t vt_off =
-      static_cast<std::int32_t>(bytes[root] | (bytes[root + 1] << 8) | (bytes[root + 2] << 16) |
-                                (static_cast<std::uint32_t>(bytes[root + 3]) << 24));
-  const std::size_t vtable = static_cast<std::size_t>(static_cast<std::int64_t>(root) - vt_off);
-  const std::uint16_t field0 =
-      static_cast<std::uint16_t>(bytes[vtable + 4] | (bytes[vtable + 5] << 8));
-  ASSERT_NE(field0, 0);
-  bytes[root + field0] = 9;
+  // A future writer's file: version_major (root field 0) 9. Its trailer would be valid; without
+  // one the version is still what the reader reports.
+  auto bytes = body_of(encode_sequence(make_sequence(1)));
+  const std::size_t major = root_field(bytes, 0);
+  ASSERT_NE(major, 0u);
+  bytes[major] = 9;
   try {
     decode_sequence(bytes, "new.occseq");
     FAIL() << "accepted a newer major version";
   } catch (const FormatError& e) {
     const std::string msg = e.what();
-    EXPECT_NE(msg.find("version 9.0"), std::string::npos) << msg;
-    EXPECT_NE(msg.find("1.0"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("version 9.1"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("(1.1)"), std::string::npos) << msg;
   }
+}
+
+// Issue 13 part 7: damage anywhere is refused, with a message naming the file.
+TEST(Sequence, ChecksumRefusesEverySingleByteChange) {
+  const auto bytes = encode_sequence(make_sequence(1, 5));
+  for (std::size_t pos = 0; pos < bytes.size(); ++pos) {
+    for (const std::uint8_t mask : {std::uint8_t{0x01}, std::uint8_t{0x80}}) {
+      auto copy = bytes;
+      copy[pos] = static_cast<std::uint8_t>(copy[pos] ^ mask);
+      EXPECT_THROW(decode_sequence(copy, "flip.occseq"), FormatError) << "byte " << pos;
+    }
+  }
+}
+
+TEST(Sequence, ChecksumRefusesTruncationAndOverwrites) {
+  auto s = make_sequence(2, 5);
+  s.source = "occwm synth --split tiny --seed 5";
+  const auto bytes = encode_sequence(s);
+  auto message = [](std::span<const std::uint8_t> b) {
+    try {
+      decode_sequence(b, "bad.occseq");
+    } catch (const FormatError& e) {
+      return std::string(e.what());
+    }
+    return std::string("accepted");
+  };
+  // Cut by its last byte: the trailer is gone, and a format 1.1 file must end with one.
+  const std::string cut = message(std::span(bytes).first(bytes.size() - 1));
+  EXPECT_NE(cut.find("bad.occseq: no checksum trailer"), std::string::npos) << cut;
+  EXPECT_NE(cut.find("truncated or damaged"), std::string::npos) << cut;
+  // 4 bytes overwritten inside the source string.
+  auto over = bytes;
+  const auto it = std::search(over.begin(), over.end(), s.source.begin(), s.source.end());
+  ASSERT_NE(it, over.end());
+  std::fill(it + 6, it + 10, std::uint8_t{'#'});
+  const std::string o = message(over);
+  EXPECT_NE(o.find("bad.occseq: checksum mismatch"), std::string::npos) << o;
+  // Bytes appended after the trailer: it no longer ends the file.
+  auto longer = bytes;
+  longer.push_back(0);
+  EXPECT_NE(message(longer).find("no checksum trailer"), std::string::npos);
+  // A trailer whose length field disagrees.
+  auto len = bytes;
+  len[len.size() - 4] ^= 1;
+  EXPECT_NE(message(len).find("the checksum trailer covers"), std::string::npos);
+}
+
+// Files written before format 1.1 have no trailer: still read (with a warning), same content.
+TEST(Sequence, LegacyFormat10WithoutChecksumStillReads) {
+  const Sequence s = make_sequence(2, 9);
+  auto bytes = body_of(encode_sequence(s));
+  const std::size_t minor = root_field(bytes, 1);
+  ASSERT_NE(minor, 0u);
+  bytes[minor] = 0;  // version 1.0
+  EXPECT_EQ(decode_sequence(bytes, "old.occseq"), s);
+  bytes[minor] = 1;  // a 1.1 file without its trailer is damaged
+  EXPECT_THROW(decode_sequence(bytes, "old.occseq"), FormatError);
 }
 
 TEST(Sequence, RejectsBadLabelsOnWriteAndRead) {

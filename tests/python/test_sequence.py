@@ -181,7 +181,7 @@ def test_uncompressed_blobs_are_read():
 def test_short_and_wrong_identifier():
     expect_error(b"", "truncated: 0 bytes")
     expect_error(b"OCSQ", "truncated: 4 bytes")
-    data = S.encode_sequence(small_sequence())
+    data = S.encode_sequence(small_sequence())[:-S.TRAILER_SIZE]  # a file of another kind
     expect_error(data[:4] + b"XXXX" + data[8:], 'file identifier is not "OCSQ"')
     expect_error(craft(identifier=b"NOPE"), "not an occwm sequence file")
 
@@ -223,11 +223,43 @@ def test_bit_flips_never_escape_as_other_exceptions():
 
 
 def test_newer_major_version_is_refused_naming_both_versions():
-    msg = expect_error(craft(version=(2, 3)), "version 2.3 is newer than this reader (1.0)")
+    msg = expect_error(craft(version=(2, 3)), "version 2.3 is newer than this reader (1.1)")
     assert "upgrade" in msg
     expect_error(craft(version=(0, 0)), "missing format version")
     # A newer minor version of the same major is read.
-    assert S.decode_sequence(craft(version=(1, 7))).scene_id == "crafted"
+    assert S.decode_sequence(S.append_trailer(craft(version=(1, 7)))).scene_id == "crafted"
+
+
+# Issue 13 part 7: the checksum trailer (format 1.1) refuses damage anywhere.
+def test_checksum_refuses_every_single_byte_change():
+    data = S.encode_sequence(small_sequence())
+    assert data[-16:-8] == S.TRAILER_MAGIC
+    for pos in range(len(data)):
+        for mask in (0x01, 0x80):
+            bad = bytearray(data)
+            bad[pos] ^= mask
+            with pytest.raises(S.FormatError):
+                S.decode_sequence(bytes(bad), "flip.occseq")
+
+
+def test_checksum_refuses_a_cut_last_byte_and_an_overwritten_source():
+    seq = small_sequence()
+    seq.source = "occwm synth --split tiny --seed 5"
+    data = S.encode_sequence(seq)
+    expect_error(data[:-1], "no checksum trailer, but format 1.1 files end with one")
+    at = data.index(seq.source.encode())
+    over = data[:at + 6] + b"####" + data[at + 10:]
+    expect_error(over, "checksum mismatch: the trailer stores CRC-32")
+
+
+def test_legacy_format_10_without_trailer_reads_with_a_warning():
+    seq = small_sequence()
+    old = craft(version=(1, 0))
+    with pytest.warns(S.UncheckedSequenceWarning, match="carries no checksum"):
+        assert S.decode_sequence(old).scene_id == "crafted"
+    expect_error(craft(version=(1, 1)), "no checksum trailer")
+    # Rewriting adds the trailer.
+    assert S.decode_sequence(S.encode_sequence(seq)) == seq
 
 
 def test_structural_problems_name_the_problem():

@@ -17,7 +17,7 @@
 namespace occwm {
 
 inline constexpr std::uint16_t kSequenceVersionMajor = 1;
-inline constexpr std::uint16_t kSequenceVersionMinor = 0;
+inline constexpr std::uint16_t kSequenceVersionMinor = 1;  // 1.1: the checksum trailer
 inline constexpr const char* kSequenceExtension = ".occseq";
 
 struct Intrinsics {

@@ -19,6 +19,8 @@ Writing is atomic: a temporary file in the target directory renamed over the tar
 from __future__ import annotations
 
 import struct
+import warnings
+import zlib
 
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -65,7 +67,9 @@ __all__ = [
 ]
 
 VERSION_MAJOR = 1
-VERSION_MINOR = 0
+VERSION_MINOR = 1  # 1.1: the checksum trailer
+TRAILER_MAGIC = b"OCSQCRC1"
+TRAILER_SIZE = 16
 EXTENSION = ".occseq"
 FILE_IDENTIFIER = b"OCSQ"
 DEFAULT_ZSTD_LEVEL = 9  # same as the C++ WriteOptions default
@@ -672,9 +676,36 @@ def _read_mat4(frame, ctx: str, field_name: str) -> np.ndarray:
     return np.array(arr(), dtype="<f4").astype(np.float32).reshape(4, 4)
 
 
+class UncheckedSequenceWarning(UserWarning):
+    """A format 1.0 sequence file: it has no checksum, so damage to it cannot be detected."""
+
+
+def append_trailer(body: bytes) -> bytes:
+    """body + the 16-byte integrity trailer: magic, CRC-32 of body, len(body) (uint32 LE)."""
+    if len(body) > 0xFFFFFFFF:
+        raise FormatError("sequence file larger than 4 GiB")
+    return body + TRAILER_MAGIC + struct.pack("<II", zlib.crc32(body), len(body))
+
+
+def split_trailer(buf: bytes, name: str):
+    """(FlatBuffer bytes, has_trailer); a trailer's length and CRC-32 are verified."""
+    if len(buf) < TRAILER_SIZE or buf[-TRAILER_SIZE:-8] != TRAILER_MAGIC:
+        return buf, False
+    body = buf[:-TRAILER_SIZE]
+    want_crc, want_size = struct.unpack("<II", buf[-8:])
+    if want_size != len(body):
+        raise FormatError(f"{name}: the checksum trailer covers {want_size} bytes but {len(body)} "
+                          "precede it (the file is damaged)")
+    crc = zlib.crc32(body)
+    if crc != want_crc:
+        raise FormatError(f"{name}: checksum mismatch: the trailer stores CRC-32 {want_crc:08x}, "
+                          f"the bytes give {crc:08x} (the file is damaged)")
+    return body, True
+
+
 def decode_sequence(data, name: str = "<memory>") -> Sequence:
     """Parses the bytes of a sequence file. `name` labels error messages."""
-    buf = bytes(data)
+    buf, has_trailer = split_trailer(bytes(data), name)
     if len(buf) < 8:
         raise FormatError(f"{name}: truncated: {len(buf)} bytes is too short for a sequence file")
     if buf[4:8] != FILE_IDENTIFIER:
@@ -692,6 +723,13 @@ def decode_sequence(data, name: str = "<memory>") -> Sequence:
             f"{name}: sequence format version {major}.{minor} is newer than this reader "
             f"({VERSION_MAJOR}.{VERSION_MINOR}); upgrade occwm"
         )
+    if not has_trailer:
+        if major > 1 or minor >= 1:
+            raise FormatError(f"{name}: no checksum trailer, but format {major}.{minor} files end with one: "
+                              "the file is truncated or damaged")
+        warnings.warn(f"{name}: sequence format 1.0 carries no checksum, so damage to it cannot be "
+                      "detected; rewrite it to add one (write_sequence(path, read_sequence(path)))",
+                      UncheckedSequenceWarning, stacklevel=2)
     seq = Sequence(
         scene_id=_text(root.SceneId()), split=_text(root.Split()), source=_text(root.Source())
     )
@@ -840,7 +878,7 @@ def encode_sequence(seq: Sequence, zstd_level: int = DEFAULT_ZSTD_LEVEL) -> byte
     _fb_seq.AddVersionMajor(b, VERSION_MAJOR)
     root = _fb_seq.End(b)
     b.Finish(root, file_identifier=FILE_IDENTIFIER)
-    return bytes(b.Output())
+    return append_trailer(bytes(b.Output()))
 
 
 def write_sequence(path, seq: Sequence, zstd_level: int = DEFAULT_ZSTD_LEVEL) -> None:
