@@ -1,8 +1,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstddef>
 #include <filesystem>
 #include <nlohmann/json.hpp>
+#include <vector>
 
 #include "occwm/error.h"
 #include "occwm/eval/baselines.h"
@@ -285,6 +287,181 @@ TEST_F(EvalFiles, ScoresOnlyPredictedFramesMatchedBySceneAndIndex) {
   write_sequence(pdir / "other.occseq", other, kFast);
   EXPECT_THROW(eval::score_prediction_files({pdir / "other.occseq"}, gt, Region::Whole, "x"),
                FormatError);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Sliding windows
+
+std::vector<std::size_t> starts(std::size_t frames, Task t, int stride) {
+  return eval::window_starts(frames, eval::protocol_spec(t), stride);
+}
+
+TEST(EvalWindows, DefaultStrideIsSixteenForNextAndTwelveForAutoregressive) {
+  EXPECT_EQ(eval::default_stride(eval::protocol_spec(Task::Next)), 16);
+  EXPECT_EQ(eval::default_stride(eval::protocol_spec(Task::Autoregressive)), 12);
+  // The reference's range(0, len - need + 1, stride).
+  EXPECT_EQ(starts(100, Task::Next, 0), (std::vector<std::size_t>{0, 16, 32, 48, 64, 80}));
+  EXPECT_EQ(starts(100, Task::Autoregressive, 0),
+            (std::vector<std::size_t>{0, 12, 24, 36, 48, 60, 72, 84}));
+  EXPECT_EQ(starts(33, Task::Next, 0), (std::vector<std::size_t>{0, 16}));
+  EXPECT_EQ(starts(32, Task::Next, 0), (std::vector<std::size_t>{0}));
+}
+
+TEST(EvalWindows, ExplicitStride) {
+  EXPECT_EQ(starts(20, Task::Next, 3), (std::vector<std::size_t>{0, 3}));
+  EXPECT_EQ(starts(20, Task::Autoregressive, 4), (std::vector<std::size_t>{0, 4, 8}));
+  EXPECT_EQ(starts(19, Task::Next, 1), (std::vector<std::size_t>{0, 1, 2}));
+  EXPECT_EQ(starts(30, Task::Next, 100), (std::vector<std::size_t>{0}));
+}
+
+TEST(EvalWindows, SceneExactlyOneWindowLongGivesOneWindow) {
+  EXPECT_EQ(starts(17, Task::Next, 0), (std::vector<std::size_t>{0}));
+  EXPECT_EQ(starts(17, Task::Next, 1), (std::vector<std::size_t>{0}));
+  EXPECT_EQ(starts(12, Task::Autoregressive, 0), (std::vector<std::size_t>{0}));
+  EXPECT_EQ(starts(12, Task::Autoregressive, 5), (std::vector<std::size_t>{0}));
+}
+
+TEST(EvalWindows, ShorterSceneAndNegativeStrideAreRefused) {
+  try {
+    (void)eval::window_starts(16, eval::protocol_spec(Task::Next), 0, "scene16.occseq");
+    FAIL();
+  } catch (const FormatError& e) {  // the message evaluate_sequence gives
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("scene16.occseq: has 16 frames"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("needs at least 17"), std::string::npos) << msg;
+  }
+  EXPECT_THROW((void)starts(11, Task::Autoregressive, 0), FormatError);
+  EXPECT_THROW((void)starts(100, Task::Next, -1), std::invalid_argument);
+}
+
+class EvalSliding : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = testing::temp_dir("evalsliding");
+    long_ = testing::make_room_sequence(40, "scene_long");
+    write_sequence(dir_ / "long.occseq", long_, kFast);
+    write_sequence(dir_ / "short.occseq", testing::make_room_sequence(17, "scene_short"), kFast);
+    files_ = {dir_ / "long.occseq", dir_ / "short.occseq"};
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  // Every window of `seq` cut out as a sequence of its own, each evaluated from a new forecaster.
+  [[nodiscard]] static EvalResult cut_out(const Sequence& seq, Task t, int stride, Region region) {
+    const eval::ProtocolSpec spec = eval::protocol_spec(t);
+    const auto need = static_cast<std::ptrdiff_t>(spec.frames_needed());
+    EvalResult r;
+    for (const std::size_t start : eval::window_starts(seq.frames.size(), spec, stride)) {
+      Sequence w = seq;
+      const auto first = seq.frames.begin() + static_cast<std::ptrdiff_t>(start);
+      w.frames.assign(first, first + need);
+      eval::PoseWarpForecaster f;
+      eval::evaluate_sequence(f, w, spec, region, "window", r);
+    }
+    return r;
+  }
+
+  fs::path dir_;
+  Sequence long_;
+  std::vector<fs::path> files_;
+};
+
+TEST_F(EvalSliding, EqualsEachWindowCutOutAsItsOwnSequence) {
+  const auto make = eval::baseline_factory("pose-warp");
+  for (const Task t : {Task::Next, Task::Autoregressive}) {
+    for (const int stride : {0, 5}) {
+      for (const Region region : {Region::Whole, Region::View}) {
+        SCOPED_TRACE(std::string(eval::task_name(t)) + " stride " + std::to_string(stride) + " " +
+                     std::string(eval::region_name(region)));
+        eval::EvalOptions opts;
+        opts.sliding = true;
+        opts.stride = stride;
+        opts.threads = 1;
+        const EvalResult got = eval::evaluate_files(make, {files_[0]}, t, region, opts);
+        const EvalResult want = cut_out(long_, t, stride, region);
+        EXPECT_EQ(got.scenes, 1u);
+        EXPECT_EQ(got.windows, want.scenes);
+        EXPECT_GT(got.windows, 1u);
+        EXPECT_EQ(got.frames_evaluated, want.frames_evaluated);
+        EXPECT_EQ(got.pooled, want.pooled);
+        EXPECT_EQ(got.steps, want.steps);
+        EXPECT_TRUE(got.sliding);
+        EXPECT_EQ(got.window_stride,
+                  stride > 0 ? stride : eval::default_stride(eval::protocol_spec(t)));
+      }
+    }
+  }
+}
+
+TEST_F(EvalSliding, CountsScenesAndWindowsIndependentlyOfThreads) {
+  const auto make = eval::baseline_factory("copy-last");
+  eval::EvalOptions one;
+  one.sliding = true;
+  one.threads = 1;
+  eval::EvalOptions two = one;
+  two.threads = 2;
+  const EvalResult a = eval::evaluate_files(make, files_, Task::Next, Region::Whole, one);
+  const EvalResult b = eval::evaluate_files(make, files_, Task::Next, Region::Whole, two);
+  // 40 frames: windows at 0 and 16; 17 frames: one window.
+  EXPECT_EQ(a.scenes, 2u);
+  EXPECT_EQ(a.windows, 3u);
+  EXPECT_EQ(a.frames_evaluated, 48u);
+  EXPECT_EQ(a.pooled, b.pooled);
+  EXPECT_EQ(a.steps, b.steps);
+  const auto j = eval::to_json(a);
+  EXPECT_EQ(j["sliding"], true);
+  EXPECT_EQ(j["windows"], 3);
+  EXPECT_EQ(j["window_stride"], 16);
+  EXPECT_EQ(j["scenes"], 2);
+  EXPECT_NE(eval::to_markdown(a).find("3 windows (stride 16) of 2 scenes"), std::string::npos);
+  // Without sliding: the first window of each scene; the same keys, stride null.
+  const EvalResult first = eval::evaluate_files(make, files_, Task::Next, Region::Whole);
+  EXPECT_EQ(first.windows, 2u);
+  EXPECT_EQ(first.frames_evaluated, 32u);
+  const auto jf = eval::to_json(first);
+  EXPECT_EQ(jf["sliding"], false);
+  EXPECT_EQ(jf["windows"], 2);
+  EXPECT_TRUE(jf["window_stride"].is_null());
+  EXPECT_NE(eval::to_markdown(first).find("; 2 scenes,"), std::string::npos);
+}
+
+TEST_F(EvalSliding, EachWindowStartsFromAFreshlyResetForecaster) {
+  RecordingForecaster rec;
+  EvalResult r;
+  const eval::ProtocolSpec spec = eval::protocol_spec(Task::Autoregressive);
+  eval::evaluate_window(rec, long_, 12, spec, Region::Whole, "long", r);
+  EXPECT_EQ(rec.resets, 1);
+  EXPECT_EQ(r.windows, 1u);
+  EXPECT_EQ(r.scenes, 0u);
+  ASSERT_EQ(rec.observed.size(), 11u);  // GT 12..17, then forecasts of 18..22
+  for (std::uint32_t t = 0; t < 6; ++t) EXPECT_EQ(rec.observed[t].index, 12 + t);
+  EXPECT_EQ(rec.forecast_for, (std::vector<std::uint32_t>{18, 19, 20, 21, 22, 23}));
+  // A window that does not fit is an error naming the file and the position.
+  try {
+    eval::evaluate_window(rec, long_, 30, spec, Region::Whole, "long.occseq", r);
+    FAIL();
+  } catch (const FormatError& e) {
+    EXPECT_NE(std::string(e.what()).find("long.occseq: the window at frame position 30"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
+TEST_F(EvalSliding, ShortSceneAndBadStrideAreErrorsNamingTheFile) {
+  write_sequence(dir_ / "tiny.occseq", testing::make_room_sequence(10, "scene_tiny"), kFast);
+  eval::EvalOptions opts;
+  opts.sliding = true;
+  try {
+    eval::evaluate_files(eval::baseline_factory("copy-last"), {files_[0], dir_ / "tiny.occseq"},
+                         Task::Autoregressive, Region::Whole, opts);
+    FAIL();
+  } catch (const FormatError& e) {
+    EXPECT_NE(std::string(e.what()).find("tiny.occseq: has 10 frames"), std::string::npos)
+        << e.what();
+  }
+  opts.stride = -2;
+  EXPECT_THROW(eval::evaluate_files(eval::baseline_factory("copy-last"), files_, Task::Next,
+                                    Region::Whole, opts),
+               std::invalid_argument);
 }
 
 }  // namespace

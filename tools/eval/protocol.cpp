@@ -55,6 +55,7 @@ void EvalResult::merge(const EvalResult& other) {
     throw std::invalid_argument("eval: merging results with different step counts");
   }
   scenes += other.scenes;
+  windows += other.windows;
   frames_evaluated += other.frames_evaluated;
   pooled.merge(other.pooled);
   for (std::size_t s = 0; s < other.steps.size(); ++s) steps[s].merge(other.steps[s]);
@@ -84,49 +85,103 @@ void require_mask(const Frame& f, std::size_t pos, const std::string& name) {
   }
 }
 
-}  // namespace
+void check_stride(int stride) {
+  if (stride < 0) {
+    throw std::invalid_argument(
+        "eval: the window stride must be >= 0 (0: the protocol's default), not " +
+        std::to_string(stride));
+  }
+}
 
-void evaluate_sequence(Forecaster& f, const Sequence& seq, const ProtocolSpec& spec, Region region,
-                       const std::string& name, EvalResult& into) {
+void check_spec(const ProtocolSpec& spec) {
   if (spec.history < 1 || spec.steps < 1) {
     throw std::invalid_argument("eval: a protocol needs at least one history frame and one step");
   }
+}
+
+void require_frames(std::size_t frames, const ProtocolSpec& spec, const std::string& name) {
+  const auto need = static_cast<std::size_t>(spec.frames_needed());
+  if (frames < need) {
+    throw FormatError(name + ": has " + std::to_string(frames) + " frames; the protocol (" +
+                      std::to_string(spec.history) + " history + " + std::to_string(spec.steps) +
+                      " forecast frames) needs at least " + std::to_string(need));
+  }
+}
+
+// "next" | "autoregressive" when the spec is one of those protocols, else "custom".
+std::string spec_task_name(const ProtocolSpec& spec) {
+  const auto same = [&](Task t) {
+    const ProtocolSpec o = protocol_spec(t);
+    return o.history == spec.history && o.steps == spec.steps && o.feedback == spec.feedback;
+  };
+  return same(Task::Next) ? "next" : same(Task::Autoregressive) ? "autoregressive" : "custom";
+}
+
+// Sizes `into`'s steps for the spec (or checks them) and fills an empty task, region or method.
+void prepare_result(EvalResult& into, const ProtocolSpec& spec, Region region,
+                    const Forecaster& f) {
   const auto steps = static_cast<std::size_t>(spec.steps);
-  const auto history = static_cast<std::size_t>(spec.history);
   if (into.steps.empty()) into.steps.resize(steps);
   if (into.steps.size() != steps) {
     throw std::invalid_argument("eval: result has " + std::to_string(into.steps.size()) +
                                 " steps, protocol " + std::to_string(steps));
   }
-  const std::size_t need = history + steps;
-  if (seq.frames.size() < need) {
-    throw FormatError(name + ": has " + std::to_string(seq.frames.size()) +
-                      " frames; the protocol (" + std::to_string(history) + " history + " +
-                      std::to_string(steps) + " forecast frames) needs at least " +
-                      std::to_string(need));
-  }
-  if (region == Region::View) {
-    for (std::size_t p = history; p < need; ++p) require_mask(seq.frames[p], p, name);
-  }
-  if (into.task.empty()) {
-    const auto same = [&](Task t) {
-      const ProtocolSpec o = protocol_spec(t);
-      return o.history == spec.history && o.steps == spec.steps && o.feedback == spec.feedback;
-    };
-    into.task = same(Task::Next)             ? "next"
-                : same(Task::Autoregressive) ? "autoregressive"
-                                             : "custom";
-  }
+  if (into.task.empty()) into.task = spec_task_name(spec);
   if (into.region.empty()) into.region = std::string(region_name(region));
   if (into.method.empty()) into.method = f.name();
+}
+
+void require_window(const Sequence& seq, std::size_t start, const ProtocolSpec& spec, Region region,
+                    const std::string& name) {
+  const auto need = static_cast<std::size_t>(spec.frames_needed());
+  if (start == 0) require_frames(seq.frames.size(), spec, name);
+  if (start > seq.frames.size() || seq.frames.size() - start < need) {
+    throw FormatError(name + ": the window at frame position " + std::to_string(start) + " (" +
+                      std::to_string(need) + " frames) runs past the sequence's " +
+                      std::to_string(seq.frames.size()) + " frames");
+  }
+  if (region == Region::View) {
+    for (std::size_t p = start + static_cast<std::size_t>(spec.history); p < start + need; ++p) {
+      require_mask(seq.frames[p], p, name);
+    }
+  }
+}
+
+}  // namespace
+
+int default_stride(const ProtocolSpec& spec) {
+  check_spec(spec);
+  return spec.feedback ? spec.frames_needed() : spec.steps;
+}
+
+std::vector<std::size_t> window_starts(std::size_t frames, const ProtocolSpec& spec, int stride,
+                                       const std::string& name) {
+  check_spec(spec);
+  check_stride(stride);
+  require_frames(frames, spec, name);
+  const auto step = static_cast<std::size_t>(stride > 0 ? stride : default_stride(spec));
+  const auto need = static_cast<std::size_t>(spec.frames_needed());
+  std::vector<std::size_t> starts;
+  for (std::size_t s = 0; s + need <= frames; s += step) starts.push_back(s);
+  return starts;
+}
+
+void evaluate_window(Forecaster& f, const Sequence& seq, std::size_t start,
+                     const ProtocolSpec& spec, Region region, const std::string& name,
+                     EvalResult& into) {
+  check_spec(spec);
+  prepare_result(into, spec, region, f);
+  require_window(seq, start, spec, region, name);
+  const auto steps = static_cast<std::size_t>(spec.steps);
+  const std::size_t first = start + static_cast<std::size_t>(spec.history);  // first target
   f.reset(seq.grid);
-  for (std::size_t h = 0; h < history; ++h) {
+  for (std::size_t h = start; h < first; ++h) {
     const Frame& fr = seq.frames[h];
     f.observe({pose_of(fr), fr.labels, fr.in_view, false});
   }
   std::vector<std::uint8_t> forecast(seq.grid.voxel_count());
   for (std::size_t s = 0; s < steps; ++s) {
-    const std::size_t pos = history + s;
+    const std::size_t pos = first + s;
     const Frame& target = seq.frames[pos];
     const Pose next = pose_of(target);
     f.forecast(next, forecast);
@@ -142,24 +197,50 @@ void evaluate_sequence(Forecaster& f, const Sequence& seq, const ProtocolSpec& s
       f.observe({next, target.labels, target.in_view, false});
     }
   }
+  ++into.windows;
+}
+
+void evaluate_sequence(Forecaster& f, const Sequence& seq, const ProtocolSpec& spec, Region region,
+                       const std::string& name, EvalResult& into) {
+  evaluate_window(f, seq, 0, spec, region, name, into);
   ++into.scenes;
 }
+
+namespace {
+
+// One scene of evaluate_files: its first window, or every sliding window in order.
+void evaluate_scene(Forecaster& f, const Sequence& seq, const ProtocolSpec& spec, Region region,
+                    const EvalOptions& opts, const std::string& name, EvalResult& into) {
+  if (!opts.sliding) {
+    evaluate_sequence(f, seq, spec, region, name, into);
+    return;
+  }
+  for (const std::size_t start : window_starts(seq.frames.size(), spec, opts.stride, name)) {
+    evaluate_window(f, seq, start, spec, region, name, into);
+  }
+  ++into.scenes;
+}
+
+}  // namespace
 
 EvalResult evaluate_files(const ForecasterFactory& make, const std::vector<fs::path>& files,
                           Task task, Region region, const EvalOptions& opts) {
   const ProtocolSpec spec = protocol_spec(task);
+  if (opts.sliding) check_stride(opts.stride);  // a bad stride fails before any file is read
   std::vector<EvalResult> parts(files.size());
   detail::parallel_for(files.size(), opts.threads, [&](std::size_t i) {
     const Sequence seq = read_sequence(files[i]);
     auto f = make();
-    evaluate_sequence(*f, seq, spec, region, files[i].string(), parts[i]);
+    evaluate_scene(*f, seq, spec, region, opts, files[i].string(), parts[i]);
   });
   EvalResult out;
   out.task = std::string(task_name(task));
   out.region = std::string(region_name(region));
   out.method = make()->name();
+  out.sliding = opts.sliding;
+  out.window_stride = opts.sliding ? (opts.stride > 0 ? opts.stride : default_stride(spec)) : 0;
   out.steps.resize(static_cast<std::size_t>(spec.steps));
-  for (const auto& p : parts) out.merge(p);
+  for (const auto& p : parts) out.merge(p);  // file order: independent of the threads
   return out;
 }
 

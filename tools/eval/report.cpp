@@ -77,6 +77,11 @@ nlohmann::json to_json(const EvalResult& r) {
   j["method"] = r.method;
   j["units"] = "percent";
   j["scenes"] = r.scenes;
+  if (r.task != "files") {  // the reference's keys: windows (units evaluated) and their stride
+    j["sliding"] = r.sliding;
+    j["windows"] = r.windows;
+    j["window_stride"] = r.sliding ? nlohmann::json(r.window_stride) : nlohmann::json(nullptr);
+  }
   j["frames_evaluated"] = r.frames_evaluated;
   const Scores pooled = score(r.pooled);
   j["voxels"] = pooled.voxels;
@@ -117,11 +122,14 @@ nlohmann::json to_json(const EvalResult& r) {
 std::string to_markdown(const EvalResult& r) {
   std::string out;
   const Scores pooled = score(r.pooled);
+  const std::string what = r.sliding ? fmt::format("{} windows (stride {}) of {} scenes", r.windows,
+                                                   r.window_stride, r.scenes)
+                                     : fmt::format("{} scenes", r.scenes);
   out += fmt::format(
-      "Task: {}, region: {}, method: {}; {} scenes, {} frames scored, {} voxels "
+      "Task: {}, region: {}, method: {}; {}, {} frames scored, {} voxels "
       "in total. Scores in percent; \"-\" = class absent from ground truth and "
       "forecast (left out of mIoU).\n\n",
-      r.task, r.region, r.method, r.scenes, r.frames_evaluated, pooled.voxels);
+      r.task, r.region, r.method, what, r.frames_evaluated, pooled.voxels);
   auto class_header = [&] {
     std::string h = "|";
     std::string sep = "|";

@@ -9,6 +9,10 @@
 // Confusion counts are accumulated over the whole set (per step too) and scored with
 // occwm::score(); region "view" counts only voxels inside the target frame's in_view mask.
 // Frames are taken in file order (the sequence's frames vector).
+// Sliding windows (EvalOptions::sliding): instead of only the first window (frames
+// 0..need-1, need = history + steps) of each scene, every window starting at 0, stride,
+// 2 stride, ... that fits in the scene, each evaluated from a freshly reset forecaster exactly as
+// if it were a sequence of its own (the reference occwm.evaluate --sliding).
 #include <cstddef>
 #include <filesystem>
 #include <string>
@@ -40,19 +44,36 @@ struct ProtocolSpec {
 
 ProtocolSpec protocol_spec(Task t);  // Next: {1, 16, false}; Autoregressive: {6, 6, true}
 
+// The window stride used for stride 0: teacher forcing, `steps` (so each frame after the first
+// `history` ones is forecast once; next: 16); autoregressive (feedback), history + steps (disjoint
+// windows; 12).
+int default_stride(const ProtocolSpec& spec);
+
+// The first frame of every sliding window of a scene of `frames` frames: 0, stride, 2 stride, ...
+// up to frames - need (the reference's range(0, frames - need + 1, stride)); stride 0 means
+// default_stride(spec). Throws invalid_argument for stride < 0 and FormatError (naming `name`)
+// when the scene is shorter than one window.
+std::vector<std::size_t> window_starts(std::size_t frames, const ProtocolSpec& spec, int stride,
+                                       const std::string& name = "the sequence");
+
 struct EvalResult {
   std::string task;    // "next" | "autoregressive" | "files"
   std::string region;  // "whole" | "view"
   std::string method;  // forecaster name, or what was scored for "files"
   std::size_t scenes = 0;
+  std::size_t windows = 0;  // protocol windows evaluated (one per scene unless sliding)
   std::size_t frames_evaluated = 0;
+  bool sliding = false;
+  int window_stride = 0;                // the stride used with sliding (never 0 then); 0 without
   Confusion pooled;                     // all forecasts
   std::vector<Confusion> steps;         // per forecast step (size spec.steps); empty for "files"
   void merge(const EvalResult& other);  // adds counts; steps sizes must match
 };
 
 struct EvalOptions {
-  int threads = 0;  // 0: OpenMP default
+  int threads = 0;       // 0: OpenMP default
+  bool sliding = false;  // every window on a stride, not only the first (evaluate_files)
+  int stride = 0;        // with sliding; 0: default_stride(); must be >= 0
 };
 
 // Runs the protocol on one in-memory sequence with the given forecaster and adds the counts to
@@ -63,9 +84,18 @@ struct EvalOptions {
 void evaluate_sequence(Forecaster& f, const Sequence& seq, const ProtocolSpec& spec, Region region,
                        const std::string& name, EvalResult& into);
 
-// Reads and evaluates each file (in parallel, one forecaster per scene from the factory).
-// Errors (unreadable file, too few frames, missing masks) propagate naming the file; when several
-// files fail, the first in the given order is reported.
+// The same for the window of frames start..start+need-1 (positions in `seq`, which errors name):
+// resets the forecaster and counts one window, no scene. evaluate_sequence is the window at 0
+// plus one scene.
+void evaluate_window(Forecaster& f, const Sequence& seq, std::size_t start,
+                     const ProtocolSpec& spec, Region region, const std::string& name,
+                     EvalResult& into);
+
+// Reads and evaluates each file (in parallel over files, one forecaster per scene from the
+// factory): its first window, or with opts.sliding every window_starts() window, in order.
+// `scenes` counts the files, `windows` the windows. Errors (unreadable file, too few frames,
+// missing masks) propagate naming the file; when several files fail, the first in the given order
+// is reported.
 EvalResult evaluate_files(const ForecasterFactory& make,
                           const std::vector<std::filesystem::path>& files, Task task, Region region,
                           const EvalOptions& opts = {});
