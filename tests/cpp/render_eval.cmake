@@ -69,6 +69,20 @@ occwm_cli_test(cli_eval_ar_markdown ok "Step 6 mIoU [|] Avg IoU [|] Avg mIoU"
   "eval|--baseline|copy-last|--task|autoregressive|--data|data|--region|view")
 occwm_cli_test(cli_eval_pred_self ok "\"iou\": 100[.]0,.*\"miou\": 100[.]0,.*\"task\": \"files\""
   "eval|--pred|data/val|--data|data|--json")
+# Sliding windows (--sliding [--stride S]): data/val holds 20 + 18 frames.
+occwm_cli_test(cli_eval_sliding_json ok
+  "\"frames_evaluated\": 96,.*\"scenes\": 2,.*\"sliding\": true,.*\"window_stride\": 1,.*\"windows\": 6"
+  "eval|--baseline|pose-warp|--task|next|--sliding|--stride|1|--data|data|--json")
+occwm_cli_test(cli_eval_sliding_markdown ok "6 windows [(]stride 3[)] of 2 scenes, 36 frames scored"
+  "eval|--baseline|copy-last|--task|autoregressive|--sliding|--stride|3|--data|data")
+occwm_cli_test(cli_eval_stride_needs_sliding fail "--stride needs --sliding"
+  "eval|--baseline|copy-last|--task|next|--stride|3|--data|data")
+occwm_cli_test(cli_eval_stride_negative fail "--stride must be >= 0"
+  "eval|--baseline|copy-last|--task|next|--sliding|--stride|-1|--data|data")
+occwm_cli_test(cli_eval_sliding_not_with_pred fail "--sliding/--stride apply to .*not to --pred"
+  "eval|--pred|data/val|--data|data|--sliding")
+occwm_cli_test(cli_eval_sliding_too_short fail "short[.]occseq: has 8 frames.*needs at least 17"
+  "eval|--baseline|copy-last|--task|next|--sliding|--data|short.occseq")
 occwm_cli_test(cli_stats_one_file ok "\"frames\": 20,.*\"in_view\": {" "stats|room.occseq|--json")
 occwm_cli_test(cli_render_missing_file fail "no-such[.]occseq: cannot open"
   "render|--sequence|no-such.occseq|--out|x.png")

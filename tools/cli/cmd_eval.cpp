@@ -1,5 +1,6 @@
 // occwm eval: score a model (the C++ runtime) and/or the baselines under the next-state /
-// autoregressive protocols, or score forecast sequence files against ground truth.
+// autoregressive protocols (the first window of each scene, or with --sliding every window on a
+// stride), or score forecast sequence files against ground truth.
 #include <cstdio>
 #include <filesystem>
 #include <stdexcept>
@@ -29,6 +30,8 @@ struct EvalArgs {
   std::string split = "val";
   bool json = false;
   int threads = 0;
+  bool sliding = false;
+  int stride = 0;
 };
 
 // One result: its JSON object or tables. Several (a model and baselines): JSON {"results": [...]}
@@ -46,10 +49,30 @@ void print_results(const std::vector<eval::EvalResult>& results, bool json) {
   for (const auto& r : results) std::printf("%s", eval::to_markdown(r).c_str());
 }
 
+// --sliding / --stride: only for the protocols (--model, --baseline), stride >= 0 and only with
+// --sliding.
+void check_window_args(const EvalArgs& a, bool stride_given) {
+  if (!a.pred.empty() && (a.sliding || stride_given)) {
+    throw std::invalid_argument(
+        "eval: --sliding/--stride apply to the protocols (--model, --baseline), not to --pred "
+        "(forecast files are scored frame by frame)");
+  }
+  if (stride_given && !a.sliding) {
+    throw std::invalid_argument("eval: --stride needs --sliding");
+  }
+  if (a.stride < 0) {
+    throw std::invalid_argument(
+        "eval: --stride must be >= 0 (0: 16 for next, 12 for autoregressive), not " +
+        std::to_string(a.stride));
+  }
+}
+
 void run_eval(const EvalArgs& a, bool split_given, bool task_given) {
   const eval::Region region = eval::parse_region(a.region);
   eval::EvalOptions opts;
   opts.threads = a.threads;
+  opts.sliding = a.sliding;
+  opts.stride = a.stride;
   eval::EvalResult result;
   if (!a.pred.empty()) {
     if (task_given) throw std::invalid_argument("eval: --task applies to --baseline, not --pred");
@@ -64,14 +87,15 @@ void run_eval(const EvalArgs& a, bool split_given, bool task_given) {
     print_results({result}, a.json);
     return;
   }
-  if (!task_given) throw std::invalid_argument("eval: --model/--baseline need --task next|autoregressive");
+  if (!task_given)
+    throw std::invalid_argument("eval: --model/--baseline need --task next|autoregressive");
   const eval::Task task = eval::parse_task(a.task);
   const auto files = eval::resolve_data_files(a.data, a.split, split_given);
   std::vector<eval::EvalResult> results;
   if (!a.model.empty()) {
     const auto model = Model::load(a.model);
-    const std::string name = model->info().name.empty() ? fs::path(a.model).stem().string()
-                                                        : model->info().name;
+    const std::string name =
+        model->info().name.empty() ? fs::path(a.model).stem().string() : model->info().name;
     results.push_back(
         eval::evaluate_files(eval::model_factory(model, name, 1), files, task, region, opts));
   }
@@ -87,9 +111,9 @@ void register_eval(CLI::App& app) {
   auto a = std::make_shared<EvalArgs>();
   auto* model = cmd->add_option("--model", a->model, "A .occwm model file run by the C++ runtime")
                     ->check(CLI::ExistingFile);
-  auto* baseline =
-      cmd->add_option("--baseline", a->baselines, "copy-last | pose-warp (repeatable; beside --model)")
-          ->check(CLI::IsMember({"copy-last", "pose-warp"}));
+  auto* baseline = cmd->add_option("--baseline", a->baselines,
+                                   "copy-last | pose-warp (repeatable; beside --model)")
+                       ->check(CLI::IsMember({"copy-last", "pose-warp"}));
   auto* pred = cmd->add_option("--pred", a->pred,
                                "Forecast sequence file(s) (a file or directory) to score");
   baseline->excludes(pred);
@@ -108,11 +132,17 @@ void register_eval(CLI::App& app) {
   cmd->add_flag("--json", a->json, "Print one JSON object instead of markdown tables");
   cmd->add_option("--threads", a->threads, "Threads over scenes (0 = all cores)")
       ->check(CLI::NonNegativeNumber);
-  cmd->callback([a, model, baseline, pred, split, task] {
+  cmd->add_flag("--sliding", a->sliding,
+                "Every window on a stride over all frames of each scene, not only the first");
+  auto* stride = cmd->add_option(
+      "--stride", a->stride,
+      "Window stride with --sliding (0 = the task's default: 16 next, 12 autoregressive)");
+  cmd->callback([a, model, baseline, pred, split, task, stride] {
     if (model->count() == 0 && baseline->count() == 0 && pred->count() == 0) {
       throw std::invalid_argument(
           "eval: give --model FILE, --baseline copy-last|pose-warp or --pred FILES");
     }
+    check_window_args(*a, stride->count() > 0);
     run_eval(*a, split->count() > 0, task->count() > 0);
   });
 }
