@@ -30,6 +30,7 @@ struct EvalArgs {
   std::string split = "val";
   bool json = false;
   int threads = 0;
+  std::string load = "map";
   bool sliding = false;
   int stride = 0;
 };
@@ -93,7 +94,7 @@ void run_eval(const EvalArgs& a, bool split_given, bool task_given) {
   const auto files = eval::resolve_data_files(a.data, a.split, split_given);
   std::vector<eval::EvalResult> results;
   if (!a.model.empty()) {
-    const auto model = Model::load(a.model);
+    const auto model = Model::load(a.model, load_options(a.load));
     const std::string name =
         model->info().name.empty() ? fs::path(a.model).stem().string() : model->info().name;
     results.push_back(
@@ -130,6 +131,7 @@ void register_eval(CLI::App& app) {
   auto* split =
       cmd->add_option("--split", a->split, "Split directory under --data")->capture_default_str();
   cmd->add_flag("--json", a->json, "Print one JSON object instead of markdown tables");
+  add_load_option(cmd, a->load);
   cmd->add_option("--threads", a->threads, "Threads over scenes (0 = all cores)")
       ->check(CLI::NonNegativeNumber);
   cmd->add_flag("--sliding", a->sliding,
