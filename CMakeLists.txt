@@ -12,6 +12,7 @@ endif()
 
 option(OCCWM_WERROR "Treat warnings in project code as errors" ON)
 option(OCCWM_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(OCCWM_TSAN "Build with ThreadSanitizer" OFF)
 option(OCCWM_NATIVE "Tune for the build machine (-march=native)" OFF)
 option(OCCWM_BUILD_TESTS "Build the GoogleTest suite and register pytest" ON)
 option(OCCWM_BUILD_BENCHMARKS "Build the benchmark harness" ON)

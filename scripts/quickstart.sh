@@ -22,7 +22,8 @@ if [ -n "${OCCWM_BIN:-}" ]; then
   occwm="$OCCWM_BIN"
 else
   ./scripts/install-deps.sh
-  ./scripts/build.sh release
+  # Only the CLI: the tests, benchmarks and the Python binding come with scripts/test.sh.
+  ./scripts/build.sh release occwm
   occwm=./build/tools/cli/occwm
 fi
 data="${DATA:-data/mini}"

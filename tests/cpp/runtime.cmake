@@ -25,7 +25,11 @@ occwm_runtime_test(test_kernels test_kernels.cpp)
 occwm_runtime_test(test_parity test_parity.cpp)
 occwm_runtime_test(test_session test_session.cpp)
 occwm_runtime_test(test_session_errors test_session_errors.cpp)
-occwm_runtime_test(test_session_alloc test_session_alloc.cpp)
+occwm_runtime_test(test_session_alloc test_session_alloc.cpp test_alloc_counter.cpp)
+# A long stream on one session (OCCWM_SOAK_STEPS, default 1,000; scripts/soak.sh runs 10,000).
+occwm_runtime_test(test_soak test_soak.cpp test_alloc_counter.cpp)
+# Eight sessions sharing one Model on eight threads, C++ and C API (also under the tsan preset).
+occwm_runtime_test(test_concurrency test_concurrency.cpp)
 # The C header compiled as C11 (own flags: the project's warning set is C++-flavoured).
 add_library(occwm_c_header_check STATIC ${OCCWM_RUNTIME_TEST_DIR}/test_c_api_header.c)
 target_include_directories(occwm_c_header_check PRIVATE ${OCCWM_RUNTIME_TEST_DIR}/../../runtime/include)

@@ -4,6 +4,7 @@ function(occwm_fuzzer name)
   target_compile_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined)
   target_link_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined)
   target_link_libraries(${name} PRIVATE occwm_project_options occwm::runtime)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/runtime/src)
 endfunction()
 
 occwm_fuzzer(fuzz_sequence fuzz_sequence.cpp)
