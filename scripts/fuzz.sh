@@ -2,6 +2,9 @@
 # Runs every libFuzzer target for a bounded time, corpus seeded with real files made by the
 # release build (scripts/build.sh release and scripts/build.sh fuzz first).
 # Usage: scripts/fuzz.sh [seconds-per-target]
+# OCCWM_FUZZ_RUNS=N: run each target for N executions instead of a time (a campaign: docs/reliability.md).
+# OCCWM_FUZZ_UPDATE_CORPUS=1: merge what the run found into the committed corpus tests/fuzz/corpus/
+# (libFuzzer -merge=1 keeps only inputs that add coverage). The committed corpus always seeds the run.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds="${1:-30}"
@@ -55,16 +58,32 @@ for variant in roboocc occworld roboocc-geo; do
   "$cli" convert "$work/exports/$variant" -o "$work/corpus_model/tiny-$variant.occwm" >/dev/null
 done
 
+runs="${OCCWM_FUZZ_RUNS:-0}"
 status=0
 for target in sequence model; do
   bin="build-fuzz/tests/fuzz/fuzz_${target}"
-  echo "fuzz_${target}: ${seconds} s"
-  if ! "$bin" -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 \
+  committed="tests/fuzz/corpus/${target}"
+  if [ -d "$committed" ]; then
+    find "$committed" -type f -exec cp {} "$work/corpus_${target}/" \;
+  fi
+  if [ "$runs" -gt 0 ]; then
+    limit=(-runs="$runs")
+    echo "fuzz_${target}: ${runs} executions"
+  else
+    limit=(-max_total_time="$seconds")
+    echo "fuzz_${target}: ${seconds} s"
+  fi
+  if ! "$bin" "${limit[@]}" -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 \
       "$work/corpus_${target}" >"$work/fuzz_${target}.log" 2>&1; then
     tail -50 "$work/fuzz_${target}.log"
     status=1
   else
-    grep -E "stat::number_of_executed_units|Done" "$work/fuzz_${target}.log" | tail -2
+    grep -E "DONE|stat::number_of_executed_units|stat::peak_rss_mb|Done" "$work/fuzz_${target}.log"
+  fi
+  if [ "${OCCWM_FUZZ_UPDATE_CORPUS:-0}" = "1" ] && [ "$status" = "0" ]; then
+    mkdir -p "$committed"
+    "$bin" -merge=1 "$committed" "$work/corpus_${target}" >"$work/merge_${target}.log" 2>&1
+    grep -E "MERGE-OUTER: [0-9]+ new files" "$work/merge_${target}.log" || true
   fi
 done
 exit $status
