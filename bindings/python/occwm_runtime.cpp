@@ -251,7 +251,7 @@ class PySession {
   [[nodiscard]] std::size_t arena_size() const { return session_.arena_size(); }
   [[nodiscard]] int threads() const { return session_.params().threads; }
   [[nodiscard]] int max_rollout() const { return session_.params().max_rollout; }
-  [[nodiscard]] std::string isa() const { return isa_name(session_.isa()); }
+  [[nodiscard]] std::string isa() const { return kernel_isa_name(session_.isa()); }
   [[nodiscard]] const std::shared_ptr<PyModel>& model() const { return model_; }
 
  private:
@@ -262,20 +262,6 @@ class PySession {
     if (s == "avx512") return KernelIsa::kAvx512;
     throw py::value_error("isa must be auto, portable, avx2 or avx512, not \"" + s + "\"");
   }
-  static std::string isa_name(KernelIsa i) {
-    switch (i) {
-      case KernelIsa::kPortable:
-        return "portable";
-      case KernelIsa::kAvx2:
-        return "avx2";
-      case KernelIsa::kAvx512:
-        return "avx512";
-      case KernelIsa::kAuto:
-        break;
-    }
-    return "auto";
-  }
-
   // One frame of labels: a flat array of voxel_count values or the grid's (X, Y, Z) shape.
   std::span<const std::uint8_t> labels_view(const LabelsIn& a, std::size_t frames,
                                             const char* what) const {
