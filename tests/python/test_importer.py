@@ -89,6 +89,7 @@ def run_import(ds, **kw):
     scenes = {"train": imp.read_scene_list(ds["lists"] / "train.txt"),
               "val": imp.read_scene_list(ds["lists"] / "val.txt")}
     kw.setdefault("zstd_level", 3)  # fast; the CLI test runs the default level
+    kw.setdefault("axis_order", "xyz")  # the fixture's frames are random: auto would refuse them
     return imp.import_dataset(ds["root"], scenes, ds["out"], imp.ImportOptions(**kw))
 
 
@@ -266,8 +267,8 @@ def test_keep_going_converts_the_rest_and_reports(dataset):
     _mutate(dataset, _label(40))
     scenes = {"train": ["scene0001_00"], "val": ["scene0002_01"]}
     with pytest.raises(imp.ImportDataError, match="1 scene\\(s\\) failed"):
-        imp.import_dataset(dataset["root"], scenes, dataset["out"], imp.ImportOptions(zstd_level=3),
-                           keep_going=True)
+        imp.import_dataset(dataset["root"], scenes, dataset["out"],
+                           imp.ImportOptions(zstd_level=3, axis_order="xyz"), keep_going=True)
     assert all_files(dataset["out"]) == ["train/scene0001_00.occseq"]
 
 
@@ -354,3 +355,66 @@ def test_axis_order_evidence_prefers_the_true_order(tmp_path):
     dump(root / "gathered_data" / "s" / "00000.pkl", d)
     ev = imp.axis_order_evidence(root, "s")
     assert ev["yxz"] == 1.0 and ev["xyz"] < 0.9
+
+
+# --axis-order auto (issue 13 part 8): decided by cross-frame consistency.
+def consistent_scene(root: Path, scene: str, stored: str, frames: int = 5, step=(2, 1), seed=4):
+    """A static world seen by a grid that moves `step` voxels (x, y) per frame; each frame's
+    labels are the world's crop, stored [x][y][z] ('xyz') or [y][x][z] ('yxz')."""
+    rng = np.random.default_rng(seed)
+    world = structured_labels(rng, (60 + step[0] * frames, 60 + step[1] * frames, 36))
+    world[:, :, 30:] = 255  # unknown ceiling band
+    for n in range(frames):
+        x0, y0 = step[0] * n, step[1] * n
+        labels = np.ascontiguousarray(world[x0:x0 + 60, y0:y0 + 60, :])
+        d = frame_dict(rng, n)
+        d["voxel_origin"] = np.array([x0 * 0.08, y0 * 0.08, 0.0])
+        d["target_1_4"] = labels if stored == "xyz" else labels.transpose(1, 0, 2).copy()
+        dump(root / "gathered_data" / scene / f"{n:05d}.pkl", d)
+    return world
+
+
+@pytest.mark.parametrize("stored", ["xyz", "yxz"])
+def test_axis_order_auto_picks_the_stored_order(tmp_path, stored):
+    root = tmp_path / "r"
+    consistent_scene(root, "scene0005_00", stored)
+    ev = imp.axis_order_consistency(root, "scene0005_00")
+    other = "yxz" if stored == "xyz" else "xyz"
+    assert ev["pairs"] == 4 and ev["iou"][stored] > 99.0 and ev["iou"][other] < ev["iou"][stored] - 20
+    logs = []
+    files = imp.import_dataset(root, {"val": ["scene0005_00"]}, tmp_path / "out",
+                               imp.ImportOptions(zstd_level=3), log=logs.append)  # default: auto
+    seq = S.read_sequence(files[0])
+    assert f"axis order {stored}; auto: pose-warp IoU" in seq.source
+    assert any(f"axis order of target_1_4: {stored}" in m for m in logs)
+    # The imported labels are the world read the right way round, whichever way it was stored.
+    direct = S.read_sequence(imp.import_dataset(
+        root, {"val": ["scene0005_00"]}, tmp_path / "out2",
+        imp.ImportOptions(zstd_level=3, axis_order=stored))[0])
+    assert all(np.array_equal(a.labels, b.labels) for a, b in zip(seq.frames, direct.frames))
+
+
+def test_axis_order_auto_refuses_ambiguous_evidence(tmp_path):
+    root = tmp_path / "r"
+    consistent_scene(root, "still", "xyz", step=(0, 0))  # the grid never moves
+    with pytest.raises(imp.ImportDataError, match="no two consecutive frames whose grids moved"):
+        imp.import_dataset(root, {"val": ["still"]}, tmp_path / "out", imp.ImportOptions())
+    consistent_scene(root, "diag", "xyz", step=(1, 1))  # a diagonal shift looks the same both ways
+    with pytest.raises(imp.ImportDataError, match="less than 10 points apart; pass --axis-order"):
+        imp.import_dataset(root, {"val": ["diag"]}, tmp_path / "out", imp.ImportOptions())
+    assert not (tmp_path / "out").exists() or all_files(tmp_path / "out") == []
+    # An explicit order is still taken as given.
+    assert imp.import_dataset(root, {"val": ["diag"]}, tmp_path / "out",
+                              imp.ImportOptions(axis_order="yxz", zstd_level=3))
+
+
+def test_axis_order_auto_is_the_cli_default_and_reported(tmp_path, capsys):
+    root = tmp_path / "r"
+    consistent_scene(root, "scene0006_00", "yxz")
+    lists = tmp_path / "val.txt"
+    lists.write_text("scene0006_00\n")
+    assert imp.main(["--root", str(root), "--scenes-val", str(lists), "--out", str(tmp_path / "o")]) == 0
+    assert "axis order yxz; auto" in S.read_sequence(tmp_path / "o" / "val" / "scene0006_00.occseq").source
+    assert imp.main(["--root", str(root), "--report-axis-order", "scene0006_00"]) == 0
+    out = capsys.readouterr().out
+    assert "pose-warp IoU between consecutive frames" in out and "auto would choose: yxz" in out

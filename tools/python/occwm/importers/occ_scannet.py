@@ -2,7 +2,7 @@
 
     /usr/bin/python3 -m occwm.importers.occ_scannet --root ROOT \\
         --scenes-train train.txt --scenes-val val.txt --out OUT \\
-        [--axis-order yxz|xyz] [--embodiedocc ROOT2] [--in-view frustum|none]
+        [--axis-order auto|yxz|xyz] [--embodiedocc ROOT2] [--in-view frustum|none]
 
 Reads ROOT/gathered_data/<scene>/<NNNNN>.pkl (one pickle per frame) for every scene named in
 the two lists (one scene per line; blank lines and '#' comments ignored) and writes
@@ -20,8 +20,12 @@ Per frame pickle (keys used):
 - voxel_origin: (3,) world coordinate of the grid's minimum corner; the grid is axis-aligned with
   the world, so grid_to_world = translation(voxel_origin).
 - target_1_4: 60x60x36 labels (0 empty, 1..11 classes, 255 unknown), stored either [x, y, z]
-  (--axis-order xyz) or [y, x, z] (--axis-order yxz, transposed (1, 0, 2) on import; the default,
-  following EmbodiedOcc's loader; unverified against real files).
+  (--axis-order xyz) or [y, x, z] (--axis-order yxz, transposed (1, 0, 2) on import). The
+  default, --axis-order auto, decides from the data: consecutive frames of the first listed
+  scene, warped into each other by their grid poses, agree far better under the right reading
+  (an x/y transpose scrambles the shift between them); an import whose evidence is ambiguous
+  (frames that do not move, readings within AUTO_MARGIN IoU points) is refused with a message
+  asking for an explicit order.
 With --embodiedocc ROOT2, labels come instead from
 ROOT2/streme_occ_new_package/{train|test}/<scene>_<NNNNN>_new.pkl key local_label (same label
 values; its own axis order option --embodiedocc-axis-order defaults to --axis-order).
@@ -70,7 +74,12 @@ __all__ = [
 SOURCE_SIZE = (1296, 968)  # Occ-ScanNet colour camera (width, height)
 TARGET_SIZE = (640, 480)  # what the loaders rescale K to
 AXIS_ORDERS = ("xyz", "yxz")
-DEFAULT_AXIS_ORDER = "yxz"
+AXIS_CHOICES = ("auto", *AXIS_ORDERS)
+DEFAULT_AXIS_ORDER = "auto"
+# --axis-order auto: the reading whose consecutive frames agree better under pose-warp wins, if
+# it leads by this many IoU points (percent) over at least one pair of frames that moved.
+AUTO_MARGIN = 10.0
+AUTO_PAIRS = 6
 IN_VIEW_MODES = ("frustum", "none")
 SPLITS = ("train", "val")
 # EmbodiedOcc's streme_occ_new_package sub-folders; val scenes live under test/.
@@ -149,14 +158,15 @@ class ImportOptions:
     source_size: tuple[int, int] = SOURCE_SIZE
     target_size: tuple[int, int] = TARGET_SIZE
     zstd_level: int = 9
+    axis_note: str = ""  # how an 'auto' order was decided (written into the files' source)
 
     def __post_init__(self):
-        if self.axis_order not in AXIS_ORDERS:
-            raise ValueError(f"axis order must be one of {AXIS_ORDERS}, not {self.axis_order!r}")
+        if self.axis_order not in AXIS_CHOICES:
+            raise ValueError(f"axis order must be one of {AXIS_CHOICES}, not {self.axis_order!r}")
         if self.embodiedocc_axis_order is None:
             self.embodiedocc_axis_order = self.axis_order
-        if self.embodiedocc_axis_order not in AXIS_ORDERS:
-            raise ValueError(f"axis order must be one of {AXIS_ORDERS}")
+        if self.embodiedocc_axis_order not in AXIS_CHOICES:
+            raise ValueError(f"axis order must be one of {AXIS_CHOICES}")
         if self.in_view not in IN_VIEW_MODES:
             raise ValueError(f"in-view mode must be one of {IN_VIEW_MODES}")
         if self.embodiedocc is not None:
@@ -200,6 +210,8 @@ def _labels(v, key: str, axis_order: str, path: Path) -> np.ndarray:
             "labels must be 0..11 or 255"
         )
     a = a.astype(np.uint8)
+    if axis_order not in AXIS_ORDERS:  # 'auto' is resolved per import, never per frame
+        raise ValueError(f"axis order {axis_order!r} is not resolved to one of {AXIS_ORDERS}")
     if axis_order == "yxz":
         a = a.transpose(1, 0, 2)
     return np.ascontiguousarray(a)
@@ -313,7 +325,7 @@ def _source(opts: ImportOptions) -> str:
     labels = (
         f"EmbodiedOcc-ScanNet local_label (axis order {opts.embodiedocc_axis_order})"
         if opts.embodiedocc
-        else f"target_1_4 (axis order {opts.axis_order})"
+        else f"target_1_4 (axis order {opts.axis_order}{'; ' + opts.axis_note if opts.axis_note else ''})"
     )
     return (
         f"occwm.importers.occ_scannet: Occ-ScanNet gathered_data; labels {labels}; intrinsics "
@@ -324,6 +336,7 @@ def _source(opts: ImportOptions) -> str:
 
 def convert_scene(root: Path, scene: str, split: str, opts: ImportOptions) -> Sequence:
     scene_dir = Path(root) / "gathered_data" / scene
+    opts = resolve_axis_orders(root, {split: [scene]}, opts)
     seq = Sequence(scene_id=scene, split=split, source=_source(opts))
     for n, stem, path in list_frames(scene_dir):
         override = None
@@ -371,6 +384,7 @@ def import_dataset(
     both = set(scenes.get("train", [])) & set(scenes.get("val", []))
     if both:
         raise ImportDataError(f"scenes in both train and val lists: {', '.join(sorted(both))}")
+    opts = resolve_axis_orders(root, scenes, opts, log)
     written, errors = [], []
     for split, names in scenes.items():
         for scene in names:
@@ -392,6 +406,107 @@ def import_dataset(
     if errors:
         raise ImportDataError(f"{len(errors)} scene(s) failed:\n" + "\n".join(errors))
     return written
+
+
+def pose_warp_iou(prev: Frame, nxt: Frame, voxel_size: float = C.VOXEL_SIZE) -> tuple[int, int]:
+    """Occupancy agreement of two consecutive frames: prev's labels warped into nxt's grid by
+    their grid poses (nearest voxel), against nxt's labels, over the voxels known in both.
+    Returns (intersection, union) counts of the occupied (class 1..11) voxels."""
+    dims = nxt.labels.shape
+    ii, jj, kk = np.meshgrid(*(np.arange(d, dtype=np.float64) for d in dims), indexing="ij")
+    pts = np.stack([ii.ravel(), jj.ravel(), kk.ravel()]) * voxel_size + voxel_size / 2
+    g1 = np.asarray(nxt.grid_to_world, np.float64)
+    g0 = np.asarray(prev.grid_to_world, np.float64)
+    m = np.linalg.inv(g0) @ g1
+    q = np.floor((m[:3, :3] @ pts + m[:3, 3:4]) / voxel_size).astype(np.int64)
+    inside = np.all((q >= 0) & (q < np.array(dims)[:, None]), axis=0)
+    warped = np.full(q.shape[1], C.UNKNOWN, np.uint8)
+    warped[inside] = prev.labels[q[0, inside], q[1, inside], q[2, inside]]
+    b = nxt.labels.ravel()
+    known = (warped != C.UNKNOWN) & (b != C.UNKNOWN)
+    occ_a = known & (warped >= 1) & (warped < C.NUM_CLASSES)
+    occ_b = known & (b >= 1) & (b < C.NUM_CLASSES)
+    return int((occ_a & occ_b).sum()), int((occ_a | occ_b).sum())
+
+
+def axis_order_consistency(root, scene: str, opts: ImportOptions | None = None,
+                           pairs: int = AUTO_PAIRS, split: str = "train") -> dict:
+    """Cross-frame evidence for the label axis order of a scene: pose-warp IoU (percent) of each
+    of the first `pairs` consecutive frame pairs whose grids moved, with the labels read as xyz
+    and as yxz. The right reading makes consecutive frames agree; the wrong one scrambles the
+    shift between them. Labels come from target_1_4, or from EmbodiedOcc's local_label when
+    opts.embodiedocc is set."""
+    opts = opts or ImportOptions(axis_order="xyz")
+    frames = list_frames(Path(root) / "gathered_data" / scene)
+    counts = {o: [0, 0] for o in AXIS_ORDERS}
+    used = 0
+    prev = None
+    for n, stem, path in frames:
+        if used >= pairs:
+            break
+        override = (_embodiedocc_path(opts.embodiedocc, split, scene, stem)
+                    if opts.embodiedocc is not None else None)
+        cur = {o: convert_frame(path, n, ImportOptions(axis_order=o, embodiedocc=opts.embodiedocc,
+                                                       embodiedocc_axis_order=o, in_view="none"),
+                                override) for o in AXIS_ORDERS}
+        if prev is not None:
+            shift = np.abs(cur["xyz"].grid_to_world[:3, 3] - prev["xyz"].grid_to_world[:3, 3]).max()
+            if shift >= C.VOXEL_SIZE / 2:  # a pair that did not move tells the readings apart not at all
+                for o in AXIS_ORDERS:
+                    i, u = pose_warp_iou(prev[o], cur[o])
+                    counts[o][0] += i
+                    counts[o][1] += u
+                used += 1
+        prev = cur
+    iou = {o: (100.0 * c[0] / c[1] if c[1] else float("nan")) for o, c in counts.items()}
+    return {"scene": scene, "pairs": used, "iou": iou}
+
+
+def decide_axis_order(evidence: dict, what: str) -> str:
+    """The order the evidence supports, or ImportDataError when it cannot tell."""
+    iou, pairs = evidence["iou"], evidence["pairs"]
+    shown = f"xyz {iou['xyz']:.1f} vs yxz {iou['yxz']:.1f}"
+    if pairs == 0:
+        raise ImportDataError(
+            f"{what}: cannot decide the axis order from scene {evidence['scene']}: no two "
+            "consecutive frames whose grids moved; pass --axis-order xyz or yxz")
+    best = max(AXIS_ORDERS, key=lambda o: -1.0 if np.isnan(iou[o]) else iou[o])
+    other = "yxz" if best == "xyz" else "xyz"
+    if np.isnan(iou[best]) or not iou[best] - (0.0 if np.isnan(iou[other]) else iou[other]) >= AUTO_MARGIN:
+        raise ImportDataError(
+            f"{what}: cannot decide the axis order from scene {evidence['scene']}: pose-warp IoU "
+            f"between consecutive frames {shown} over {pairs} pair(s), less than {AUTO_MARGIN:.0f} "
+            "points apart; pass --axis-order xyz or yxz")
+    return best
+
+
+def resolve_axis_orders(root, scenes: dict[str, list[str]], opts: ImportOptions, log=None) -> ImportOptions:
+    """opts with 'auto' replaced by the order decided on the first listed scene."""
+    if "auto" not in (opts.axis_order, opts.embodiedocc_axis_order):
+        return opts
+    first = next(((split, s) for split, names in scenes.items() for s in names), None)
+    if first is None:
+        return opts
+    split, scene = first
+    out = ImportOptions(**{**opts.__dict__})
+    if opts.axis_order == "auto":
+        ev = axis_order_consistency(root, scene, ImportOptions(axis_order="xyz"), split=split)
+        out.axis_order = decide_axis_order(ev, "target_1_4")
+        out.axis_note = (f"auto: pose-warp IoU of consecutive frames xyz {ev['iou']['xyz']:.1f} vs "
+                         f"yxz {ev['iou']['yxz']:.1f} on {scene}")
+        if log:
+            log(f"axis order of target_1_4: {out.axis_order} (pose-warp IoU between consecutive "
+                f"frames of {scene}: xyz {ev['iou']['xyz']:.1f}, yxz {ev['iou']['yxz']:.1f})")
+    if opts.embodiedocc is not None and opts.embodiedocc_axis_order == "auto":
+        ev = axis_order_consistency(root, scene, ImportOptions(axis_order="xyz", embodiedocc=opts.embodiedocc),
+                                    split=split)
+        out.embodiedocc_axis_order = decide_axis_order(ev, "local_label")
+        if log:
+            log(f"axis order of local_label: {out.embodiedocc_axis_order} (xyz {ev['iou']['xyz']:.1f}, "
+                f"yxz {ev['iou']['yxz']:.1f})")
+    elif opts.embodiedocc_axis_order == "auto":
+        out.embodiedocc_axis_order = out.axis_order
+    return out
 
 
 def axis_order_evidence(root, scene: str, frames: int = 5) -> dict[str, float]:
@@ -421,15 +536,15 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, help="output directory (gets train/ and val/)")
     ap.add_argument(
         "--axis-order",
-        choices=AXIS_ORDERS,
+        choices=AXIS_CHOICES,
         default=DEFAULT_AXIS_ORDER,
         help="index order of the stored label arrays: xyz = [x][y][z], yxz = [y][x][z] "
-        f"(transposed on import). Default {DEFAULT_AXIS_ORDER}, as EmbodiedOcc's loader assumes; "
-        "unverified, see --report-axis-order",
+        "(transposed on import), or auto (default): the reading under which consecutive frames "
+        "of the first scene agree under pose-warp, refused when the evidence is ambiguous",
     )
     ap.add_argument("--embodiedocc", type=Path, help="EmbodiedOcc-ScanNet root: take labels "
                     "from streme_occ_new_package/{train|test}/<scene>_<NNNNN>_new.pkl")
-    ap.add_argument("--embodiedocc-axis-order", choices=AXIS_ORDERS,
+    ap.add_argument("--embodiedocc-axis-order", choices=AXIS_CHOICES,
                     help="axis order of local_label (default: --axis-order)")
     ap.add_argument("--in-view", choices=IN_VIEW_MODES, default="frustum",
                     help="store an in-view mask computed from the camera frustum (default) or none")
@@ -442,8 +557,15 @@ def main(argv=None) -> int:
     try:
         if args.report_axis_order:
             ev = axis_order_evidence(args.root, args.report_axis_order)
+            cons = axis_order_consistency(args.root, args.report_axis_order)
             for order, v in ev.items():
-                print(f"{order}: {100 * v:.1f}% of occupied voxels inside the camera frustum")
+                print(f"{order}: pose-warp IoU between consecutive frames {cons['iou'][order]:.1f} "
+                      f"({cons['pairs']} pairs); {100 * v:.1f}% of occupied voxels inside the camera "
+                      "frustum")
+            try:
+                print(f"auto would choose: {decide_axis_order(cons, 'target_1_4')}")
+            except ImportDataError as e:
+                print(f"auto would refuse: {e}")
             return 0
         if args.out is None or (args.scenes_train is None and args.scenes_val is None):
             ap.error("--out and at least one of --scenes-train / --scenes-val are required")
