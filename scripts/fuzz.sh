@@ -58,9 +58,15 @@ for variant in roboocc occworld roboocc-geo; do
   "$cli" convert "$work/exports/$variant" -o "$work/corpus_model/tiny-$variant.occwm" >/dev/null
 done
 
+# The session fuzzer drives a Session of the tiny geometry-head model (world model + history head)
+# through random call sequences; its inputs are programs, so it starts from an empty corpus.
+cp "$work/corpus_model/tiny-roboocc-geo.occwm" "$work/session-model.occwm"
+export OCCWM_FUZZ_SESSION_MODEL="$work/session-model.occwm"
+mkdir -p "$work/corpus_session"
+
 runs="${OCCWM_FUZZ_RUNS:-0}"
 status=0
-for target in sequence model; do
+for target in sequence model session; do
   bin="build-fuzz/tests/fuzz/fuzz_${target}"
   committed="tests/fuzz/corpus/${target}"
   if [ -d "$committed" ]; then

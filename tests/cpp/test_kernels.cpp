@@ -326,6 +326,11 @@ TEST(Ops, FastExpAndSiluRowOnEveryIsa) {
   EXPECT_LT(worst, 3e-7);
   EXPECT_GT(exp_fast(1000.0f), 1e38f);  // saturates, never inf
   EXPECT_EQ(exp_fast(-1000.0f) > 0.0f, true);
+  // NaN is clamped too (its conversion to the exponent's int would be undefined: fuzz_session
+  // found it under UBSan), and SiLU still propagates it.
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  EXPECT_TRUE(std::isfinite(exp_fast(nan)));
+  EXPECT_TRUE(std::isnan(silu_fast(nan)));
   auto x = random_vec(1001, 107, -30.0f, 30.0f);
   x[3] = -200.0f;
   x[4] = 200.0f;

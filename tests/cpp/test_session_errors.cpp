@@ -75,6 +75,27 @@ TEST(BadInput, NonFinitePose) {
   }
 }
 
+// Huge translations (fuzz_session fed 1e30 m: the pose features overflowed to NaN inside the
+// network) are refused, in any pose a call takes.
+TEST(BadInput, HugeTranslations) {
+  expect_refused(StatusCode::kInvalidArgument, "translation 1e+30 m is beyond", [](Session& s) {
+    FramePose p = stream_pose(1);
+    p.cam_to_world[3] = 1e30;
+    return s.observe(stream_labels(1), p);
+  });
+  expect_refused(StatusCode::kInvalidArgument, "grid_to_world: translation", [](Session& s) {
+    FramePose p = stream_pose(1);
+    p.grid_to_world[11] = -2e6;
+    Forecast f(*model(), 1, false);
+    return s.predict(p, f.buffers());
+  });
+  Session ok(model());  // 100 km is still a pose
+  FramePose far = stream_pose(0);
+  far.cam_to_world[3] += 1e5;
+  far.grid_to_world[3] += 1e5;
+  EXPECT_TRUE(ok.observe(stream_labels(0), far));
+}
+
 TEST(BadInput, NonRigidPoses) {
   expect_refused(StatusCode::kInvalidArgument, "not orthonormal", [](Session& s) {
     FramePose p = stream_pose(1);

@@ -9,3 +9,4 @@ endfunction()
 
 occwm_fuzzer(fuzz_sequence fuzz_sequence.cpp)
 occwm_fuzzer(fuzz_model fuzz_model.cpp)
+occwm_fuzzer(fuzz_session fuzz_session.cpp)

@@ -8,6 +8,10 @@ namespace occwm::engine {
 namespace {
 
 constexpr double kTol = 1e-3;
+// Poses further out than this are refused: beyond it the pose features and the geometry head's
+// voxel coordinates leave the range where float arithmetic and int conversion are defined
+// (1,000 km: any indoor robot's world frame is far inside it).
+constexpr double kMaxTranslation = 1e6;
 
 }  // namespace
 
@@ -40,6 +44,13 @@ Status check_rigid(const std::array<double, 16>& m, const char* what) noexcept {
   for (int i = 0; i < 16; ++i) {
     if (!std::isfinite(m[i]))
       return Status::error(StatusCode::kInvalidArgument, "%s: element %d is not finite", what, i);
+  }
+  for (int i : {3, 7, 11}) {
+    if (std::abs(m[i]) > kMaxTranslation) {
+      return Status::error(StatusCode::kInvalidArgument,
+                           "%s: translation %.3g m is beyond +-%.0f m (element %d)", what, m[i],
+                           kMaxTranslation, i);
+    }
   }
   if (std::abs(m[12]) > 1e-6 || std::abs(m[13]) > 1e-6 || std::abs(m[14]) > 1e-6 ||
       std::abs(m[15] - 1.0) > 1e-6) {

@@ -11,7 +11,10 @@
 namespace occwm::kernels {
 
 inline float exp_fast(float x) {
-  x = std::min(std::max(x, -87.3f), 88.37f);  // (written so that it vectorises)
+  // (written so that it vectorises). The bound comes first in std::max so that NaN maps to the
+  // lower bound: the float-to-int conversion below must never see NaN (undefined behaviour,
+  // found by fuzz_session); a NaN input to silu_fast still gives NaN (x / ...).
+  x = std::min(88.37f, std::max(-87.3f, x));
   // n = round(x / ln 2) by the 1.5 * 2^23 trick (|x / ln 2| < 2^22)
   const float shifter = 12582912.0f;
   const float n = (x * 1.44269504088896341f + shifter) - shifter;
