@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "occwm/error.h"
+#include "occwm/runtime_log.h"
 #include "occwm/sequence.h"
 #include "sequence_trailer.h"
 
@@ -25,6 +26,12 @@ void parse(std::span<const std::uint8_t> bytes) {
 }
 
 }  // namespace
+
+// Format 1.0 inputs (no trailer) would log a warning each: keep the fuzzer's output readable.
+extern "C" int LLVMFuzzerInitialize(int*, char***) {
+  occwm::set_log_level(occwm::LogLevel::kOff);
+  return 0;
+}
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   parse({data, size});
