@@ -224,19 +224,23 @@ TEST(GeoSession, AnUntrainedHeadForecastsPoseWarp) {
 }
 
 TEST(GeoSession, HugeTranslationsWarpFromOutsideTheGrid) {
-  // A finite rigid pose 1e30 m away: every source is outside; the warp's integer conversions
-  // stay defined (clamped), the forecast is valid classes.
+  // A rigid pose 100 km away (inside the session's 1,000 km bound): every source is outside;
+  // the warp's integer conversions stay defined (clamped), the forecast is valid classes.
   GeoWeights o;
   o.zero_out = true;
   const auto m = geo_model(o);
   Session s(m, {1, 0});
   ASSERT_TRUE(s.observe(stream_labels(0), stream_pose(0)));
   FramePose far = stream_pose(1);
-  far.grid_to_world[3] = 1e30;
-  far.cam_to_world[3] = 1e30;
+  far.grid_to_world[3] = 1e5;
+  far.cam_to_world[3] = 1e5;
   Forecast f(*m, 1);
   ASSERT_TRUE(s.predict(far, f.buffers()));
   for (const std::uint8_t v : f.labels) ASSERT_EQ(v, 0);
+  // 1e30 m is refused (BadInput.HugeTranslations: the pose features overflow).
+  far.grid_to_world[3] = 1e30;
+  far.cam_to_world[3] = 1e30;
+  EXPECT_FALSE(s.predict(far, f.buffers()));
 }
 
 TEST(GeoSession, BadForecastFeedbackIsRefusedAndChangesNothing) {
