@@ -38,7 +38,7 @@ int main(int argc, char** argv) {
   occwm::write_file_atomic(out / "truncated.occseq",
                            std::span<const std::uint8_t>(bytes.data(), bytes.size() / 2));
   std::vector<std::uint8_t> wrong = bytes;
-  wrong.resize(wrong.size() - 16);  // no occwm trailer: a file of another kind
+  wrong.erase(wrong.end() - 16, wrong.end());  // no occwm trailer: a file of another kind
   wrong[4] = 'X';
   wrong[5] = 'Y';
   occwm::write_file_atomic(out / "wrongid.occseq", wrong);

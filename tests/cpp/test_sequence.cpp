@@ -68,7 +68,7 @@ TEST(Sequence, SameInputSameBytes) {
 
 // The FlatBuffer of an encoded file (without its 16-byte checksum trailer).
 std::vector<std::uint8_t> body_of(std::vector<std::uint8_t> bytes) {
-  bytes.resize(bytes.size() - 16);
+  bytes.erase(bytes.end() - 16, bytes.end());
   return bytes;
 }
 
