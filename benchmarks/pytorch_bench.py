@@ -12,6 +12,10 @@ Operations (the same as the runtime's, with the same inputs):
   recomputes the whole window, as OccWorld's inference does.
 - rollout_step / rollout6: the autoregressive task: 6 such forecasts, each feeding its argmax
   codes back as the newest history frame (window slides), each decoded to classes.
+- `--mode streaming`: the reference's own streaming path, `RoboOccWorld.step` with its
+  StreamState (each causal conv's last inputs, each attention layer's K/V of the last W frames):
+  predict = one step at steady state (its state kept, as the runtime's observe keeps its predict's
+  step) + decode; rollout = k steps from a copy of the state, each feeding its codes back.
 - A roboocc-geo export (with a geometry head, occwm.model.geo): a forecast is the last frame
   or the last `history` frames (a history-1 rollout: the last forecast) warped into the next grid
   (`warp_features`, `fuse_history`) and the head's
@@ -69,6 +73,12 @@ def main(argv=None) -> dict:
     ap.add_argument("--reps", type=int, default=20)
     ap.add_argument("--warmup", type=int, default=3)
     ap.add_argument("--history", type=int, default=0, help="history frames (0 = attention window)")
+    ap.add_argument("--mode", choices=("full", "streaming"), default="full",
+                    help="full: forward_full over the window each step; streaming: world.step")
+    ap.add_argument("--check-out", default="",
+                    help="write the reference outputs at the check point (predict frame H from "
+                         "frames 0..H-1: codes int32 (h, w), classes uint8 (X, Y, Z)) here as "
+                         "check_codes.bin / check_classes.bin")
     ap.add_argument("--json", default="", help="write the result here (default: stdout)")
     args = ap.parse_args(argv)
 
@@ -114,6 +124,39 @@ def main(argv=None) -> dict:
                 codes, _ = forecast(window[-hist:], poses[:, i:i + hist])
                 window = torch.cat([window, codes.unsqueeze(0)])
 
+        check = {}
+        ref_codes, ref_classes = forecast(tokens, poses[:, :hist])
+
+        if args.mode == "streaming" and geo is None:
+            from occwm.model.world_model import StreamState
+            all_tokens = tok.tokenize(labels)  # (hist + 7, h, w)
+            pose_rows = poses[0]  # (hist + 6, pose_dim)
+
+            def step(state, frame_tokens, t):
+                logits = world.step(state, frame_tokens[None], pose_rows[t:t + 1] if uses_pose else None)
+                codes = logits.argmax(1)
+                return codes[0], tok.decode_tokens(codes).argmax(1).to(torch.uint8)
+
+            state = world.init_state(1, tuple(all_tokens.shape[1:]))
+            for t in range(hist - 1):
+                step(state, all_tokens[t], t)
+            s_codes, s_classes = step(state, all_tokens[hist - 1], hist - 1)
+            check = {"codes_agree": float((s_codes == ref_codes).double().mean()),
+                     "classes_agree": float((s_classes == ref_classes).double().mean()),
+                     "against": "PyTorch forward_full over the window"}
+            cursor = {"t": hist}
+
+            def predict():  # steady state: the K/V caches hold W frames from here on
+                t = cursor["t"] % (hist + 6)
+                step(state, all_tokens[t], t)
+                cursor["t"] += 1
+
+            def rollout(k):
+                s = StreamState(frame=state.frame, cache=dict(state.cache))
+                codes = all_tokens[hist]
+                for i in range(k):
+                    codes, _ = step(s, codes, hist + i)
+
         if geo is not None:
             dims = tuple(cfg.tokenizer.grid)
 
@@ -143,16 +186,28 @@ def main(argv=None) -> dict:
                     if geo.cfg.rollout_feedback:
                         sources = [(out, hist + i)]
 
+        if args.check_out:  # what the runtime's first predict must reproduce
+            if geo is None:
+                Path(args.check_out, "check_codes.bin").write_bytes(ref_codes.numpy().astype(np.int32).tobytes())
+                Path(args.check_out, "check_classes.bin").write_bytes(ref_classes[0].numpy().tobytes())
+            else:
+                tc = forecast(tokens, poses[:, :hist])[1] if geo.cfg.token_input else None
+                Path(args.check_out, "check_classes.bin").write_bytes(geo_forecast(observed, hist, tc).tobytes())
+
         result = {
             "observe_ms": timed(observe, args.warmup, args.reps),
             "predict_ms": timed(predict, args.warmup, args.reps),
             "rollout_step_ms": timed(lambda: rollout(1), args.warmup, args.reps),
             "rollout6_ms": timed(lambda: rollout(6), max(1, args.warmup // 2), max(3, args.reps // 3)),
         }
+    if check:
+        result["check"] = check
     result["config"] = {
         "torch": torch.__version__, "python": platform.python_version(),
         "threads": torch.get_num_threads(), "interop_threads": torch.get_num_interop_threads(),
-        "history": hist, "eval_mode": True, "no_grad": True, "path": "forward_full over the window each step",
+        "history": hist, "eval_mode": True, "no_grad": True, "mode": args.mode,
+        "path": ("RoboOccWorld.step with its StreamState" if args.mode == "streaming" and geo is None
+                 else "forward_full over the window each step"),
         "openblas_env_unset": not any(k in os.environ for k in ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE")),
         "blas": _blas_info(), "preset": cfg.name,
         "variant": cfg.variant if geo is not None else cfg.world_model.variant,

@@ -5,6 +5,7 @@
 # OCCWM_FUZZ_RUNS=N: run each target for N executions instead of a time (a campaign: docs/reliability.md).
 # OCCWM_FUZZ_UPDATE_CORPUS=1: merge what the run found into the committed corpus tests/fuzz/corpus/
 # (libFuzzer -merge=1 keeps only inputs that add coverage). The committed corpus always seeds the run.
+# OCCWM_FUZZ_TARGETS="model session": run only these targets (default: sequence model session).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds="${1:-30}"
@@ -66,7 +67,7 @@ mkdir -p "$work/corpus_session"
 
 runs="${OCCWM_FUZZ_RUNS:-0}"
 status=0
-for target in sequence model session; do
+for target in ${OCCWM_FUZZ_TARGETS:-sequence model session}; do
   bin="build-fuzz/tests/fuzz/fuzz_${target}"
   committed="tests/fuzz/corpus/${target}"
   if [ -d "$committed" ]; then
@@ -85,6 +86,7 @@ for target in sequence model session; do
     status=1
   else
     grep -E "DONE|stat::number_of_executed_units|stat::peak_rss_mb|Done" "$work/fuzz_${target}.log"
+    grep -E "^#[0-9]+ +(INITED|DONE)" "$work/fuzz_${target}.log" | tail -2 || true
   fi
   if [ "${OCCWM_FUZZ_UPDATE_CORPUS:-0}" = "1" ] && [ "$status" = "0" ]; then
     mkdir -p "$committed"

@@ -47,7 +47,7 @@ occwm_apps_test(apps_bench_generated_scene ok "\"rollout6_ms_p50\".*\"sequence\"
   "bench|--model|${_m}|--no-pytorch|--threads|1|--warmup|0|--reps|1|--load-reps|1|--json")
 # Side by side with PyTorch on the same weights (the reference export of the fixture).
 occwm_apps_test(apps_bench_pytorch ok "\"openblas_env_unset\": true.*\"ratio\""
-  "bench|--model|${_m}|--reference|${_apps_models}/exports/small/roboocc|--sequence|${_apps_seq}|--threads|1|--warmup|0|--reps|1|--load-reps|1|--json|--source-dir|${PROJECT_SOURCE_DIR}")
+  "bench|--model|${_m}|--reference|${_apps_models}/exports/small/roboocc|--sequence|${_apps_seq}|--threads|1|--warmup|0|--reps|1|--load-reps|1|--json|--source-dir|${PROJECT_SOURCE_DIR}|--no-onnxruntime")
 
 # The C embedding example: a fixed-rate loop whose heap does not grow (it exits 1 if it does).
 add_test(NAME apps_embed_c COMMAND occwm_embed ${_m} ${_apps_seq} 1000 1)

@@ -65,7 +65,7 @@ TEST(BenchPytorchRunner, ChildGetsNoOpenblasOverridesAndTheThreadCount) {
   EXPECT_EQ(j["l2"], "unset");
   EXPECT_EQ(j["omp"], "2");
   EXPECT_EQ(j["pp"].get<std::string>().rfind("/src/tools/python", 0), 0u);
-  EXPECT_EQ(j["argc"], 13);  // the script and 6 option pairs
+  EXPECT_EQ(j["argc"], 15);  // the script and 7 option pairs
   // The parent keeps its own settings.
   EXPECT_STREQ(std::getenv("OPENBLAS_CORETYPE"), "Haswell");
   fs::remove_all(dir);

@@ -3,7 +3,9 @@
 add_library(occwm_bench
   timing.cpp
   system_info.cpp
+  child_process.cpp
   pytorch_runner.cpp
+  onnxruntime_runner.cpp
   runtime_bench.cpp
   report.cpp)
 add_library(occwm::bench ALIAS occwm_bench)

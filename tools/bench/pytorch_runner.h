@@ -18,6 +18,9 @@ struct PytorchRequest {
   std::filesystem::path python_path;  // tools/python (prepended to PYTHONPATH)
   std::filesystem::path export_dir;   // the reference export of the same weights
   std::filesystem::path sequence;
+  std::string mode = "full";        // full (forward_full over the window) or streaming
+  std::filesystem::path check_out;  // when set: the reference outputs at the check point go here
+  std::filesystem::path work_dir;   // the child's JSON and log (default: a temporary directory)
   int threads = 1, warmup = 3, reps = 20;
 };
 

@@ -124,6 +124,26 @@ RuntimeBenchResult run_runtime_bench(const std::shared_ptr<const Model>& model, 
   return r;
 }
 
+RuntimeForecast runtime_check_forecast(const std::shared_ptr<const Model>& model,
+                                       const Sequence& seq) {
+  Session session(model, SessionParams{});
+  const int window = model->history_window();
+  if (static_cast<int>(seq.frames.size()) <= window)
+    throw std::runtime_error("bench: the sequence is shorter than the history window");
+  for (int i = 0; i < window; ++i) {
+    const Frame& f = seq.frames[static_cast<std::size_t>(i)];
+    check(session.observe(f.labels, pose_of(f)), "observe");
+  }
+  RuntimeForecast r;
+  r.labels.resize(static_cast<std::size_t>(model->voxel_count()));
+  r.tokens.resize(static_cast<std::size_t>(model->token_count()));
+  ForecastBuffers out;
+  out.labels = r.labels;
+  out.tokens = r.tokens;
+  check(session.predict(pose_of(seq.frames[static_cast<std::size_t>(window)]), out), "predict");
+  return r;
+}
+
 TimingStats time_model_load(const std::filesystem::path& path, int reps) {
   return time_op([&] { (void)Model::load(path); }, 1, reps);
 }

@@ -12,6 +12,7 @@
 #include <filesystem>
 #include <map>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -37,6 +38,15 @@ struct RuntimeBenchResult {
 // Throws std::runtime_error when the sequence is too short or a step fails.
 RuntimeBenchResult run_runtime_bench(const std::shared_ptr<const Model>& model, const Sequence& seq,
                                      const RuntimeBenchOptions& opts);
+
+// The runtime's forecast at the bench's check point, for comparing with the reference: a fresh
+// session observes frames 0..W-1 (W = the history window) and predicts frame W at its pose.
+struct RuntimeForecast {
+  std::vector<std::uint8_t> labels;  // voxel_count
+  std::vector<std::int32_t> tokens;  // token_count: the world model's argmax codes
+};
+RuntimeForecast runtime_check_forecast(const std::shared_ptr<const Model>& model,
+                                       const Sequence& seq);
 
 // Model::load repeated `reps` times (the file is in the page cache after the first).
 TimingStats time_model_load(const std::filesystem::path& path, int reps);

@@ -37,8 +37,8 @@ MachineInfo machine_info() {
       flags = after_colon(line);
   }
   std::istringstream fs(flags);
-  const std::vector<std::string> wanted = {"avx2", "fma", "avx512f", "avx512bw", "avx512_vnni",
-                                           "avx512_bf16", "asimd", "sve"};
+  const std::vector<std::string> wanted = {"avx2",        "fma",         "avx512f", "avx512bw",
+                                           "avx512_vnni", "avx512_bf16", "asimd",   "sve"};
   std::vector<std::string> present;
   for (std::string f; fs >> f;)
     for (const auto& w : wanted)

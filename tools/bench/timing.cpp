@@ -44,7 +44,7 @@ TimingStats time_op(const std::function<void()>& op, int warmup, int reps) {
 }
 
 nlohmann::json to_json(const TimingStats& s) {
-  return {{"p50", s.p50}, {"p90", s.p90}, {"p99", s.p99}, {"min", s.min},
+  return {{"p50", s.p50}, {"p90", s.p90},   {"p99", s.p99}, {"min", s.min},
           {"max", s.max}, {"mean", s.mean}, {"n", s.n}};
 }
 

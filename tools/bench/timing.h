@@ -26,7 +26,8 @@ nlohmann::json to_json(const TimingStats& s);
 TimingStats timing_from_json(const nlohmann::json& j);
 
 inline double elapsed_ms(std::chrono::steady_clock::time_point since) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - since).count();
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - since)
+      .count();
 }
 
 }  // namespace occwm::bench

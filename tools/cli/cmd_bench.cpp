@@ -8,15 +8,19 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <stdexcept>
 #include <string>
 #include <vector>
+
+#include <fmt/format.h>
 
 #include "commands.h"
 #include "occwm/file_io.h"
 #include "occwm/model.h"
 #include "occwm/sequence.h"
 #include "occwm/synth/generator.h"
+#include "onnxruntime_runner.h"
 #include "pytorch_runner.h"
 #include "report.h"
 #include "runtime_bench.h"
@@ -42,6 +46,7 @@ struct BenchArgs {
   int reps = 20;
   int load_reps = 5;
   bool no_pytorch = false;
+  bool no_onnxruntime = false;
   std::string load = "map";
   bool json = false;
   std::string json_out;
@@ -97,6 +102,87 @@ void bench_scene(const BenchArgs& a, bool need_file, BenchScene& s) {
   }
 }
 
+// A temporary directory for the engines' exports, inputs and logs, removed at the end.
+struct WorkDir {
+  fs::path path =
+      fs::temp_directory_path() / ("occwm-bench-" + std::to_string(static_cast<long>(::getpid())));
+  WorkDir() { fs::create_directories(path); }
+  ~WorkDir() {
+    std::error_code ec;
+    fs::remove_all(path, ec);
+  }
+};
+
+nlohmann::json skipped(const std::string& reason) { return {{"skipped", reason}}; }
+
+// A PyTorch result flattened as the runtime's: config keys, `<op>_ms` and `<op>_ms_p50`.
+nlohmann::json flatten_pytorch(const nlohmann::json& pt) {
+  nlohmann::json flat = pt["config"];
+  if (pt.contains("check")) flat["check"] = pt["check"];
+  for (const char* op : {"observe", "predict", "rollout_step", "rollout6"}) {
+    const std::string key = std::string(op) + "_ms";
+    flat[key] = pt[key];
+    flat[key + "_p50"] = pt[key]["p50"];
+  }
+  return flat;
+}
+
+void add_p50(nlohmann::json& engine) {
+  for (const char* op : {"observe", "predict", "rollout_step", "rollout6"}) {
+    const std::string key = std::string(op) + "_ms";
+    if (engine.contains(key)) engine[key + "_p50"] = engine[key]["p50"];
+  }
+}
+
+template <typename T>
+std::vector<T> read_raw(const fs::path& p, std::size_t n) {
+  std::vector<T> v(n);
+  std::ifstream in(p, std::ios::binary);
+  in.read(reinterpret_cast<char*>(v.data()), static_cast<std::streamsize>(n * sizeof(T)));
+  if (!in || in.gcount() != static_cast<std::streamsize>(n * sizeof(T)))
+    throw std::runtime_error("bench: " + p.string() + ": expected " +
+                             std::to_string(n * sizeof(T)) + " bytes");
+  return v;
+}
+
+template <typename A, typename B>
+double agreement(const std::vector<A>& a, const std::vector<B>& b) {
+  std::size_t same = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) same += static_cast<long long>(a[i]) == b[i] ? 1 : 0;
+  return a.empty() ? 1.0 : static_cast<double>(same) / static_cast<double>(a.size());
+}
+
+// The runtime's first forecast against the reference outputs the PyTorch side wrote.
+nlohmann::json runtime_check(const std::shared_ptr<const Model>& model, const Sequence& seq,
+                             const fs::path& dir, bool geo) {
+  const auto rt = bench::runtime_check_forecast(model, seq);
+  nlohmann::json c;
+  c["classes_agree"] =
+      agreement(rt.labels, read_raw<std::uint8_t>(dir / "check_classes.bin", rt.labels.size()));
+  if (!geo)
+    c["codes_agree"] =
+        agreement(rt.tokens, read_raw<std::int32_t>(dir / "check_codes.bin", rt.tokens.size()));
+  c["against"] = geo ? "PyTorch geometry head (warp of the history, head)"
+                     : "PyTorch forward_full over the window";
+  return c;
+}
+
+void log_check(const std::string& engine, const nlohmann::json& c) {
+  const double classes = c["classes_agree"].get<double>();
+  const std::string codes =
+      c.contains("codes_agree")
+          ? fmt::format("codes {:.3f} %, ", 100 * c["codes_agree"].get<double>())
+          : std::string();
+  const bool ok = classes >= 0.999 && (!c.contains("codes_agree") || c["codes_agree"] >= 0.999);
+  const std::string line = fmt::format("bench: check {}: {}classes {:.3f} % agree with {}", engine,
+                                       codes, 100 * classes, c["against"].get<std::string>());
+  if (ok) {
+    spdlog::info("{}", line);
+  } else {
+    spdlog::warn("{} (below 99.9 %)", line);
+  }
+}
+
 void run_bench(const BenchArgs& a) {
   const fs::path model_path = a.model;
   const auto model = Model::load(model_path, load_options(a.load));
@@ -104,35 +190,75 @@ void run_bench(const BenchArgs& a) {
   report["machine"] = bench::to_json(bench::machine_info());
   report["build"] = bench::to_json(bench::build_info());
   const auto& info = model->info();
-  report["model"] = {
-      {"path", model_path.string()},
-      {"name", info.name},
-      {"preset", info.preset},
-      {"variant", model->graph().world.variant + (model->graph().has_geo_head ? "-geo" : "")},
-      {"file_bytes", fs::file_size(model_path)},
-      {"load_ms", bench::to_json(bench::time_model_load(model_path, a.load_reps))}};
+  const bool geo = model->graph().has_geo_head;
+  report["model"] = {{"path", model_path.string()},
+                     {"name", info.name},
+                     {"preset", info.preset},
+                     {"variant", model->graph().world.variant + (geo ? "-geo" : "")},
+                     {"file_bytes", fs::file_size(model_path)},
+                     {"load_ms", bench::to_json(bench::time_model_load(model_path, a.load_reps))}};
   fs::path reference = a.reference.empty() ? default_reference(model_path) : fs::path(a.reference);
   const bool with_pytorch = !a.no_pytorch && !reference.empty();
+  WorkDir work;
+
+  // Which engines run beside the runtime, and why the others do not.
+  std::string no_reference = "no reference export (give --reference DIR)";
+  std::string pytorch_skip = a.no_pytorch ? "--no-pytorch" : reference.empty() ? no_reference : "";
+  std::string streaming_skip = pytorch_skip;
+  if (streaming_skip.empty() && geo)
+    streaming_skip =
+        "geometry-head model: its forecast is the warp of the history and the head, no world-model "
+        "state to stream; `pytorch` is that per-step computation";
+  bench::OrtRequest ort;
+  ort.python = a.python;
+  ort.source_dir = source_dir(a);
+  ort.export_dir = reference;
+  ort.work_dir = work.path;
+  ort.warmup = a.warmup;
+  ort.reps = a.reps;
+  std::string ort_skip = a.no_onnxruntime ? "--no-onnxruntime" : pytorch_skip;
+  if (ort_skip.empty() && geo)
+    ort_skip =
+        "geometry-head model: its warp (a gather and scatter over the history) has no ONNX "
+        "export here";
+  if (ort_skip.empty()) ort_skip = bench::onnxruntime_unavailable(ort);
+
   BenchScene scene;
   bench_scene(a, with_pytorch, scene);
   const Sequence& seq = scene.seq;
+  ort.sequence = scene.path;
   report["sequence"] = scene.described;
   report["warmup"] = a.warmup;
   report["reps"] = a.reps;
-
-  if (!a.no_pytorch && reference.empty()) {
+  if (!pytorch_skip.empty() && !a.no_pytorch)
     spdlog::warn(
-        "bench: no reference export found beside {} (give --reference DIR); PyTorch skipped",
+        "bench: no reference export found beside {} (give --reference DIR); PyTorch "
+        "and ONNX Runtime skipped",
         model_path.string());
+  if (ort_skip.empty()) {
+    spdlog::info("bench: exporting the reference to ONNX");
+    try {
+      report["onnx_export"] = bench::export_onnx(ort);
+    } catch (const std::exception& e) {
+      ort_skip = std::string("the ONNX export failed: ") + e.what();
+      spdlog::warn("bench: {}", ort_skip);
+    }
+  } else if (!a.no_onnxruntime && pytorch_skip.empty()) {
+    spdlog::warn("bench: ONNX Runtime skipped: {}", ort_skip);
   }
+
   std::string fairness =
-      "PyTorch: eval mode, no_grad, the full-window forward each step (as OccWorld), same thread "
-      "count; its command runs with";
+      "every engine: the same weights, inputs, thread count, warm-up; PyTorch: eval mode, no_grad, "
+      "one inter-op thread, its command runs with";
   for (const auto& v : bench::unset_for_pytorch()) fairness += " " + v;
-  fairness += " unset (this process keeps them)";
+  fairness +=
+      " unset (this process keeps them); ONNX Runtime: CPU execution provider, graph optimisation "
+      "level all, one inter-op thread";
   report["fairness"] = with_pytorch ? fairness : "PyTorch not run";
   report["runs"] = nlohmann::json::array();
-  for (int t : a.threads) {
+  nlohmann::json checks = nlohmann::json::object();
+  for (std::size_t ti = 0; ti < a.threads.size(); ++ti) {
+    const int t = a.threads[ti];
     spdlog::info("bench: runtime, {} thread(s)", t);
     bench::RuntimeBenchOptions opts;
     opts.threads = t;
@@ -143,31 +269,58 @@ void run_bench(const BenchArgs& a) {
     run["runtime"] = bench::to_json(bench::run_runtime_bench(model, seq, opts));
     run["pytorch"] = nullptr;
     if (with_pytorch) {
-      spdlog::info("bench: PyTorch reference, {} thread(s)", t);
       bench::PytorchRequest req;
       req.python = a.python;
       req.script = source_dir(a) / "benchmarks" / "pytorch_bench.py";
       req.python_path = source_dir(a) / "tools" / "python";
       req.export_dir = reference;
       req.sequence = scene.path;
+      req.work_dir = work.path;
       req.threads = t;
       req.warmup = a.warmup;
       req.reps = a.reps;
-      nlohmann::json pt = bench::run_pytorch(req);
-      nlohmann::json flat = pt["config"];
-      for (const char* op : {"observe", "predict", "rollout_step", "rollout6"}) {
-        const std::string key = std::string(op) + "_ms";
-        flat[key] = pt[key];
-        flat[key + "_p50"] = pt[key]["p50"];
+      if (ti == 0) req.check_out = work.path;
+      spdlog::info("bench: PyTorch full window, {} thread(s)", t);
+      run["pytorch"] = flatten_pytorch(bench::run_pytorch(req));
+      if (ti == 0) {
+        checks["runtime"] = runtime_check(model, seq, work.path, geo);
+        log_check("runtime", checks["runtime"]);
       }
-      run["pytorch"] = flat;
+      if (streaming_skip.empty()) {
+        spdlog::info("bench: PyTorch streaming, {} thread(s)", t);
+        req.mode = "streaming";
+        req.check_out.clear();
+        run["pytorch_streaming"] = flatten_pytorch(bench::run_pytorch(req));
+        if (ti == 0) {
+          checks["pytorch_streaming"] = run["pytorch_streaming"]["check"];
+          log_check("pytorch_streaming", checks["pytorch_streaming"]);
+        }
+      }
+    }
+    if (!streaming_skip.empty()) run["pytorch_streaming"] = skipped(streaming_skip);
+    if (ort_skip.empty()) {
+      spdlog::info("bench: ONNX Runtime, {} thread(s)", t);
+      ort.threads = t;
+      nlohmann::json o = bench::run_onnxruntime(ort);
+      for (const char* e : {"onnxruntime", "onnxruntime_streaming"}) {
+        run[e] = o[e];
+        add_p50(run[e]);
+        if (ti == 0) {
+          checks[e] = o[e]["check"];
+          log_check(e, checks[e]);
+        }
+      }
+    } else {
+      run["onnxruntime"] = skipped(ort_skip);
+      run["onnxruntime_streaming"] = skipped(ort_skip);
     }
     bench::add_ratios(run);
     report["runs"].push_back(run);
   }
-  report["runtime"] = report["runs"][0]["runtime"];
-  report["pytorch"] = report["runs"][0]["pytorch"];
+  for (const char* e : bench::kEngines) report[e] = report["runs"][0][e];
   report["ratio"] = report["runs"][0]["ratio"];
+  report["ratio_to"] = report["runs"][0]["ratio_to"];
+  report["checks"] = checks;
   report["peak_rss_bytes"] = bench::peak_rss_bytes();
   if (!a.json_out.empty()) {
     write_file_atomic(a.json_out, report.dump(2) + "\n");
@@ -213,7 +366,9 @@ void register_bench(CLI::App& app) {
   cmd->add_option("--source-dir", a->source_dir,
                   "Repository root (benchmarks/pytorch_bench.py, tools/python); default "
                   "$OCCWM_SOURCE_DIR or the build's source tree");
-  cmd->add_flag("--no-pytorch", a->no_pytorch, "Time the runtime only");
+  cmd->add_flag("--no-pytorch", a->no_pytorch,
+                "Time the runtime only (PyTorch and ONNX Runtime need the reference export)");
+  cmd->add_flag("--no-onnxruntime", a->no_onnxruntime, "Skip ONNX Runtime");
   cmd->add_flag("--json", a->json, "Print the report as JSON");
   cmd->add_option("--json-out", a->json_out, "Also write the JSON report to this file");
   cmd->callback([a] { run_bench(*a); });
