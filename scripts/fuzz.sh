@@ -5,6 +5,9 @@
 # OCCWM_FUZZ_RUNS=N: run each target for N executions instead of a time (a campaign: docs/reliability.md).
 # OCCWM_FUZZ_UPDATE_CORPUS=1: merge what the run found into the committed corpus tests/fuzz/corpus/
 # (libFuzzer -merge=1 keeps only inputs that add coverage). The committed corpus always seeds the run.
+# A committed corpus is a folder tests/fuzz/corpus/T/ or an archive tests/fuzz/corpus/T.tar.zst (the
+# model corpus: about 1,000 mutated model files of 20-60 KB that differ in few bytes: 39 MB as
+# files, 0.15 MB as one zstd stream, which sees across files).
 # OCCWM_FUZZ_TARGETS="model session": run only these targets (default: sequence model session).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -70,8 +73,13 @@ status=0
 for target in ${OCCWM_FUZZ_TARGETS:-sequence model session}; do
   bin="build-fuzz/tests/fuzz/fuzz_${target}"
   committed="tests/fuzz/corpus/${target}"
+  archive="tests/fuzz/corpus/${target}.tar.zst"
   if [ -d "$committed" ]; then
     find "$committed" -type f -exec cp {} "$work/corpus_${target}/" \;
+  fi
+  if [ -f "$archive" ]; then
+    zstd -q -dc "$archive" >"$work/archive_${target}.tar"
+    tar -x -f "$work/archive_${target}.tar" -C "$work/corpus_${target}"
   fi
   if [ "$runs" -gt 0 ]; then
     limit=(-runs="$runs")
@@ -89,8 +97,17 @@ for target in ${OCCWM_FUZZ_TARGETS:-sequence model session}; do
     grep -E "^#[0-9]+ +(INITED|DONE)" "$work/fuzz_${target}.log" | tail -2 || true
   fi
   if [ "${OCCWM_FUZZ_UPDATE_CORPUS:-0}" = "1" ] && [ "$status" = "0" ]; then
-    mkdir -p "$committed"
-    "$bin" -merge=1 "$committed" "$work/corpus_${target}" >"$work/merge_${target}.log" 2>&1
+    if [ -f "$archive" ] || [ "$target" = model ]; then
+      # Re-minimise everything into a fresh folder and rewrite the archive (temporary + rename).
+      mkdir -p "$work/merged_${target}"
+      "$bin" -merge=1 "$work/merged_${target}" "$work/corpus_${target}" >"$work/merge_${target}.log" 2>&1
+      tar -C "$work/merged_${target}" --sort=name --owner=0 --group=0 --mtime=@0 -cf "$work/merged_${target}.tar" .
+      zstd -q -19 -f "$work/merged_${target}.tar" -o "$archive.tmp"
+      mv "$archive.tmp" "$archive"
+    else
+      mkdir -p "$committed"
+      "$bin" -merge=1 "$committed" "$work/corpus_${target}" >"$work/merge_${target}.log" 2>&1
+    fi
     grep -E "MERGE-OUTER: [0-9]+ new files" "$work/merge_${target}.log" || true
   fi
 done

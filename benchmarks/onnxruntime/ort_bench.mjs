@@ -27,7 +27,8 @@ function parseArgs(argv) {
   return a;
 }
 
-const kTypes = {uint8: [Uint8Array, 'uint8'], int64: [BigInt64Array, 'int64'], float32: [Float32Array, 'float32']};
+const kTypes = {uint8: [Uint8Array, 'uint8'], int64: [BigInt64Array, 'int64'], float32: [Float32Array, 'float32'],
+                float64: [Float64Array, 'float64']};
 
 function loadArrays(dir, manifest) {
   const arrays = {};
@@ -85,6 +86,12 @@ async function main() {
   const options = {executionProviders: ['cpu'], graphOptimizationLevel: 'all',
                    intraOpNumThreads: args.threads, interOpNumThreads: 1, executionMode: 'sequential'};
   const tokenizer = await ort.InferenceSession.create(path.join(args.dir, 'tokenizer.onnx'), options);
+  const config = {onnxruntime: ort.env.versions?.common ?? 'unknown', node: process.version,
+                  execution_provider: 'cpu', graph_optimization: 'all', intra_op_threads: args.threads,
+                  inter_op_threads: 1, opset: manifest.opset, history: H};
+  const w = args.warmup, n = args.reps, w6 = Math.max(1, Math.floor(w / 2)), n6 = Math.max(3, Math.floor(n / 3));
+  const observe = () => tokenizer.run({labels: rows(A.labels, H, 1)});
+  if (manifest.kind === 'geo') return benchGeo(args, manifest, A, options, config, observe, w, n, w6, n6);
   const full = await ort.InferenceSession.create(path.join(args.dir, 'forecast_full.onnx'), options);
   const step = await ort.InferenceSession.create(path.join(args.dir, 'step.onnx'), options);
   const nState = manifest.state.length;
@@ -106,7 +113,6 @@ async function main() {
       win = next;
     }
   };
-  const observe = () => tokenizer.run({labels: rows(A.labels, H, 1)});
 
   // Streaming --------------------------------------------------------------------------------
   const stateFeed = (state) => Object.fromEntries(state.map((t, i) => [`state_${i}`, t]));
@@ -142,9 +148,6 @@ async function main() {
     against: prefix === 'full' ? 'PyTorch forward_full over the window' :
                                  'PyTorch RoboOccWorld.step from a fresh state',
   });
-  const config = {onnxruntime: ort.env.versions?.common ?? 'unknown', node: process.version,
-                  execution_provider: 'cpu', graph_optimization: 'all', intra_op_threads: args.threads,
-                  inter_op_threads: 1, opset: manifest.opset, history: H};
   const result = {
     onnxruntime: {...config, path: 'full window each step', check: check(fullCheck, 'full')},
     onnxruntime_streaming: {...config, path: 'streaming step, state as graph inputs/outputs',
@@ -154,7 +157,6 @@ async function main() {
     process.stderr.write(`ort_bench: ${name} check: codes ${(100 * r.check.codes_agree).toFixed(3)} %, ` +
                          `classes ${(100 * r.check.classes_agree).toFixed(3)} % agree with ${r.check.against}\n`);
 
-  const w = args.warmup, n = args.reps, w6 = Math.max(1, Math.floor(w / 2)), n6 = Math.max(3, Math.floor(n / 3));
   const obs = await timed(observe, w, n);
   result.onnxruntime.observe_ms = obs;
   result.onnxruntime.predict_ms = await timed(() => forecastFull(window0, 0), w, n);
@@ -164,6 +166,32 @@ async function main() {
   result.onnxruntime_streaming.predict_ms = await timed(streamPredict, w, n);
   result.onnxruntime_streaming.rollout_step_ms = await timed(() => streamRollout(1), w, n);
   result.onnxruntime_streaming.rollout6_ms = await timed(() => streamRollout(6), w6, n6);
+  const text = JSON.stringify(result, null, 2) + '\n';
+  if (args.json) fs.writeFileSync(args.json, text);
+  else process.stdout.write(text);
+}
+
+// A geometry-head model: predict = geo.onnx (the warp of the 16 history frames into the next grid
+// and the head); rollout = one such forecast per pose from the same observed history (the head
+// does not feed its forecasts back); no streaming state exists, so there is no streaming engine.
+async function benchGeo(args, manifest, A, options, config, observe, w, n, w6, n6) {
+  const geo = await ort.InferenceSession.create(path.join(args.dir, 'geo.onnx'), options);
+  const labels = new ort.Tensor('uint8', A.geo_labels.data, A.geo_labels.dims);
+  const g2w = new ort.Tensor('float64', new Float64Array(A.geo_grid_to_world.data), A.geo_grid_to_world.dims);
+  const nextG2w = (i) => new ort.Tensor('float64', A.geo_next_grid_to_world.data.subarray(16 * i, 16 * (i + 1)), [4, 4]);
+  const forecast = (i) => geo.run({labels, grid_to_world: g2w, next_grid_to_world: nextG2w(i)});
+  const out = await forecast(0);
+  const check = {classes_agree: agreement(out.classes, A.ref_geo_classes),
+                 against: 'PyTorch geometry head (warp of the history, head)'};
+  process.stderr.write(`ort_bench: onnxruntime check: classes ${(100 * check.classes_agree).toFixed(3)} % agree with ${check.against}\n`);
+  const rollout = async (k) => { for (let i = 0; i < k; ++i) await forecast(i); };
+  const r = {...config, path: 'geometry head: warp of the history + head each step', check};
+  r.observe_ms = await timed(observe, w, n);
+  r.predict_ms = await timed(() => forecast(0), w, n);
+  r.rollout_step_ms = await timed(() => rollout(1), w, n);
+  r.rollout6_ms = await timed(() => rollout(6), w6, n6);
+  const result = {onnxruntime: r, onnxruntime_streaming: {skipped:
+    'geometry-head model: its forecast is the warp of the history and the head, no state to stream'}};
   const text = JSON.stringify(result, null, 2) + '\n';
   if (args.json) fs.writeFileSync(args.json, text);
   else process.stdout.write(text);

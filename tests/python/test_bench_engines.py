@@ -65,7 +65,7 @@ def test_geometry_head_model_says_why_engines_are_skipped(run_occwm, repo_root, 
     _assert_timed(j["runtime"])
     _assert_timed(j["pytorch"])
     assert "geometry-head model" in j["pytorch_streaming"]["skipped"]
-    assert "geometry-head model" in j["onnxruntime"]["skipped"]
+    assert "onnxruntime-node is not installed" in j["onnxruntime"]["skipped"]
     assert j["checks"]["runtime"]["classes_agree"] >= 0.999, j["checks"]["runtime"]
 
 
@@ -93,3 +93,14 @@ def test_onnxruntime_engines_agree_and_are_timed(run_occwm, repo_root):
         assert j[e]["intra_op_threads"] == 1 and j[e]["graph_optimization"] == "all"
     assert set(j["ratio_to"]) == {"pytorch", "pytorch_streaming", "onnxruntime", "onnxruntime_streaming"}
     assert j["onnx_export"]["opset"] == 17
+
+
+def test_onnxruntime_geometry_head(run_occwm, repo_root):
+    """The default model: ONNX Runtime runs the traced warp + head; no streaming graph exists."""
+    if not (repo_root / _ORT).exists() or importlib.util.find_spec("onnx") is None:
+        pytest.skip("ONNX Runtime extras not installed (scripts/install-bench-extras.sh)")
+    j = _bench(run_occwm, repo_root / "models" / "roboocc-geo-small.occwm", "--source-dir", repo_root)
+    _assert_timed(j["onnxruntime"])
+    assert j["checks"]["onnxruntime"]["classes_agree"] >= 0.999, j["checks"]["onnxruntime"]
+    assert "geometry-head model" in j["onnxruntime_streaming"]["skipped"]
+    assert j["onnx_export"]["kind"] == "geo" and j["onnx_export"]["traced_warp_agrees"] >= 0.999

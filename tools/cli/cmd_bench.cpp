@@ -217,10 +217,6 @@ void run_bench(const BenchArgs& a) {
   ort.warmup = a.warmup;
   ort.reps = a.reps;
   std::string ort_skip = a.no_onnxruntime ? "--no-onnxruntime" : pytorch_skip;
-  if (ort_skip.empty() && geo)
-    ort_skip =
-        "geometry-head model: its warp (a gather and scatter over the history) has no ONNX "
-        "export here";
   if (ort_skip.empty()) ort_skip = bench::onnxruntime_unavailable(ort);
 
   BenchScene scene;
@@ -304,6 +300,7 @@ void run_bench(const BenchArgs& a) {
       nlohmann::json o = bench::run_onnxruntime(ort);
       for (const char* e : {"onnxruntime", "onnxruntime_streaming"}) {
         run[e] = o[e];
+        if (!bench::engine_ran(run[e])) continue;  // a geometry head has no streaming graph
         add_p50(run[e]);
         if (ti == 0) {
           checks[e] = o[e]["check"];
