@@ -7,7 +7,8 @@
 # (libFuzzer -merge=1 keeps only inputs that add coverage). The committed corpus always seeds the run.
 # A committed corpus is a folder tests/fuzz/corpus/T/ or an archive tests/fuzz/corpus/T.tar.zst (the
 # model corpus: about 1,000 mutated model files of 20-60 KB that differ in few bytes: 39 MB as
-# files, 0.15 MB as one zstd stream, which sees across files).
+# files, 0.15 MB as one zstd stream, which sees across files; the session corpus: about 1,000
+# small programs).
 # OCCWM_FUZZ_TARGETS="model session": run only these targets (default: sequence model session).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -63,7 +64,7 @@ for variant in roboocc occworld roboocc-geo; do
 done
 
 # The session fuzzer drives a Session of the tiny geometry-head model (world model + history head)
-# through random call sequences; its inputs are programs, so it starts from an empty corpus.
+# through random call sequences; its inputs are programs (seeded from its committed corpus only).
 cp "$work/corpus_model/tiny-roboocc-geo.occwm" "$work/session-model.occwm"
 export OCCWM_FUZZ_SESSION_MODEL="$work/session-model.occwm"
 mkdir -p "$work/corpus_session"
@@ -97,7 +98,7 @@ for target in ${OCCWM_FUZZ_TARGETS:-sequence model session}; do
     grep -E "^#[0-9]+ +(INITED|DONE)" "$work/fuzz_${target}.log" | tail -2 || true
   fi
   if [ "${OCCWM_FUZZ_UPDATE_CORPUS:-0}" = "1" ] && [ "$status" = "0" ]; then
-    if [ -f "$archive" ] || [ "$target" = model ]; then
+    if [ -f "$archive" ] || [ "$target" != sequence ]; then
       # Re-minimise everything into a fresh folder and rewrite the archive (temporary + rename).
       mkdir -p "$work/merged_${target}"
       "$bin" -merge=1 "$work/merged_${target}" "$work/corpus_${target}" >"$work/merge_${target}.log" 2>&1
