@@ -95,7 +95,7 @@ for target in ${OCCWM_FUZZ_TARGETS:-sequence model session}; do
     status=1
   else
     grep -E "DONE|stat::number_of_executed_units|stat::peak_rss_mb|Done" "$work/fuzz_${target}.log"
-    grep -E "^#[0-9]+ +(INITED|DONE)" "$work/fuzz_${target}.log" | tail -2 || true
+    grep -E "^#[0-9]+[[:space:]]+(INITED|DONE)" "$work/fuzz_${target}.log" | tail -2 || true
   fi
   if [ "${OCCWM_FUZZ_UPDATE_CORPUS:-0}" = "1" ] && [ "$status" = "0" ]; then
     if [ -f "$archive" ] || [ "$target" != sequence ]; then
