@@ -1,7 +1,5 @@
 #include "onnxruntime_runner.h"
 
-#include <cstdlib>
-
 #include "child_process.h"
 #include "pytorch_runner.h"
 
@@ -16,13 +14,7 @@ fs::path package_dir(const OrtRequest& req) {
 }
 
 std::vector<std::string> python_env(const OrtRequest& req, int threads) {
-  std::string python_path = (req.source_dir / "tools" / "python").string();
-  if (const char* pp = std::getenv("PYTHONPATH"); pp != nullptr && *pp != '\0')
-    python_path.append(":").append(pp);
-  std::vector<std::string> drop = unset_for_pytorch();
-  for (const char* k : {"OMP_NUM_THREADS", "PYTHONPATH"}) drop.emplace_back(k);
-  return environment_without(
-      drop, {"PYTHONPATH=" + python_path, "OMP_NUM_THREADS=" + std::to_string(threads)});
+  return python_child_environment(req.source_dir / "tools" / "python", threads);
 }
 
 }  // namespace

@@ -15,6 +15,19 @@ const std::vector<std::string>& unset_for_pytorch() {
   return names;
 }
 
+std::vector<std::string> python_child_environment(const fs::path& python_path, int threads) {
+  // Fairness: the OpenBLAS overrides of this machine are removed for this command only; the thread
+  // count is the script's --threads, so stray OpenMP/BLAS settings must not override it.
+  std::vector<std::string> drop = unset_for_pytorch();
+  for (const char* k : {"OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "PYTHONPATH"})
+    drop.emplace_back(k);
+  std::string path = python_path.string();
+  if (const char* pp = std::getenv("PYTHONPATH"); pp != nullptr && *pp != '\0')
+    path.append(":").append(pp);
+  return environment_without(drop,
+                             {"PYTHONPATH=" + path, "OMP_NUM_THREADS=" + std::to_string(threads)});
+}
+
 nlohmann::json run_pytorch(const PytorchRequest& req) {
   const bool own_dir = req.work_dir.empty();
   const fs::path dir = own_dir ? fs::temp_directory_path() /
@@ -42,16 +55,7 @@ nlohmann::json run_pytorch(const PytorchRequest& req) {
     args.push_back("--check-out");
     args.push_back(req.check_out.string());
   }
-  // Fairness: the OpenBLAS overrides of this machine are removed for this command only; the thread
-  // count is the script's --threads, so stray OpenMP/BLAS settings must not override it.
-  std::vector<std::string> drop = unset_for_pytorch();
-  for (const char* k : {"OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "PYTHONPATH"})
-    drop.emplace_back(k);
-  std::string python_path = req.python_path.string();
-  if (const char* pp = std::getenv("PYTHONPATH"); pp != nullptr && *pp != '\0')
-    python_path.append(":").append(pp);
-  const std::vector<std::string> env = environment_without(
-      drop, {"PYTHONPATH=" + python_path, "OMP_NUM_THREADS=" + std::to_string(req.threads)});
+  const std::vector<std::string> env = python_child_environment(req.python_path, req.threads);
   try {
     nlohmann::json j = run_child_json(args, env, out_json, "the PyTorch benchmark");
     if (own_dir) fs::remove_all(dir);

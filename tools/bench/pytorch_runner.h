@@ -27,6 +27,11 @@ struct PytorchRequest {
 // The environment variables removed from the child's environment.
 const std::vector<std::string>& unset_for_pytorch();
 
+// The environment of a Python child of the bench: this one without unset_for_pytorch() and any
+// thread-count override, PYTHONPATH = python_path (+ the caller's), OMP_NUM_THREADS = threads.
+std::vector<std::string> python_child_environment(const std::filesystem::path& python_path,
+                                                  int threads);
+
 // Runs the script and returns its JSON; throws std::runtime_error with the child's exit status
 // and the tail of its output when it fails.
 nlohmann::json run_pytorch(const PytorchRequest& req);

@@ -115,23 +115,23 @@ struct WorkDir {
 
 nlohmann::json skipped(const std::string& reason) { return {{"skipped", reason}}; }
 
+constexpr const char* kEngineOps[] = {"observe", "predict", "rollout_step", "rollout6"};
+
+// `<op>_ms_p50` beside each `<op>_ms`, as the runtime's object has them.
+void add_p50(nlohmann::json& engine) {
+  for (const char* op : kEngineOps) {
+    const std::string key = std::string(op) + "_ms";
+    if (engine.contains(key)) engine[key + "_p50"] = engine[key]["p50"];
+  }
+}
+
 // A PyTorch result flattened as the runtime's: config keys, `<op>_ms` and `<op>_ms_p50`.
 nlohmann::json flatten_pytorch(const nlohmann::json& pt) {
   nlohmann::json flat = pt["config"];
   if (pt.contains("check")) flat["check"] = pt["check"];
-  for (const char* op : {"observe", "predict", "rollout_step", "rollout6"}) {
-    const std::string key = std::string(op) + "_ms";
-    flat[key] = pt[key];
-    flat[key + "_p50"] = pt[key]["p50"];
-  }
+  for (const char* op : kEngineOps) flat[std::string(op) + "_ms"] = pt[std::string(op) + "_ms"];
+  add_p50(flat);
   return flat;
-}
-
-void add_p50(nlohmann::json& engine) {
-  for (const char* op : {"observe", "predict", "rollout_step", "rollout6"}) {
-    const std::string key = std::string(op) + "_ms";
-    if (engine.contains(key)) engine[key + "_p50"] = engine[key]["p50"];
-  }
 }
 
 template <typename T>
