@@ -1,5 +1,6 @@
 // Counting replacements of the global allocation functions (see test_alloc_counter.h).
 #include "test_alloc_counter.h"
+#include "test_sanitizers.h"
 
 // The replacements below pair operator new with std::free on purpose.
 #pragma GCC diagnostic ignored "-Wmismatched-new-delete"
@@ -35,7 +36,7 @@ inline void note() {
 
 }  // namespace
 
-#if defined(__GLIBC__) && !defined(__SANITIZE_ADDRESS__) && !defined(__SANITIZE_THREAD__)
+#if defined(__GLIBC__) && !defined(OCCWM_TEST_ASAN) && !defined(OCCWM_TEST_TSAN)
 #define OCCWM_COUNT_MALLOC 1
 extern "C" {
 void* __libc_malloc(size_t);

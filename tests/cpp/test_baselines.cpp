@@ -76,7 +76,7 @@ TEST(Baselines, PoseWarpPureTranslationIsAShift) {
   GridSpec g;
   g.dims = {9, 7, 5};
   const auto prev = random_labels(g, 2);
-  const double s = g.voxel_size;
+  const double s = static_cast<double>(g.voxel_size);
   const Eigen::Matrix4d g0 = some_pose();
   for (const std::array<int, 3> n :
        {std::array<int, 3>{3, 0, 0}, {0, -2, 0}, {0, 0, 1}, {-4, 2, -1}, {20, 0, 0}}) {
@@ -103,7 +103,7 @@ TEST(Baselines, PoseWarpNinetyDegreeYawIsARotatedArray) {
   GridSpec g;
   g.dims = {8, 8, 4};
   const auto prev = random_labels(g, 3);
-  const double s = g.voxel_size;
+  const double s = static_cast<double>(g.voxel_size);
   const int n = g.dims[0];
   // Next grid = previous grid turned by +90 degrees about the vertical axis through its centre.
   Eigen::Matrix4d rz = Eigen::Matrix4d::Identity();

@@ -72,7 +72,7 @@ inline Frame room_frame(const GridSpec& grid, std::uint32_t index, double cx, do
   c2w.block<3, 1>(0, 2) = fwd;
   c2w.block<3, 1>(0, 3) = Eigen::Vector3d(cx, cy, 1.4);
   f.cam_to_world = from_eigen(c2w);
-  const double s = grid.voxel_size;
+  const double s = static_cast<double>(grid.voxel_size);
   const double ex = grid.dims[0] * s, ey = grid.dims[1] * s;
   Eigen::Matrix4d g2w = Eigen::Matrix4d::Identity();
   g2w(0, 3) = cx + 2.2 * std::cos(yaw) - ex / 2;

@@ -13,6 +13,7 @@
 #include "occwm/model_file.h"
 #include "occwm_generated.h"
 #include "test_model_file_helpers.h"
+#include "test_sanitizers.h"
 
 namespace occwm {
 namespace {
@@ -21,14 +22,8 @@ namespace fs = std::filesystem;
 using Bytes = std::vector<std::uint8_t>;
 
 // Each flip costs a copy and a checksum of the 5 MB model: fewer under the sanitizers.
-#if defined(__SANITIZE_ADDRESS__)
+#if defined(OCCWM_TEST_ASAN)
 constexpr int kFlips = 400;
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-constexpr int kFlips = 400;
-#else
-constexpr int kFlips = 3000;
-#endif
 #else
 constexpr int kFlips = 3000;
 #endif

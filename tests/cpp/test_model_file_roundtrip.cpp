@@ -106,8 +106,9 @@ TEST_P(RoundTrip, EveryTensorMatchesTheExport) {
                  m = floats(src, bn + ".running_mean"), v = floats(src, bn + ".running_var");
       std::vector<double> want(w.size());
       for (std::size_t i = 0; i < w.size(); ++i) {
-        const double s = double{w[i]} / std::sqrt(double{v[i]} + 1e-5);
-        want[i] = name.ends_with("scale") ? s : double{b[i]} - double{m[i]} * s;
+        const double s = static_cast<double>(w[i]) / std::sqrt(static_cast<double>(v[i]) + 1e-5);
+        want[i] =
+            name.ends_with("scale") ? s : static_cast<double>(b[i]) - static_cast<double>(m[i]) * s;
       }
       expect_close(got, want, r.name);
     } else if (name == "codebook.code_norms") {
@@ -116,7 +117,7 @@ TEST_P(RoundTrip, EveryTensorMatchesTheExport) {
       std::vector<double> want(got.size(), 0.0);
       for (std::size_t k = 0; k < got.size(); ++k) {
         for (std::size_t j = 0; j < d; ++j)
-          want[k] += double{cb[k * d + j]} * double{cb[k * d + j]};
+          want[k] += static_cast<double>(cb[k * d + j]) * static_cast<double>(cb[k * d + j]);
       }
       expect_close(got, want, r.name);
     } else if (name == "input_embed.token_table") {
@@ -130,8 +131,9 @@ TEST_P(RoundTrip, EveryTensorMatchesTheExport) {
       std::vector<double> want(k * ch);
       for (std::size_t i = 0; i < k; ++i) {
         for (std::size_t o = 0; o < ch; ++o) {
-          double s = b[o];
-          for (std::size_t j = 0; j < d; ++j) s += double{w[o * d + j]} * double{cb[i * d + j]};
+          double s = static_cast<double>(b[o]);
+          for (std::size_t j = 0; j < d; ++j)
+            s += static_cast<double>(w[o * d + j]) * static_cast<double>(cb[i * d + j]);
           want[i * ch + o] = s;
         }
       }
@@ -262,7 +264,7 @@ TEST(ModelFile, GraphOwnsItsStorage) {
   }
   double s = 0;
   for (std::int64_t i = 0; i < g.world.head_proj.weight.numel(); ++i)
-    s += double{g.world.head_proj.weight.data[i]};
+    s += static_cast<double>(g.world.head_proj.weight.data[i]);
   EXPECT_TRUE(std::isfinite(s));
   EXPECT_TRUE(g.storage != nullptr);
 }

@@ -143,6 +143,41 @@ TEST(SynthScene, SameSeedSameBytesDifferentSeedDifferent) {
   EXPECT_NE(a, c);
 }
 
+// FNV-1a over the decoded content (labels, poses, intrinsics), not the compressed bytes, so the
+// fingerprint does not depend on the zstd build.
+std::uint64_t content_fingerprint(const Sequence& s) {
+  std::uint64_t h = 1469598103934665603ull;
+  const auto mix = [&h](const void* data, std::size_t n) {
+    const auto* b = static_cast<const unsigned char*>(data);
+    for (std::size_t i = 0; i < n; ++i) h = (h ^ b[i]) * 1099511628211ull;
+  };
+  for (const Frame& f : s.frames) {
+    mix(f.labels.data(), f.labels.size());
+    mix(f.cam_to_world.data(), sizeof(f.cam_to_world));
+    mix(f.grid_to_world.data(), sizeof(f.grid_to_world));
+    mix(&f.intrinsics, sizeof(f.intrinsics));
+  }
+  return h;
+}
+
+// The generator's output is part of the benchmark: it must not depend on the compiler. C++
+// leaves the order of a call's arguments unspecified (gcc evaluates them right to left, clang
+// left to right), so two draws in one argument list made clang's scenes differ from gcc's. This
+// fingerprint, taken with gcc, is checked by the Release (gcc) and the ASan (clang) builds; it
+// changes only when the generator is changed on purpose (then every dataset changes too).
+TEST(SynthScene, SameScenesWhicheverCompilerBuiltTheGenerator) {
+  SynthOptions o = short_opts(6);
+  o.rays_x = 160;
+  o.rays_y = 120;
+  std::uint64_t h = 0;
+  for (int t = 0; t < kNumRoomTypes; ++t) {
+    const Sequence s = generate_scene(derive_seed(5, "compiler", static_cast<std::uint64_t>(t)),
+                                      "scene", "val", o, static_cast<RoomType>(t));
+    h = h * 31 + content_fingerprint(s);
+  }
+  EXPECT_EQ(h, 0xf50548ed260e37d7ull) << std::hex << "fingerprint 0x" << h;
+}
+
 TEST(SynthScene, ShapesLabelsAndMetadata) {
   const Sequence s = generate_scene(5, "scene_0005", "val", short_opts(8), RoomType::Office);
   EXPECT_EQ(s.scene_id, "scene_0005");
@@ -571,7 +606,8 @@ TEST(SynthLocalGrid, InViewMatchesProjection) {
   const Sequence s = make_sequence(w, "s", "val", short_opts(40));
   const Intrinsics ki{};
   std::size_t inside = 0, known_inside = 0;
-  const double fx = ki.fx, fy = ki.fy, cx = ki.cx, cy = ki.cy;
+  const double fx = static_cast<double>(ki.fx), fy = static_cast<double>(ki.fy);
+  const double cx = static_cast<double>(ki.cx), cy = static_cast<double>(ki.cy);
   const double far = SynthOptions{}.max_range;
   for (std::size_t f = 0; f < s.frames.size(); f += 9) {
     const Frame& fr = s.frames[f];

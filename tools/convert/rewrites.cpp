@@ -38,7 +38,7 @@ std::vector<float> squared_row_norms(const std::vector<float>& m, int rows, int 
   for (std::size_t k = 0; k < out.size(); ++k) {
     double s = 0.0;
     for (std::size_t j = 0; j < static_cast<std::size_t>(dim); ++j) {
-      const double x = m[k * static_cast<std::size_t>(dim) + j];
+      const double x = static_cast<double>(m[k * static_cast<std::size_t>(dim) + j]);
       s += x * x;
     }
     out[k] = static_cast<float>(s);
@@ -56,7 +56,7 @@ std::vector<float> linear_of_rows(const std::vector<float>& rows_in, int rows, i
     const float* x = rows_in.data() + k * ni;
     for (std::size_t c = 0; c < no; ++c) {
       const float* w = weight.data() + c * ni;
-      double s = bias[c];
+      double s = static_cast<double>(bias[c]);
       for (std::size_t j = 0; j < ni; ++j)
         s += static_cast<double>(w[j]) * static_cast<double>(x[j]);
       table[k * no + c] = static_cast<float>(s);

@@ -147,7 +147,7 @@ struct FaceDir {
 void draw_voxels(Canvas& cv, const GridSpec& grid, std::span<const std::uint8_t> labels,
                  const View& view, bool outlines, const std::array<bool, kNumClasses>& hidden) {
   const int nx = grid.dims[0], ny = grid.dims[1], nz = grid.dims[2];
-  const double s = grid.voxel_size;
+  const double s = static_cast<double>(grid.voxel_size);
   std::array<FaceDir, 6> faces{};
   for (int f = 0; f < 6; ++f) {
     FaceDir& fd = faces[static_cast<std::size_t>(f)];
@@ -259,7 +259,8 @@ std::array<Vec3, 5> frustum_points(const Frame& f, double depth) {
   const double us[4] = {0.0, static_cast<double>(k.width), static_cast<double>(k.width), 0.0};
   const double vs[4] = {0.0, 0.0, static_cast<double>(k.height), static_cast<double>(k.height)};
   for (std::size_t c = 0; c < 4; ++c) {
-    const double fx = k.fx, fy = k.fy, cx = k.cx, cy = k.cy;
+    const double fx = static_cast<double>(k.fx), fy = static_cast<double>(k.fy);
+    const double cx = static_cast<double>(k.cx), cy = static_cast<double>(k.cy);
     const Eigen::Vector4d ray((us[c] - cx) / fx * depth, (vs[c] - cy) / fy * depth, depth, 1.0);
     out[c + 1] = (cam_in_grid * ray).head<3>();
   }

@@ -258,20 +258,20 @@ Model make_cabinet(Rng& /*rng*/, const std::string& kind, double width, double d
 }
 
 Model make_wardrobe(Rng& rng) {
-  Model m = make_cabinet(rng, "wardrobe", rng.uniform(0.9, 2.0), rng.uniform(0.55, 0.65),
-                         rng.uniform(1.9, 2.2));
+  const double h = rng.uniform(1.9, 2.2), d = rng.uniform(0.55, 0.65), w = rng.uniform(0.9, 2.0);
+  Model m = make_cabinet(rng, "wardrobe", w, d, h);
   m.surfaces.front().free_height = 0.3;
   return m;
 }
 
 Model make_dresser(Rng& rng) {
-  return make_cabinet(rng, "dresser", rng.uniform(0.9, 1.4), rng.uniform(0.45, 0.55),
-                      rng.uniform(0.75, 1.0));
+  const double h = rng.uniform(0.75, 1.0), d = rng.uniform(0.45, 0.55), w = rng.uniform(0.9, 1.4);
+  return make_cabinet(rng, "dresser", w, d, h);
 }
 
 Model make_nightstand(Rng& rng) {
-  return make_cabinet(rng, "nightstand", rng.uniform(0.4, 0.52), rng.uniform(0.36, 0.45),
-                      rng.uniform(0.45, 0.6));
+  const double h = rng.uniform(0.45, 0.6), d = rng.uniform(0.36, 0.45), w = rng.uniform(0.4, 0.52);
+  return make_cabinet(rng, "nightstand", w, d, h);
 }
 
 Model make_bookshelf(Rng& rng, double max_width) {
@@ -293,8 +293,8 @@ Model make_bookshelf(Rng& rng, double max_width) {
 }
 
 Model make_tv_stand(Rng& rng) {
-  return make_cabinet(rng, "tv_stand", rng.uniform(1.2, 1.8), rng.uniform(0.4, 0.5),
-                      rng.uniform(0.45, 0.6));
+  const double h = rng.uniform(0.45, 0.6), d = rng.uniform(0.4, 0.5), w = rng.uniform(1.2, 1.8);
+  return make_cabinet(rng, "tv_stand", w, d, h);
 }
 
 Model make_counter(Rng& rng, double length) {
@@ -313,8 +313,8 @@ Model make_upper_cabinet(double length) {
 }
 
 Model make_fridge(Rng& rng) {
-  return make_cabinet(rng, "fridge", rng.uniform(0.6, 0.8), rng.uniform(0.65, 0.75),
-                      rng.uniform(1.7, 1.9));
+  const double h = rng.uniform(1.7, 1.9), d = rng.uniform(0.65, 0.75), w = rng.uniform(0.6, 0.8);
+  return make_cabinet(rng, "fridge", w, d, h);
 }
 
 Model make_plant(Rng& rng, bool on_floor) {

@@ -139,7 +139,8 @@ bool place_desk_island(Planner& P) {
   const Model chair = make_office_chair(rng);
   const Box2 bb = P.room().bounds();
   for (int a = 0; a < 25; ++a) {
-    const Eigen::Vector2d c(rng.uniform(bb.x0, bb.x1), rng.uniform(bb.y0, bb.y1));
+    const double cy = rng.uniform(bb.y0, bb.y1), cx = rng.uniform(bb.x0, bb.x1);
+    const Eigen::Vector2d c(cx, cy);
     const double yaw = rng.uniform_int(0, 3) * 0.5 * kPi + rng.uniform(-3, 3) * kDeg;
     const Eigen::Vector2d ay = rotate2({0.0, 1.0}, yaw);
     const int g = -55;
@@ -264,17 +265,15 @@ void storage_pieces(Planner& P, int n, double shelf_p) {
     if (r < shelf_p) {
       P.try_wall_piece(make_bookshelf(rng, 1.2), 0.5, 30, 0.4);
     } else if (r < shelf_p + 0.35 * (1 - shelf_p)) {
-      P.try_wall_piece(make_cabinet(rng, "cabinet", rng.uniform(0.6, 1.8), rng.uniform(0.4, 0.6),
-                                    rng.uniform(0.7, 1.1)),
-                       0.5, 30, 0.4);
+      const double h = rng.uniform(0.7, 1.1), d = rng.uniform(0.4, 0.6), w = rng.uniform(0.6, 1.8);
+      P.try_wall_piece(make_cabinet(rng, "cabinet", w, d, h), 0.5, 30, 0.4);
     } else if (r < shelf_p + 0.65 * (1 - shelf_p)) {
-      P.try_wall_piece(make_cabinet(rng, "tall_cabinet", rng.uniform(0.6, 1.2),
-                                    rng.uniform(0.4, 0.6), rng.uniform(1.6, 2.1)),
-                       0.5, 30, 0.5);
+      const double h = rng.uniform(1.6, 2.1), d = rng.uniform(0.4, 0.6), w = rng.uniform(0.6, 1.2);
+      P.try_wall_piece(make_cabinet(rng, "tall_cabinet", w, d, h), 0.5, 30, 0.5);
     } else {
-      P.try_wall_piece(make_cabinet(rng, "low_cabinet", rng.uniform(0.8, 2.0),
-                                    rng.uniform(0.35, 0.5), rng.uniform(0.45, 0.8)),
-                       0.5, 30, 0.3);
+      const double h = rng.uniform(0.45, 0.8), d = rng.uniform(0.35, 0.5),
+                   w = rng.uniform(0.8, 2.0);
+      P.try_wall_piece(make_cabinet(rng, "low_cabinet", w, d, h), 0.5, 30, 0.3);
     }
   }
 }
@@ -283,8 +282,9 @@ void extra_chairs(Planner& P, int n) {
   Rng& rng = P.rng();
   for (int i = 0; i < n; ++i) {
     const double r = rng.uniform();
+    const bool near_wall = rng.chance(0.6);
     P.try_floor(r < 0.5 ? make_chair(rng) : (r < 0.8 ? make_office_chair(rng) : make_armchair(rng)),
-                rng.chance(0.6), 12);
+                near_wall, 12);
   }
 }
 

@@ -48,7 +48,8 @@ void scatter_objects(Planner& P) {
   }
   const int floor_objects = rng.uniform_int(2, 3 + static_cast<int>(P.room().area() / 4.0));
   for (int i = 0; i < floor_objects; ++i) {
-    P.try_floor(make_small_object(rng, "floor"), rng.chance(0.75), 10);
+    const bool near_wall = rng.chance(0.75);
+    P.try_floor(make_small_object(rng, "floor"), near_wall, 10);
   }
 }
 

@@ -101,7 +101,8 @@ bool Planner::try_on_surface(int host, std::size_t surface_index, const Model& m
     const Box2 b = probe.bounds();
     const double mx = s.area.half.x() + b.x0, my = s.area.half.y() + b.y0;
     if (mx < 0 || my < 0) return false;
-    const Eigen::Vector2d local(rng_.uniform(-mx, mx), rng_.uniform(-my, my));
+    const double ly = rng_.uniform(-my, my), lx = rng_.uniform(-mx, mx);
+    const Eigen::Vector2d local(lx, ly);
     const Eigen::Vector2d c = s.area.c + rotate2(local, s.area.yaw);
     if (add_supported(place(m, c, s.area.yaw + turn, s.z), host)) return true;
   }
@@ -120,7 +121,8 @@ bool Planner::try_floor(const Model& m, bool near_wall, int attempts) {
       it = place(m, w.at(spot->second) + w.inward * reach,
                  yaw_facing(w.inward) + rng_.uniform(-25, 25) * kDeg);
     } else {
-      const Eigen::Vector2d c(rng_.uniform(bb.x0, bb.x1), rng_.uniform(bb.y0, bb.y1));
+      const double cy = rng_.uniform(bb.y0, bb.y1), cx = rng_.uniform(bb.x0, bb.x1);
+      const Eigen::Vector2d c(cx, cy);
       it = place(m, c, rng_.uniform(0, 2 * kPi));
     }
     const int g = next_group_;
@@ -134,7 +136,8 @@ bool Planner::try_floor(const Model& m, bool near_wall, int attempts) {
 int Planner::try_free(const Model& m, double front_clear, int attempts) {
   const Box2 bb = room_.bounds();
   for (int a = 0; a < attempts; ++a) {
-    const Eigen::Vector2d c(rng_.uniform(bb.x0, bb.x1), rng_.uniform(bb.y0, bb.y1));
+    const double cy = rng_.uniform(bb.y0, bb.y1), cx = rng_.uniform(bb.x0, bb.x1);
+    const Eigen::Vector2d c(cx, cy);
     const double yaw = rng_.uniform_int(0, 3) * 0.5 * kPi + rng_.uniform(-5, 5) * kDeg;
     Item it = place(m, c, yaw);
     if (const int index = commit_single(it, front_clear); index >= 0) return index;

@@ -66,10 +66,9 @@ void furnish_living(Planner& P) {
   place_sofa_group(P, 0.4, 1.7, 2.5, true);
   if (rng.chance(0.55)) place_sofa_group(P, 0.0, 1.4, 2.2, false);
   if (rng.chance(0.5)) {
-    place_table_group(P,
-                      make_table(rng, "dining_table", rng.uniform(1.0, 1.6),
-                                 rng.uniform(0.75, 0.95), rng.uniform(0.72, 0.77)),
-                      2, 4, false, 20, false);
+    const double h = rng.uniform(0.72, 0.77), d = rng.uniform(0.75, 0.95),
+                 w = rng.uniform(1.0, 1.6);
+    place_table_group(P, make_table(rng, "dining_table", w, d, h), 2, 4, false, 20, false);
   }
   storage_pieces(P, rng.uniform_int(1, 4), 0.4);
   extra_chairs(P, rng.uniform_int(1, 3));
@@ -79,21 +78,21 @@ void furnish_living(Planner& P) {
 void furnish_dining(Planner& P) {
   Rng& rng = P.rng();
   const bool round = rng.chance(0.25);
-  const Model table = round ? make_round_table(rng, rng.uniform(0.9, 1.25))
-                            : make_table(rng, "dining_table", rng.uniform(1.2, 1.9),
-                                         rng.uniform(0.8, 1.0), rng.uniform(0.72, 0.77));
+  const auto rect_table = [&rng] {
+    const double h = rng.uniform(0.72, 0.77), d = rng.uniform(0.8, 1.0), w = rng.uniform(1.2, 1.9);
+    return make_table(rng, "dining_table", w, d, h);
+  };
+  const Model table = round ? make_round_table(rng, rng.uniform(0.9, 1.25)) : rect_table();
   if (!place_table_group(P, table, 3, 6, false, 40, true)) {
     place_table_group(P, make_table(rng, "dining_table", 1.1, 0.75, 0.75), 2, 4, false, 40, false);
   }
   if (rng.chance(0.75)) {
-    P.try_wall_piece(make_cabinet(rng, "sideboard", rng.uniform(1.2, 1.8), rng.uniform(0.42, 0.5),
-                                  rng.uniform(0.8, 0.95)),
-                     0.5);
+    const double h = rng.uniform(0.8, 0.95), d = rng.uniform(0.42, 0.5), w = rng.uniform(1.2, 1.8);
+    P.try_wall_piece(make_cabinet(rng, "sideboard", w, d, h), 0.5);
   }
   if (rng.chance(0.5)) {
-    P.try_wall_piece(make_cabinet(rng, "china_cabinet", rng.uniform(0.8, 1.2),
-                                  rng.uniform(0.4, 0.5), rng.uniform(1.6, 2.0)),
-                     0.5);
+    const double h = rng.uniform(1.6, 2.0), d = rng.uniform(0.4, 0.5), w = rng.uniform(0.8, 1.2);
+    P.try_wall_piece(make_cabinet(rng, "china_cabinet", w, d, h), 0.5);
   }
   if (rng.chance(0.3)) place_sofa_group(P, 0.3, 1.5, 2.2, false);
   storage_pieces(P, rng.uniform_int(0, 2), 0.4);
@@ -156,9 +155,12 @@ void furnish_kitchen(Planner& P) {
   }
   if (rng.chance(0.8)) {
     const bool round = rng.chance(0.4);
-    const Model t = round ? make_round_table(rng, rng.uniform(0.8, 1.0))
-                          : make_table(rng, "kitchen_table", rng.uniform(0.9, 1.3),
-                                       rng.uniform(0.7, 0.85), rng.uniform(0.72, 0.76));
+    const auto rect_table = [&rng] {
+      const double h = rng.uniform(0.72, 0.76), d = rng.uniform(0.7, 0.85),
+                   w = rng.uniform(0.9, 1.3);
+      return make_table(rng, "kitchen_table", w, d, h);
+    };
+    const Model t = round ? make_round_table(rng, rng.uniform(0.8, 1.0)) : rect_table();
     place_table_group(P, t, 2, 4, false, 30, true);
   }
   storage_pieces(P, rng.uniform_int(0, 2), 0.3);
@@ -205,16 +207,16 @@ void furnish_meeting(Planner& P) {
     place_table_group(P, make_table(rng, "meeting_table", 1.6, 0.9, 0.74), 3, 6, true, 40, false);
   }
   if (rng.chance(0.2)) {
-    P.try_wall_piece(make_tv(rng, false), 0.0, 30, 0.0, rng.uniform(1.0, 1.3), 0.02);
+    const double height = rng.uniform(1.0, 1.3);
+    P.try_wall_piece(make_tv(rng, false), 0.0, 30, 0.0, height, 0.02);
   }
   if (rng.chance(0.2)) place_sofa_group(P, 0.0, 1.5, 2.2, false);
   // Classrooms and big meeting rooms: more tables with chairs.
   const int more = P.room().area() > 25.0 ? rng.uniform_int(0, 3) : 0;
   for (int i = 0; i < more; ++i) {
-    place_table_group(P,
-                      make_table(rng, "table", rng.uniform(1.2, 1.8), rng.uniform(0.6, 0.8),
-                                 rng.uniform(0.72, 0.76)),
-                      1, 3, rng.chance(0.5), 15, false);
+    const bool facing = rng.chance(0.5);
+    const double th = rng.uniform(0.72, 0.76), td = rng.uniform(0.6, 0.8), tw = rng.uniform(1.2, 1.8);
+    place_table_group(P, make_table(rng, "table", tw, td, th), 1, 3, facing, 15, false);
   }
   storage_pieces(P, rng.uniform_int(1, 3), 0.3);
   extra_chairs(P, rng.uniform_int(0, 4));
@@ -245,10 +247,9 @@ void fill_room(Planner& P, double target) {
         } else if (r < 0.8) {
           extra_chairs(P, 1);
         } else {
-          place_table_group(P,
-                            make_table(rng, "table", rng.uniform(0.8, 1.6), rng.uniform(0.6, 0.9),
-                                       rng.uniform(0.7, 0.76)),
-                            1, 3, true, 10, false);
+          const double h = rng.uniform(0.7, 0.76), d = rng.uniform(0.6, 0.9),
+                       w = rng.uniform(0.8, 1.6);
+          place_table_group(P, make_table(rng, "table", w, d, h), 1, 3, true, 10, false);
         }
         break;
       case RoomType::Bedroom:
@@ -272,12 +273,12 @@ void fill_room(Planner& P, double target) {
         } else if (r < 0.65) {
           extra_chairs(P, 1);
         } else if (r < 0.8) {
-          P.try_floor(make_side_table(rng), rng.chance(0.5));
+          const bool near_wall = rng.chance(0.5);
+          P.try_floor(make_side_table(rng), near_wall);
         } else {
-          place_table_group(P,
-                            make_table(rng, "table", rng.uniform(0.8, 1.4), rng.uniform(0.6, 0.9),
-                                       rng.uniform(0.7, 0.76)),
-                            1, 4, false, 10, false);
+          const double h = rng.uniform(0.7, 0.76), d = rng.uniform(0.6, 0.9),
+                       w = rng.uniform(0.8, 1.4);
+          place_table_group(P, make_table(rng, "table", w, d, h), 1, 4, false, 10, false);
         }
         break;
     }
