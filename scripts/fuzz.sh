@@ -10,6 +10,7 @@
 # files, 0.15 MB as one zstd stream, which sees across files; the session corpus: about 1,000
 # small programs).
 # OCCWM_FUZZ_TARGETS="model session": run only these targets (default: sequence model session).
+# OCCWM_FUZZ_JOBS=N: how many targets run at once (default: one per core).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds="${1:-30}"
@@ -70,11 +71,15 @@ export OCCWM_FUZZ_SESSION_MODEL="$work/session-model.occwm"
 mkdir -p "$work/corpus_session"
 
 runs="${OCCWM_FUZZ_RUNS:-0}"
-status=0
-for target in ${OCCWM_FUZZ_TARGETS:-sequence model session}; do
-  bin="build-fuzz/tests/fuzz/fuzz_${target}"
-  committed="tests/fuzz/corpus/${target}"
-  archive="tests/fuzz/corpus/${target}.tar.zst"
+
+# One target: unpack its committed corpus, fuzz, optionally merge back. Its report goes to
+# $work/report_T; a failure leaves $work/failed_T.
+run_target() {
+  local target="$1"
+  local bin="build-fuzz/tests/fuzz/fuzz_${target}"
+  local committed="tests/fuzz/corpus/${target}"
+  local archive="tests/fuzz/corpus/${target}.tar.zst"
+  local limit
   if [ -d "$committed" ]; then
     find "$committed" -type f -exec cp {} "$work/corpus_${target}/" \;
   fi
@@ -92,12 +97,12 @@ for target in ${OCCWM_FUZZ_TARGETS:-sequence model session}; do
   if ! "$bin" "${limit[@]}" -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 \
       "$work/corpus_${target}" >"$work/fuzz_${target}.log" 2>&1; then
     tail -50 "$work/fuzz_${target}.log"
-    status=1
-  else
-    grep -E "DONE|stat::number_of_executed_units|stat::peak_rss_mb|Done" "$work/fuzz_${target}.log"
-    grep -E "^#[0-9]+[[:space:]]+(INITED|DONE)" "$work/fuzz_${target}.log" | tail -2 || true
+    touch "$work/failed_${target}"
+    return 0
   fi
-  if [ "${OCCWM_FUZZ_UPDATE_CORPUS:-0}" = "1" ] && [ "$status" = "0" ]; then
+  grep -E "DONE|stat::number_of_executed_units|stat::peak_rss_mb|Done" "$work/fuzz_${target}.log"
+  grep -E "^#[0-9]+[[:space:]]+(INITED|DONE)" "$work/fuzz_${target}.log" | tail -2 || true
+  if [ "${OCCWM_FUZZ_UPDATE_CORPUS:-0}" = "1" ]; then
     if [ -f "$archive" ] || [ "$target" != sequence ]; then
       # Re-minimise everything into a fresh folder and rewrite the archive (temporary + rename).
       mkdir -p "$work/merged_${target}"
@@ -111,5 +116,20 @@ for target in ${OCCWM_FUZZ_TARGETS:-sequence model session}; do
     fi
     grep -E "MERGE-OUTER: [0-9]+ new files" "$work/merge_${target}.log" || true
   fi
+}
+
+# The targets run side by side, OCCWM_FUZZ_JOBS at a time (default: one per core); each keeps
+# its own time or execution budget. Reports are printed in the targets' order.
+targets=(${OCCWM_FUZZ_TARGETS:-sequence model session})
+max_jobs="${OCCWM_FUZZ_JOBS:-$(nproc)}"
+for target in "${targets[@]}"; do
+  while [ "$(jobs -rp | wc -l)" -ge "$max_jobs" ]; do wait -n || true; done
+  run_target "$target" >"$work/report_${target}" 2>&1 &
+done
+wait
+status=0
+for target in "${targets[@]}"; do
+  cat "$work/report_${target}"
+  if [ -e "$work/failed_${target}" ]; then status=1; fi
 done
 exit $status
