@@ -1,17 +1,24 @@
 // Inference engine micro- and step benchmarks (docs/runtime.md "GEMM measurement").
 //
+//   BM_Peak/<isa>           the instruction set's peak on one core: 12 (avx2) or 16 independent chains of
+//                           fused multiply-adds (0 = avx2 fma, 1 = avx512 fma, 2 = AVX512_BF16
+//                           vdpbf16ps, 2 bf16 products per fp32 lane), the measured peak the
+//                           kernels are compared with (docs/benchmarks.md "Kernels").
 //   BM_Conv/<shape>/<impl>  one conv of the models' dominant shapes as a GEMM:
 //                           impl 0 = the segmented GEMM, portable; 1 = avx2; 2 = avx512;
 //                           3 = im2col + Eigen GEMM (Eigen's own kernel, EIGEN_DONT_PARALLELIZE,
-//                           built with this binary's flags); 4 = the plain reference loop.
-//   BM_Step/<preset>/<threads>/<what>  a Session call on golden-weight models:
+//                           built with this binary's flags); 4 = the plain reference loop;
+//                           5 = the bf16 GEMM on AVX512_BF16 (bf16 operands, fp32 sums).
+//   BM_Step/<preset>/<threads>/<what>/<bf16>  a Session call on golden-weight models:
 //                           what 0 = observe (commits the previous frame's world step, then
 //                           tokenises), 1 = predict (tokens only), 2 = predict (decoded
-//                           labels), 3 = rollout of 6 decoded steps; after 16 frames of history.
+//                           labels), 3 = rollout of 6 decoded steps; after 16 frames of history;
+//                           bf16 1 = Precision::kBf16.
 // Counters: GFLOP/s for the convs (2 x MACs), ms per call for the steps.
 #define EIGEN_DONT_PARALLELIZE 1
 #include <benchmark/benchmark.h>
 
+#include <immintrin.h>
 #include <Eigen/Core>
 #include <memory>
 #include <random>
@@ -19,6 +26,7 @@
 
 #include "engine/session_state.h"
 #include "kernels/conv.h"
+#include "kernels/gemm.h"
 #include "kernels/isa.h"
 #include "kernels/reference.h"
 #include "occwm/session.h"
@@ -57,6 +65,66 @@ std::vector<float> random_vec(size_t n, unsigned seed) {
   return v;
 }
 
+// Independent accumulators hide the latency (4 cycles for an FMA, 6 for vdpbf16ps) on two pipes:
+// 12 ymm (AVX2 has 16 registers), 16 zmm.
+__attribute__((target("avx2,fma"))) void peak_avx2(benchmark::State& state) {
+  __m256 acc[12];
+  for (int i = 0; i < 12; ++i) acc[i] = _mm256_set1_ps(static_cast<float>(i));
+  const __m256 x = _mm256_set1_ps(0.999f), y = _mm256_set1_ps(1e-3f);
+  for (auto _ : state) {
+    for (int r = 0; r < 1000; ++r)
+      for (int i = 0; i < 12; ++i) acc[i] = _mm256_fmadd_ps(x, acc[i], y);
+    benchmark::DoNotOptimize(acc);
+  }
+  state.counters["GFLOP/s"] =
+      benchmark::Counter(1000.0 * 12 * 8 * 2, benchmark::Counter::kIsIterationInvariantRate,
+                         benchmark::Counter::kIs1000);
+}
+
+__attribute__((target("avx512f,fma"))) void peak_avx512(benchmark::State& state) {
+  __m512 acc[16];
+  for (int i = 0; i < 16; ++i) acc[i] = _mm512_set1_ps(static_cast<float>(i));
+  const __m512 x = _mm512_set1_ps(0.999f), y = _mm512_set1_ps(1e-3f);
+  for (auto _ : state) {
+    for (int r = 0; r < 1000; ++r)
+      for (int i = 0; i < 16; ++i) acc[i] = _mm512_fmadd_ps(x, acc[i], y);
+    benchmark::DoNotOptimize(acc);
+  }
+  state.counters["GFLOP/s"] =
+      benchmark::Counter(1000.0 * 16 * 16 * 2, benchmark::Counter::kIsIterationInvariantRate,
+                         benchmark::Counter::kIs1000);
+}
+
+__attribute__((target("avx512f,avx512bf16"))) void peak_avx512_bf16(benchmark::State& state) {
+  __m512 acc[16];
+  for (int i = 0; i < 16; ++i) acc[i] = _mm512_set1_ps(static_cast<float>(i));
+  const __m512bh x = _mm512_cvtne2ps_pbh(_mm512_set1_ps(1e-3f), _mm512_set1_ps(1e-3f));
+  for (auto _ : state) {
+    for (int r = 0; r < 1000; ++r)
+      for (int i = 0; i < 16; ++i) acc[i] = _mm512_dpbf16_ps(acc[i], x, x);
+    benchmark::DoNotOptimize(acc);
+  }
+  // Each fp32 lane takes two products and their sum: 4 flops.
+  state.counters["GFLOP/s"] =
+      benchmark::Counter(1000.0 * 16 * 16 * 4, benchmark::Counter::kIsIterationInvariantRate,
+                         benchmark::Counter::kIs1000);
+}
+
+void BM_Peak(benchmark::State& state) {
+  switch (state.range(0)) {
+    case 0:
+      if (!isa_supported(Isa::kAvx2)) return state.SkipWithError("no avx2 on this CPU");
+      return peak_avx2(state);
+    case 1:
+      if (!isa_supported(Isa::kAvx512)) return state.SkipWithError("no avx512 on this CPU");
+      return peak_avx512(state);
+    default:
+      if (!avx512_bf16_supported()) return state.SkipWithError("no AVX512_BF16 on this CPU");
+      return peak_avx512_bf16(state);
+  }
+}
+BENCHMARK(BM_Peak)->DenseRange(0, 2)->Unit(benchmark::kMicrosecond)->MinTime(0.3);
+
 void BM_Conv(benchmark::State& state) {
   const ConvShape& s = kShapes[state.range(0)];
   const int impl = static_cast<int>(state.range(1));
@@ -72,15 +140,16 @@ void BM_Conv(benchmark::State& state) {
   }
   std::vector<float> out(static_cast<size_t>(m) * s.cout);
   const FeatureMap om{out.data(), s.h, s.h, 0, s.cout, s.cout};
-  if (impl <= 2) {
-    const Isa isa = static_cast<Isa>(impl);
-    if (!isa_supported(isa)) {
+  if (impl <= 2 || impl == 5) {
+    const Isa isa = impl == 5 ? Isa::kAvx512 : static_cast<Isa>(impl);
+    if (!isa_supported(isa) || (impl == 5 && !avx512_bf16_supported())) {
       state.SkipWithError("ISA not supported on this CPU");
       return;
     }
     const PackedWeights pw = pack_conv(w, b, s.cout, s.cin, s.kt, s.k, s.k);
+    const Exec exec{1, isa, impl == 5};
     for (auto _ : state) {
-      conv(pw.view(), s.kt, s.k, s.k, 1, pad, maps.data(), om, nullptr, Act::kNone, {1, isa});
+      conv(pw.view(), s.kt, s.k, s.k, 1, pad, maps.data(), om, nullptr, Act::kNone, exec);
       benchmark::DoNotOptimize(out.data());
     }
   } else if (impl == 3) {
@@ -124,7 +193,7 @@ void BM_Conv(benchmark::State& state) {
 
 void conv_args(benchmark::internal::Benchmark* b) {
   for (int s = 0; s < static_cast<int>(std::size(kShapes)); ++s)
-    for (int impl = 0; impl <= 4; ++impl) b->Args({s, impl});
+    for (int impl = 0; impl <= 5; ++impl) b->Args({s, impl});
 }
 BENCHMARK(BM_Conv)->Apply(conv_args)->Unit(benchmark::kMillisecond)->MinTime(0.3);
 
@@ -134,10 +203,11 @@ void BM_Step(benchmark::State& state) {
   const char* preset = state.range(0) == 0 ? "small" : "paper";
   const int threads = static_cast<int>(state.range(1));
   const int what = static_cast<int>(state.range(2));
+  const Precision precision = state.range(3) == 1 ? Precision::kBf16 : Precision::kFp32;
   static std::map<std::string, std::shared_ptr<const Model>> models;
   auto& m = models[preset];
   if (!m) m = Model::from_graph(golden_graph(preset).graph);
-  Session s(m, {threads, 0});
+  Session s(m, {threads, 0, KernelIsa::kAuto, precision});
   Forecast f(*m, 6, false);
   for (int t = 0; t < 16; ++t) s.observe(stream_labels(t), stream_pose(t));  // full history
   const auto labels = stream_labels(16);
@@ -163,10 +233,11 @@ void BM_Step(benchmark::State& state) {
         break;
     }
   }
-  state.SetLabel(std::string(preset) + " " + kernel_isa_name(s.isa()));
+  state.SetLabel(std::string(preset) + " " + kernel_isa_name(s.isa()) + " " +
+                 precision_name(s.precision()));
 }
 BENCHMARK(BM_Step)
-    ->ArgsProduct({{0, 1}, {1, 2}, {0, 1, 2, 3}})
+    ->ArgsProduct({{0, 1}, {1, 2}, {0, 1, 2, 3}, {0, 1}})
     ->Unit(benchmark::kMillisecond)
     ->MinTime(1.0);
 #endif

@@ -5,6 +5,8 @@ target_sources(occwm_runtime_objects PRIVATE
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/gemm.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/gemm_avx2.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/gemm_avx512.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/gemm_avx512_bf16.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/gemm_bf16_portable.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/gemm_portable.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/geo.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/geo_history.cpp

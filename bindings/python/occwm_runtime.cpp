@@ -137,9 +137,11 @@ class Entered {
 
 class PySession {
  public:
-  PySession(std::shared_ptr<PyModel> model, int threads, int max_rollout, const std::string& isa)
+  PySession(std::shared_ptr<PyModel> model, int threads, int max_rollout, const std::string& isa,
+            const std::string& precision)
       : model_(std::move(model)),
-        session_(model_->model(), SessionParams{threads, max_rollout, parse_isa(isa)}) {}
+        session_(model_->model(),
+                 SessionParams{threads, max_rollout, parse_isa(isa), parse_precision(precision)}) {}
 
   void observe(const LabelsIn& labels, const py::handle& pose) {
     const auto in = labels_view(labels, 1, "labels");
@@ -252,6 +254,7 @@ class PySession {
   [[nodiscard]] int threads() const { return session_.params().threads; }
   [[nodiscard]] int max_rollout() const { return session_.params().max_rollout; }
   [[nodiscard]] std::string isa() const { return kernel_isa_name(session_.isa()); }
+  [[nodiscard]] std::string precision() const { return precision_name(session_.precision()); }
   [[nodiscard]] const std::shared_ptr<PyModel>& model() const { return model_; }
 
  private:
@@ -261,6 +264,12 @@ class PySession {
     if (s == "avx2") return KernelIsa::kAvx2;
     if (s == "avx512") return KernelIsa::kAvx512;
     throw py::value_error("isa must be auto, portable, avx2 or avx512, not \"" + s + "\"");
+  }
+  static Precision parse_precision(const std::string& s) {
+    if (s == "auto") return Precision::kAuto;
+    if (s == "fp32") return Precision::kFp32;
+    if (s == "bf16") return Precision::kBf16;
+    throw py::value_error("precision must be auto, fp32 or bf16, not \"" + s + "\"");
   }
   // One frame of labels: a flat array of voxel_count values or the grid's (X, Y, Z) shape.
   std::span<const std::uint8_t> labels_view(const LabelsIn& a, std::size_t frames,
@@ -374,9 +383,9 @@ PYBIND11_MODULE(occwm_runtime, m) {
            [](const PyModel& p) { return "<occwm_runtime.Model " + p.model()->info().name + ">"; });
 
   py::class_<PySession>(m, "Session", "One stream's state over a shared Model")
-      .def(py::init<std::shared_ptr<PyModel>, int, int, const std::string&>(), py::arg("model"),
-           py::kw_only(), py::arg("threads") = 1, py::arg("max_rollout") = 0,
-           py::arg("isa") = "auto")
+      .def(py::init<std::shared_ptr<PyModel>, int, int, const std::string&, const std::string&>(),
+           py::arg("model"), py::kw_only(), py::arg("threads") = 1, py::arg("max_rollout") = 0,
+           py::arg("isa") = "auto", py::arg("precision") = "auto")
       .def("observe", &PySession::observe, py::arg("labels"), py::arg("pose"),
            "Observe one frame: labels (X, Y, Z) uint8 (255 = unknown) at its pose")
       .def("observe_tokens", &PySession::observe_tokens, py::arg("tokens"), py::arg("pose"))
@@ -395,5 +404,6 @@ PYBIND11_MODULE(occwm_runtime, m) {
       .def_property_readonly("threads", &PySession::threads)
       .def_property_readonly("max_rollout", &PySession::max_rollout)
       .def_property_readonly("isa", &PySession::isa)
+      .def_property_readonly("precision", &PySession::precision)
       .def_property_readonly("model", &PySession::model);
 }

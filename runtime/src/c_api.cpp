@@ -3,6 +3,7 @@
 #include "occwm/occwm.h"
 
 #include <atomic>
+#include <cstddef>
 #include <cstdio>
 #include <cstring>
 #include <memory>
@@ -103,10 +104,13 @@ occwm_status null_arg(const char* what, occwm_session* s = nullptr) noexcept {
 
 bool read_params(const occwm_session_params* p, occwm::SessionParams* out) noexcept {
   if (p == nullptr) return true;  // defaults
-  if (p->struct_size < sizeof(occwm_session_params)) return false;
+  // Callers built before `precision` existed pass the shorter struct: it means auto.
+  if (p->struct_size < offsetof(occwm_session_params, precision)) return false;
   out->threads = p->threads;
   out->max_rollout = p->max_rollout;
   out->isa = static_cast<occwm::KernelIsa>(p->isa);
+  if (p->struct_size >= sizeof(occwm_session_params))
+    out->precision = static_cast<occwm::Precision>(p->precision);
   return true;
 }
 
@@ -249,6 +253,7 @@ void occwm_session_params_default(occwm_session_params* params) {
   params->threads = d.threads;
   params->max_rollout = d.max_rollout;
   params->isa = static_cast<int32_t>(d.isa);
+  params->precision = static_cast<int32_t>(d.precision);
 }
 
 occwm_status occwm_session_arena_size(const occwm_model* model, const occwm_session_params* params,

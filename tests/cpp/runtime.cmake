@@ -22,6 +22,7 @@ function(occwm_runtime_test name)
 endfunction()
 
 occwm_runtime_test(test_kernels test_kernels.cpp)
+occwm_runtime_test(test_kernels_bf16 test_kernels_bf16.cpp)
 occwm_runtime_test(test_parity test_parity.cpp)
 occwm_runtime_test(test_session test_session.cpp)
 occwm_runtime_test(test_session_errors test_session_errors.cpp)

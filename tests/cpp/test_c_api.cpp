@@ -1,6 +1,7 @@
 // The C API: handles, caller arena, status codes and messages, no exception crossing.
 #include <gtest/gtest.h>
 
+#include <cstddef>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
@@ -192,6 +193,24 @@ TEST(CApi, CreationFailuresNeverThrow) {
   EXPECT_NE(occwm_model_load_from_memory(junk, sizeof junk, &m), OCCWM_OK);
   EXPECT_EQ(m, nullptr);
   EXPECT_STREQ(occwm_status_name(OCCWM_FORMAT_ERROR), "format error");
+}
+
+TEST(CApi, PrecisionParamAndShorterParamsOfOlderCallers) {
+  CModel cm;
+  occwm_session_params p;
+  occwm_session_params_default(&p);
+  EXPECT_EQ(p.precision, OCCWM_PRECISION_AUTO);
+  occwm_session* s = nullptr;
+  p.precision = OCCWM_PRECISION_BF16;
+  ASSERT_EQ(occwm_session_create(cm.m, &p, nullptr, 0, &s), OCCWM_OK) << occwm_last_error();
+  occwm_session_free(s);
+  p.precision = 9;
+  EXPECT_EQ(occwm_session_create(cm.m, &p, nullptr, 0, &s), OCCWM_INVALID_ARGUMENT);
+  EXPECT_NE(std::string(occwm_last_error()).find("precision"), std::string::npos);
+  // A caller built before `precision` existed passes the struct without it: accepted, auto.
+  p.struct_size = static_cast<uint32_t>(offsetof(occwm_session_params, precision));
+  ASSERT_EQ(occwm_session_create(cm.m, &p, nullptr, 0, &s), OCCWM_OK) << occwm_last_error();
+  occwm_session_free(s);
 }
 
 #if defined(OCCWM_TEST_MODELS_DIR)

@@ -2,6 +2,7 @@
 // reuse, determinism across threads and sessions, reset, arenas.
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <cstring>
 #include <thread>
 
@@ -252,6 +253,40 @@ TEST(Session, IsaChoiceAndPortablePathAgree) {
   for (size_t i = 0; i < a.tokens.size(); ++i) same += a.tokens[i] == b.tokens[i];
   EXPECT_GE(static_cast<double>(same) / static_cast<double>(a.tokens.size()), 0.999);
   EXPECT_LT(max_rel(a.logits, b.logits), 1e-4);
+}
+
+// bf16 sessions: close to fp32 but not equal (bf16 did run), the portable bf16 kernel close to
+// the AVX512_BF16 one, OCCWM_PRECISION honoured by kAuto. Logits are not compared element by
+// element: an observed cell whose code flips (the tokenizer runs in bf16 too) changes that cell's
+// whole forecast; the share of equal forecast codes is what a user sees.
+double token_agreement(const Forecast& a, const Forecast& b) {
+  long same = 0;
+  for (size_t i = 0; i < a.tokens.size(); ++i) same += a.tokens[i] == b.tokens[i];
+  return static_cast<double>(same) / static_cast<double>(a.tokens.size());
+}
+
+TEST(Session, Bf16ForecastsStayCloseToFp32) {
+  Session fp32(model(), {1, 0, KernelIsa::kAuto, Precision::kFp32});
+  Session bf16(model(), {1, 0, KernelIsa::kAuto, Precision::kBf16});
+  EXPECT_EQ(fp32.precision(), Precision::kFp32);
+  EXPECT_EQ(bf16.precision(), Precision::kBf16);
+  const Forecast a = observe_then_predict(fp32, 0, 4);
+  const Forecast b = observe_then_predict(bf16, 0, 4);
+  std::printf("[bf16] forecast codes agree with fp32: %.4f\n", token_agreement(a, b));
+  EXPECT_GE(token_agreement(a, b), 0.98);  // 0.9933 measured (golden small model, 4 frames)
+  EXPECT_NE(a.logits, b.logits);
+  if (bf16.isa() == KernelIsa::kAvx512) {
+    Session portable(model(), {1, 0, KernelIsa::kPortable, Precision::kBf16});
+    const Forecast c = observe_then_predict(portable, 0, 4);
+    std::printf("[bf16] portable bf16 agrees with AVX512_BF16: %.4f\n", token_agreement(b, c));
+    EXPECT_GE(token_agreement(b, c), 0.99);
+  }
+  ::setenv("OCCWM_PRECISION", "bf16", 1);
+  Session from_env(model(), {1, 0});
+  ::unsetenv("OCCWM_PRECISION");
+  EXPECT_EQ(from_env.precision(), Precision::kBf16);
+  EXPECT_THROW(Session(model(), {1, 0, KernelIsa::kAuto, static_cast<Precision>(7)}),
+               std::invalid_argument);
 }
 
 TEST(Session, ArenaBreakdownAddsUp) {

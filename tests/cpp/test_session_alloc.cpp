@@ -26,9 +26,11 @@ TEST(NoAllocation, CounterSeesAllocations) {
 }
 
 TEST(NoAllocation, StepsAllocateNothing) {
-  for (const char* variant : {"roboocc", "occworld"}) {
+  for (const auto& [variant, precision] :
+       {std::pair{"roboocc", Precision::kFp32}, std::pair{"occworld", Precision::kFp32},
+        std::pair{"roboocc", Precision::kBf16}}) {
     const auto m = small_model(variant);
-    Session s(m, {2, 0});
+    Session s(m, {2, 0, KernelIsa::kAuto, precision});
     const auto labels = stream_labels(0);
     const auto labels1 = stream_labels(1);
     const auto bad_labels = [&] {
@@ -66,7 +68,8 @@ TEST(NoAllocation, StepsAllocateNothing) {
       steps();
       n = c.count();
     }
-    EXPECT_EQ(n, 0) << variant << ": heap allocations on the step path";
+    EXPECT_EQ(n, 0) << variant << " " << precision_name(precision)
+                    << ": heap allocations on the step path";
   }
 }
 

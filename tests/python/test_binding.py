@@ -141,6 +141,21 @@ def test_refused_calls_raise_and_change_nothing(repo_root, seq_path, tmp_path):
         runtime.Model.load(str(garbage))
     with pytest.raises(ValueError, match="isa"):
         runtime.Session(m, isa="sse9")
+    with pytest.raises(ValueError, match="precision"):
+        runtime.Session(m, precision="fp8")
+
+
+def test_bf16_session_forecasts_near_fp32(repo_root, seq_path):
+    frames = occseq.read_sequence(seq_path).frames
+    m = runtime.Model.load(str(repo_root / "models" / "roboocc-small.occwm"))
+    s32, s16 = (runtime.Session(m, precision=p) for p in ("fp32", "bf16"))
+    assert (s32.precision, s16.precision) == ("fp32", "bf16")
+    for f in frames[:8]:
+        for s in (s32, s16):
+            s.observe(f.labels, pose(f))
+    (l32, t32), (l16, t16) = (s.predict(pose(frames[8]), tokens=True) for s in (s32, s16))
+    assert np.mean(l32 == l16) >= 0.98
+    assert np.mean(t32 == t16) >= 0.9
 
 
 def test_gil_released_and_threads_share_a_model(repo_root, seq_path):

@@ -68,10 +68,12 @@ RuntimeBenchResult run_runtime_bench(const std::shared_ptr<const Model>& model, 
   SessionParams params;
   params.threads = opts.threads;
   params.max_rollout = 6;
+  params.precision = opts.precision;
   Session session(model, params);
   RuntimeBenchResult r;
   r.threads = opts.threads;
   r.isa = kernel_isa_name(session.isa());
+  r.precision = precision_name(session.precision());
   r.arena_bytes = session.arena_size();
   const std::size_t voxels = static_cast<std::size_t>(model->voxel_count());
   std::vector<std::uint8_t> labels(voxels * 6);
@@ -125,8 +127,10 @@ RuntimeBenchResult run_runtime_bench(const std::shared_ptr<const Model>& model, 
 }
 
 RuntimeForecast runtime_check_forecast(const std::shared_ptr<const Model>& model,
-                                       const Sequence& seq) {
-  Session session(model, SessionParams{});
+                                       const Sequence& seq, Precision precision) {
+  SessionParams params;
+  params.precision = precision;
+  Session session(model, params);
   const int window = model->history_window();
   if (static_cast<int>(seq.frames.size()) <= window)
     throw std::runtime_error("bench: the sequence is shorter than the history window");
@@ -152,6 +156,7 @@ nlohmann::json to_json(const RuntimeBenchResult& r) {
   nlohmann::json j;
   j["threads"] = r.threads;
   j["isa"] = r.isa;
+  j["precision"] = r.precision;
   j["arena_bytes"] = r.arena_bytes;
   for (const auto& [name, s] : r.ops) {
     j[name + "_ms"] = to_json(s);

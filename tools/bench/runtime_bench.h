@@ -18,12 +18,14 @@
 
 #include "occwm/model.h"
 #include "occwm/sequence.h"
+#include "occwm/session.h"
 #include "timing.h"
 
 namespace occwm::bench {
 
 struct RuntimeBenchOptions {
   int threads = 1;
+  Precision precision = Precision::kFp32;
   int warmup = 3;
   int reps = 20;
 };
@@ -31,6 +33,7 @@ struct RuntimeBenchOptions {
 struct RuntimeBenchResult {
   int threads = 1;
   std::string isa;
+  std::string precision;  // "fp32" | "bf16"
   std::size_t arena_bytes = 0;
   std::map<std::string, TimingStats> ops;  // observe, predict, step, rollout_step, rollout6
 };
@@ -46,7 +49,7 @@ struct RuntimeForecast {
   std::vector<std::int32_t> tokens;  // token_count: the world model's argmax codes
 };
 RuntimeForecast runtime_check_forecast(const std::shared_ptr<const Model>& model,
-                                       const Sequence& seq);
+                                       const Sequence& seq, Precision precision = Precision::kFp32);
 
 // Model::load repeated `reps` times (the file is in the page cache after the first).
 TimingStats time_model_load(const std::filesystem::path& path, int reps);

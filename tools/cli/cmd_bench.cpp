@@ -48,6 +48,7 @@ struct BenchArgs {
   bool no_pytorch = false;
   bool no_onnxruntime = false;
   std::string load = "map";
+  std::string precision = "fp32";
   bool json = false;
   std::string json_out;
 };
@@ -154,8 +155,8 @@ double agreement(const std::vector<A>& a, const std::vector<B>& b) {
 
 // The runtime's first forecast against the reference outputs the PyTorch side wrote.
 nlohmann::json runtime_check(const std::shared_ptr<const Model>& model, const Sequence& seq,
-                             const fs::path& dir, bool geo) {
-  const auto rt = bench::runtime_check_forecast(model, seq);
+                             const fs::path& dir, bool geo, Precision precision) {
+  const auto rt = bench::runtime_check_forecast(model, seq, precision);
   nlohmann::json c;
   c["classes_agree"] =
       agreement(rt.labels, read_raw<std::uint8_t>(dir / "check_classes.bin", rt.labels.size()));
@@ -255,9 +256,10 @@ void run_bench(const BenchArgs& a) {
   nlohmann::json checks = nlohmann::json::object();
   for (std::size_t ti = 0; ti < a.threads.size(); ++ti) {
     const int t = a.threads[ti];
-    spdlog::info("bench: runtime, {} thread(s)", t);
+    spdlog::info("bench: runtime ({}), {} thread(s)", a.precision, t);
     bench::RuntimeBenchOptions opts;
     opts.threads = t;
+    opts.precision = a.precision == "bf16" ? Precision::kBf16 : Precision::kFp32;
     opts.warmup = a.warmup;
     opts.reps = a.reps;
     nlohmann::json run;
@@ -279,7 +281,7 @@ void run_bench(const BenchArgs& a) {
       spdlog::info("bench: PyTorch full window, {} thread(s)", t);
       run["pytorch"] = flatten_pytorch(bench::run_pytorch(req));
       if (ti == 0) {
-        checks["runtime"] = runtime_check(model, seq, work.path, geo);
+        checks["runtime"] = runtime_check(model, seq, work.path, geo, opts.precision);
         log_check("runtime", checks["runtime"]);
       }
       if (streaming_skip.empty()) {
@@ -346,6 +348,10 @@ void register_bench(CLI::App& app) {
                   "The PyTorch reference export of the same weights (default: the model path "
                   "without .occwm, when it holds model.json)");
   add_load_option(cmd, a->load);
+  cmd->add_option("--precision", a->precision,
+                  "The runtime's operands: fp32, or bf16 (fp32 sums; AVX512_BF16 where the CPU has "
+                  "it); the other engines stay fp32")
+      ->check(CLI::IsMember({"fp32", "bf16"}));
   cmd->add_option("--threads", a->threads, "Thread counts to sweep")
       ->delimiter(',')
       ->capture_default_str()

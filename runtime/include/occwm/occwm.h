@@ -54,11 +54,18 @@ typedef enum occwm_isa {
   OCCWM_ISA_AVX512 = 3
 } occwm_isa;
 
+typedef enum occwm_precision {
+  OCCWM_PRECISION_AUTO = 0, /* fp32; the environment variable OCCWM_PRECISION may override */
+  OCCWM_PRECISION_FP32 = 1,
+  OCCWM_PRECISION_BF16 = 2 /* bf16 operands, fp32 sums (AVX512_BF16 where the CPU has it) */
+} occwm_precision;
+
 typedef struct occwm_session_params {
   uint32_t struct_size; /* sizeof(occwm_session_params), set by occwm_session_params_default */
   int32_t threads;      /* kernel threads, >= 1 (results do not depend on it) */
   int32_t max_rollout;  /* longest rollout planned for (predict = 1); 0 = any length */
   int32_t isa;          /* occwm_isa */
+  int32_t precision;    /* occwm_precision (absent from structs of 0.1 callers: auto) */
 } occwm_session_params;
 
 /* Row-major 4x4 rigid transforms of one frame. */

@@ -53,6 +53,13 @@ struct FramePose {
 
 enum class KernelIsa : int { kAuto = 0, kPortable = 1, kAvx2 = 2, kAvx512 = 3 };
 
+// The operands of the convs and linears. kBf16: weights and activations rounded to bfloat16,
+// products summed in fp32 (AVX512_BF16 with the avx512 kernels; elsewhere a portable kernel of
+// the same numerics, much slower than fp32); norms, attention, softmax, the codebook lookup
+// and the geometry head's warp stay fp32. Forecasts differ slightly from fp32 (docs/runtime.md,
+// "bf16").
+enum class Precision : int { kAuto = 0, kFp32 = 1, kBf16 = 2 };
+
 struct SessionParams {
   int threads = 1;  // OpenMP threads of every kernel (results do not depend on it)
   // The longest rollout the session plans scratch state for (predict counts as 1); 0 means any
@@ -61,6 +68,8 @@ struct SessionParams {
   // kAuto: the best the CPU supports, unless the environment variable OCCWM_ISA (portable,
   // avx2, avx512) says otherwise. An explicit choice the CPU lacks is refused at creation.
   KernelIsa isa = KernelIsa::kAuto;
+  // kAuto: fp32, unless the environment variable OCCWM_PRECISION (fp32, bf16) says otherwise.
+  Precision precision = Precision::kAuto;
 };
 
 // Caller-provided outputs of predict (one frame) / rollout (k frames, frame-major). Every span
@@ -121,7 +130,8 @@ class Session {
   [[nodiscard]] std::span<const std::int32_t> last_tokens() const noexcept;
   [[nodiscard]] std::size_t arena_size() const noexcept;
   [[nodiscard]] const SessionParams& params() const noexcept;
-  [[nodiscard]] KernelIsa isa() const noexcept;  // the one in use (never kAuto)
+  [[nodiscard]] KernelIsa isa() const noexcept;        // the one in use (never kAuto)
+  [[nodiscard]] Precision precision() const noexcept;  // the one in use (never kAuto)
   [[nodiscard]] const Model& model() const noexcept;
   // Per-block callback (trace.h); nullptr turns it off.
   void set_trace(BlockTrace* trace) noexcept;
@@ -131,5 +141,6 @@ class Session {
 };
 
 const char* kernel_isa_name(KernelIsa isa) noexcept;
+const char* precision_name(Precision precision) noexcept;  // "auto", "fp32", "bf16"
 
 }  // namespace occwm

@@ -33,12 +33,14 @@ std::span<const float> values(const TensorView& t, int64_t numel, const std::str
   return {t.data, static_cast<size_t>(numel)};
 }
 
-PackedWeights pack_linear(const Linear& l, int in, int out, const std::string& where) {
+// bf16: also pack the bf16 copy (bf16 sessions use it; docs/runtime.md "bf16").
+PackedWeights pack_linear(const Linear& l, int in, int out, const std::string& where,
+                          bool bf16 = true) {
   need(l.in == in && l.out == out, where,
        "linear is " + std::to_string(l.in) + " -> " + std::to_string(l.out) + ", expected " +
            std::to_string(in) + " -> " + std::to_string(out));
   return kernels::pack_nk(values(l.weight, int64_t{out} * in, where), out, in,
-                          values(l.bias, out, where));
+                          values(l.bias, out, where), bf16);
 }
 
 void check_linear(const Linear& l, int in, int out, const std::string& where) {
@@ -152,7 +154,8 @@ TokenizerP prepare_tokenizer(const TokenizerGraph& g) {
   t.codebook = cb.data();
   std::vector<float> neg2(cb.size());
   for (size_t i = 0; i < cb.size(); ++i) neg2[i] = -2.0f * cb[i];  // exact
-  t.code_dist = kernels::pack_nk(neg2, t.codes, t.code_dim, norms);
+  // fp32 only: the nearest code is decided by small differences of distances.
+  t.code_dist = kernels::pack_nk(neg2, t.codes, t.code_dim, norms, false);
 
   t.dec_in = pack_conv2d(g.dec_conv_in, t.code_dim, -1, 1, "decoder.conv_in");
   const int d2 = t.dec_in.cout;

@@ -65,6 +65,19 @@ std::span<const std::int32_t> Session::last_tokens() const noexcept { return s_-
 std::size_t Session::arena_size() const noexcept { return s_->arena_size(); }
 const SessionParams& Session::params() const noexcept { return s_->params(); }
 KernelIsa Session::isa() const noexcept { return s_->isa(); }
+Precision Session::precision() const noexcept { return s_->precision(); }
+
+const char* precision_name(Precision precision) noexcept {
+  switch (precision) {
+    case Precision::kAuto:
+      return "auto";
+    case Precision::kFp32:
+      return "fp32";
+    case Precision::kBf16:
+      return "bf16";
+  }
+  return "?";
+}
 const Model& Session::model() const noexcept { return s_->model(); }
 void Session::set_trace(BlockTrace* trace) noexcept { s_->set_trace(trace); }
 

@@ -6,12 +6,14 @@
 #include <new>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 
 #include "engine/geo_exec.h"
 #include "engine/log.h"
 #include "engine/pose.h"
 #include "engine/tokenizer_exec.h"
 #include "engine/world_exec.h"
+#include "kernels/gemm.h"
 #include "kernels/isa.h"
 #include "kernels/thread_pool.h"
 
@@ -69,6 +71,19 @@ Isa resolve_isa(KernelIsa requested) {
   return isa;
 }
 
+bool resolve_bf16(Precision requested) {
+  if (requested == Precision::kAuto) {
+    const char* env = std::getenv("OCCWM_PRECISION");
+    if (env == nullptr || *env == '\0' || std::string_view(env) == "fp32") return false;
+    if (std::string_view(env) == "bf16") return true;
+    logger().warn("OCCWM_PRECISION={} is not one of fp32, bf16; ignored", env);
+    return false;
+  }
+  if (requested != Precision::kFp32 && requested != Precision::kBf16)
+    throw std::invalid_argument("SessionParams.precision is not a Precision value");
+  return requested == Precision::kBf16;
+}
+
 ArenaBreakdown arena_breakdown(const Model& model, const SessionParams& params) {
   check_params(params);
   Buffers b;
@@ -97,6 +112,13 @@ SessionState::SessionState(std::shared_ptr<const Model> model, const SessionPara
   params_ = params;
   exec_.threads = params.threads;
   exec_.isa = resolve_isa(params.isa);
+  exec_.bf16 = resolve_bf16(params.precision);
+  if (exec_.bf16 && !(exec_.isa == Isa::kAvx512 && kernels::avx512_bf16_supported())) {
+    logger().warn(
+        "session: bf16 without AVX512_BF16 ({} kernels): the portable bf16 kernel runs, "
+        "much slower than fp32",
+        kernels::isa_name(exec_.isa));
+  }
   Buffers measure;
   arena_size_ = plan_buffers(nullptr, *p_, params.max_rollout, &measure);
   if (arena.empty()) {
@@ -120,9 +142,9 @@ SessionState::SessionState(std::shared_ptr<const Model> model, const SessionPara
   cells_ = model_->token_count();
   voxels_ = model_->voxel_count();
   logger().info(
-      "session: {} thread(s), {} kernels, arena {:.1f} MiB (state {:.1f}, rollout {:.1f}, "
+      "session: {} thread(s), {} kernels, {}, arena {:.1f} MiB (state {:.1f}, rollout {:.1f}, "
       "activations {:.1f})",
-      exec_.threads, kernels::isa_name(exec_.isa), mib(arena_size_),
+      exec_.threads, kernels::isa_name(exec_.isa), exec_.bf16 ? "bf16" : "fp32", mib(arena_size_),
       mib(b_.state_end - b_.state_begin), mib(b_.rollout_end - b_.rollout_begin),
       mib(b_.scratch_end - b_.scratch_begin));
 }
@@ -139,6 +161,10 @@ KernelIsa SessionState::isa() const noexcept {
       break;
   }
   return KernelIsa::kPortable;
+}
+
+Precision SessionState::precision() const noexcept {
+  return exec_.bf16 ? Precision::kBf16 : Precision::kFp32;
 }
 
 std::span<const std::int32_t> SessionState::last_tokens() const noexcept {

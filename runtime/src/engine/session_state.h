@@ -50,6 +50,7 @@ class SessionState {
   std::size_t arena_size() const noexcept { return arena_size_; }
   const SessionParams& params() const noexcept { return params_; }
   KernelIsa isa() const noexcept;
+  Precision precision() const noexcept;
   const Model& model() const noexcept { return *model_; }
   void set_trace(BlockTrace* trace) noexcept { trace_ = trace; }
 

@@ -2,9 +2,18 @@
 
 #include <stdexcept>
 
+#include "kernels/bf16.h"
+
 namespace occwm::kernels {
 
 void gemm(const GemmCall& call, const Exec& exec) noexcept {
+  if (exec.bf16 && bf16_applies(call)) {
+    if (exec.isa == Isa::kAvx512)
+      gemm_avx512_bf16(call, exec);
+    else
+      gemm_bf16_portable(call, exec);
+    return;
+  }
   switch (exec.isa) {
     case Isa::kAvx512:
       gemm_avx512(call, exec);
@@ -18,7 +27,8 @@ void gemm(const GemmCall& call, const Exec& exec) noexcept {
   gemm_portable(call, exec);
 }
 
-PackedWeights pack_nk(std::span<const float> w_nk, int n, int k, std::span<const float> bias) {
+PackedWeights pack_nk(std::span<const float> w_nk, int n, int k, std::span<const float> bias,
+                      bool bf16) {
   if (n <= 0 || k <= 0 || w_nk.size() != static_cast<size_t>(n) * static_cast<size_t>(k))
     throw std::invalid_argument("pack_nk: weight size does not match n x k");
   if (!bias.empty() && bias.size() != static_cast<size_t>(n))
@@ -37,6 +47,19 @@ PackedWeights pack_nk(std::span<const float> w_nk, int n, int k, std::span<const
   if (!bias.empty()) {
     pw.bias.assign(static_cast<size_t>(pw.panels) * kPanel, 0.0f);
     for (int col = 0; col < n; ++col) pw.bias[col] = bias[col];
+  }
+  if (bf16 && k % 2 == 0) {
+    // Panel p, pair r (K rows 2r, 2r + 1), column j -> [p][r][j][2].
+    pw.bf16.assign(pw.data.size(), 0);
+    for (int p = 0; p < pw.panels; ++p) {
+      const float* src = pw.data.data() + static_cast<size_t>(p) * k * kPanel;
+      std::uint16_t* dst = pw.bf16.data() + static_cast<size_t>(p) * k * kPanel;
+      for (int r = 0; r < k / 2; ++r)
+        for (int j = 0; j < kPanel; ++j)
+          for (int e = 0; e < 2; ++e)
+            dst[(static_cast<size_t>(r) * kPanel + j) * 2 + e] =
+                to_bf16(src[static_cast<size_t>(2 * r + e) * kPanel + j]);
+    }
   }
   return pw;
 }

@@ -51,6 +51,10 @@ struct PackedMatrix {
   const float* data = nullptr;  // panels x [k][32]
   const float* bias = nullptr;  // panels * 32 floats (zero padded), or nullptr
   int k = 0, n = 0, panels = 0;
+  // The same weights rounded to bf16 for the bf16 GEMM (nullptr: fp32 only), panels x
+  // [k / 2][32][2]: consecutive K rows of a column side by side, the pairs the AVX512_BF16 dot
+  // product takes. Only for even k.
+  const std::uint16_t* bf16 = nullptr;
 };
 
 struct GemmCall {
@@ -73,17 +77,34 @@ void gemm_portable(const GemmCall& call, const Exec& exec) noexcept;
 void gemm_avx2(const GemmCall& call, const Exec& exec) noexcept;
 void gemm_avx512(const GemmCall& call, const Exec& exec) noexcept;
 
+// The bf16 GEMM: A rounded to bf16 as it is read, B from PackedMatrix::bf16, products summed in
+// fp32 (bias, residual and activation as above). gemm() takes it when exec.bf16 is set and
+// bf16_applies(call); otherwise the fp32 kernels run.
+inline constexpr int kMaxBf16SegLen = 2048;
+[[nodiscard]] inline bool bf16_applies(const GemmCall& c) noexcept {
+  return c.b != nullptr && c.b->bf16 != nullptr && c.seg_len % 2 == 0 &&
+         c.seg_len <= kMaxBf16SegLen;
+}
+void gemm_bf16_portable(const GemmCall& call, const Exec& exec) noexcept;
+// AVX512_BF16 (vdpbf16ps); the portable bf16 kernel where the CPU lacks it.
+void gemm_avx512_bf16(const GemmCall& call, const Exec& exec) noexcept;
+bool avx512_bf16_supported() noexcept;
+
 // Owning packed matrix (model side).
 struct PackedWeights {
   std::vector<float> data, bias;
+  std::vector<std::uint16_t> bf16;  // empty: no bf16 copy
   int k = 0, n = 0, panels = 0;
   [[nodiscard]] PackedMatrix view() const {
-    return {data.data(), bias.empty() ? nullptr : bias.data(), k, n, panels};
+    return {data.data(), bias.empty() ? nullptr : bias.data(), k, n,
+            panels,      bf16.empty() ? nullptr : bf16.data()};
   }
 };
 
 // Packs a row-major (N x K) matrix, i.e. a Linear weight (out, in) or a conv weight already
 // re-ordered by the caller into (out, K) with K in segment order; bias may be empty.
-PackedWeights pack_nk(std::span<const float> w_nk, int n, int k, std::span<const float> bias);
+// With `bf16` (and k even) the bf16 copy is packed too.
+PackedWeights pack_nk(std::span<const float> w_nk, int n, int k, std::span<const float> bias,
+                      bool bf16 = true);
 
 }  // namespace occwm::kernels

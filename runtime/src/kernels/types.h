@@ -14,6 +14,9 @@ enum class Isa : std::uint8_t { kPortable = 0, kAvx2 = 1, kAvx512 = 2 };
 struct Exec {
   int threads = 1;
   Isa isa = Isa::kPortable;
+  // bf16 operands (fp32 accumulation) for the matrices packed with a bf16 copy (gemm.h): on
+  // AVX512_BF16 when isa is kAvx512 and the CPU has it, otherwise the portable bf16 kernel.
+  bool bf16 = false;
 };
 
 enum class Act : std::uint8_t { kNone = 0, kRelu = 1 };
