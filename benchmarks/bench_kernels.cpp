@@ -1,9 +1,9 @@
 // Inference engine micro- and step benchmarks (docs/runtime.md "GEMM measurement").
 //
-//   BM_Peak/<isa>           the instruction set's peak on one core: 12 (avx2) or 16 independent chains of
-//                           fused multiply-adds (0 = avx2 fma, 1 = avx512 fma, 2 = AVX512_BF16
-//                           vdpbf16ps, 2 bf16 products per fp32 lane), the measured peak the
-//                           kernels are compared with (docs/benchmarks.md "Kernels").
+//   BM_Peak/<isa>           the instruction set's peak on one core: 12 (avx2) or 16 chains of
+//                           independent multiply-adds (0 = avx2 fma, 1 = avx512 fma, 2 =
+//                           AVX512_BF16 vdpbf16ps, 2 bf16 products per fp32 lane), the measured
+//                           peak the kernels are compared with (docs/benchmarks.md "Kernels").
 //   BM_Conv/<shape>/<impl>  one conv of the models' dominant shapes as a GEMM:
 //                           impl 0 = the segmented GEMM, portable; 1 = avx2; 2 = avx512;
 //                           3 = im2col + Eigen GEMM (Eigen's own kernel, EIGEN_DONT_PARALLELIZE,
