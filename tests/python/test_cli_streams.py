@@ -24,7 +24,7 @@ def test_bench_json_is_pure_json_and_logs_go_to_stderr(occwm_bin, scene):
                        check=True, capture_output=True, text=True)
     report = json.loads(r.stdout)  # nothing but the report on stdout
     assert report["runs"][0]["runtime"]
-    assert "bench: runtime, 1 thread(s)" in r.stderr
+    assert "bench: runtime (fp32), 1 thread(s)" in r.stderr
 
 
 def test_bench_without_a_sequence_generates_one(occwm_bin):
