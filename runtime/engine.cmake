@@ -13,6 +13,7 @@ target_sources(occwm_runtime_objects PRIVATE
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/geo_reference.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/isa.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/ops.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/ops_avx512.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/parallel.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/reference.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/thread_pool.cpp
@@ -35,3 +36,7 @@ target_sources(occwm_runtime_objects PRIVATE
 set_source_files_properties(${CMAKE_CURRENT_LIST_DIR}/src/kernels/ops.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/activation.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/geo.cpp PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
+# The AVX-512 classifier sums its logits in the portable loop's order (separate multiply and add)
+# so that its labels equal the portable kernel's: no contraction into FMAs there.
+set_source_files_properties(${CMAKE_CURRENT_LIST_DIR}/src/kernels/ops_avx512.cpp
+  PROPERTIES COMPILE_OPTIONS "-fno-trapping-math;-ffp-contract=off")

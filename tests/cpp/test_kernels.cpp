@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <random>
 #include <vector>
@@ -230,26 +231,29 @@ TEST(Ops, ResidualLayerNormModulateMatchesReference) {
 }
 
 TEST(Ops, CellAttentionMatchesReference) {
-  const int cells = 50, heads = 4, hd = 16, dim = heads * hd;
   const float slopes[4] = {0.25f, 0.0625f, 0.015625f, 0.00390625f};
-  for (int n : {1, 5, 16}) {
-    const auto q = random_vec(cells * dim, 60);
-    std::vector<std::vector<float>> k, v;
-    std::vector<const float*> kp, vp;
-    for (int j = 0; j < n; ++j) {
-      k.push_back(random_vec(cells * dim, 61 + j));
-      v.push_back(random_vec(cells * dim, 100 + j));
-    }
-    for (int j = 0; j < n; ++j) {
-      kp.push_back(k[j].data());
-      vp.push_back(v[j].data());
-    }
-    const auto want = ref::attention(q, k, v, cells, heads, hd, slopes);
-    std::vector<float> out(cells * dim);
-    cell_attention(cells, heads, hd, q.data(), kp.data(), vp.data(), n, slopes, out.data(),
-                   {2, Isa::kPortable});
-    EXPECT_LT(max_rel(out, want), 2e-6) << n;
-  }
+  // head_dim 16 and 32 take the AVX-512 kernel, 8 its fallback to the portable loop.
+  for (const auto& [heads, hd] : {std::pair{4, 16}, std::pair{2, 32}, std::pair{3, 8}})
+    for (Isa isa : isas())
+      for (int n : {1, 5, 16, 40}) {
+        const int cells = 50, dim = heads * hd;
+        const auto q = random_vec(cells * dim, 60);
+        std::vector<std::vector<float>> k, v;
+        std::vector<const float*> kp, vp;
+        for (int j = 0; j < n; ++j) {
+          k.push_back(random_vec(cells * dim, 61 + j));
+          v.push_back(random_vec(cells * dim, 100 + j));
+        }
+        for (int j = 0; j < n; ++j) {
+          kp.push_back(k[j].data());
+          vp.push_back(v[j].data());
+        }
+        const auto want = ref::attention(q, k, v, cells, heads, hd, slopes);
+        std::vector<float> out(cells * dim);
+        cell_attention(cells, heads, hd, q.data(), kp.data(), vp.data(), n, slopes, out.data(),
+                       {2, isa});
+        EXPECT_LT(max_rel(out, want), 2e-6) << isa_name(isa) << " n " << n << " head_dim " << hd;
+      }
 }
 
 TEST(Ops, EmbeddingArgmaxSoftmaxUpsample) {
@@ -315,6 +319,36 @@ TEST(Ops, ClassifyVoxelsArgmaxAndProbabilities) {
   const auto want_labels = ref::argmax_rows(want_logits, classes);
   for (size_t i = 0; i < labels.size(); ++i) EXPECT_EQ(labels[i], want_labels[i]);
   EXPECT_LT(max_rel(probs, ref::softmax_rows(want_logits, classes)), 1e-6);
+}
+
+// The labels-only path (what a forecast asks for): AVX-512 puts 16 voxels in the lanes and must
+// give the portable kernel's labels; voxel counts that leave a partial block, dims 1-8, 12 and 13
+// classes, 1-3 threads.
+TEST(Ops, ClassifyVoxelsLabelsOnEveryIsa) {
+  for (const auto& [cells, depth, dim, classes] :
+       {std::array{7, 36, 4, 12}, std::array{5, 13, 1, 13}, std::array{9, 20, 8, 12},
+        std::array{1, 3, 5, 2}}) {
+    const auto f = random_vec(static_cast<size_t>(cells) * depth * dim, 93);
+    const auto w = random_vec(static_cast<size_t>(classes) * dim, 94);
+    const auto b = random_vec(classes, 95);
+    const auto want_logits = ref::linear(f, dim, w.data(), b.data(), classes);
+    const auto want = ref::argmax_rows(want_logits, classes);
+    std::vector<std::uint8_t> portable(static_cast<size_t>(cells) * depth);
+    classify_voxels(cells, depth, dim, classes, f.data(), depth * dim, w.data(), b.data(),
+                    portable.data(), nullptr, nullptr, {1, Isa::kPortable});
+    for (size_t i = 0; i < portable.size(); ++i) ASSERT_EQ(portable[i], want[i]) << i;
+    for (Isa isa : isas()) {
+      for (int threads : {1, 3}) {
+        // 0xEE marks the byte past the last voxel: the masked tail must not write it.
+        std::vector<std::uint8_t> got(portable.size() + 1, 0xEE);
+        classify_voxels(cells, depth, dim, classes, f.data(), depth * dim, w.data(), b.data(),
+                        got.data(), nullptr, nullptr, {threads, isa});
+        EXPECT_EQ(got.back(), 0xEE) << isa_name(isa);
+        got.pop_back();
+        EXPECT_EQ(got, portable) << isa_name(isa) << " " << threads << " threads, dim " << dim;
+      }
+    }
+  }
 }
 
 TEST(Ops, FastExpAndSiluRowOnEveryIsa) {

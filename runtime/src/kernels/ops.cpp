@@ -7,6 +7,7 @@
 #include "kernels/activation.h"
 #include "kernels/fast_math.h"
 #include "kernels/limits.h"
+#include "kernels/ops_avx512.h"
 #include "kernels/parallel.h"
 
 namespace occwm::kernels {
@@ -112,6 +113,10 @@ void cell_attention(int cells, int heads, int head_dim, const float* q, const fl
   parallel_ranges(
       cells, exec.threads,
       [&](int c0, int c1) {
+        if (exec.isa == Isa::kAvx512 &&
+            avx512::cell_attention(c0, c1, heads, head_dim, q, keys, values, n, slopes, out)) {
+          return;
+        }
         float p[kMaxAttentionKeys];
         for (int cell = c0; cell < c1; ++cell) {
           const long base = static_cast<long>(cell) * dim;
@@ -268,6 +273,11 @@ void classify_voxels(int cells, int depth, int dim, int classes, const float* fe
                      const float* weight, const float* bias, std::uint8_t* labels, float* probs,
                      float* logits, const Exec& exec) noexcept {
   parallel_ranges(cells, exec.threads, [&](int c0, int c1) {
+    if (exec.isa == Isa::kAvx512 && !probs && !logits && labels &&
+        avx512::classify_labels(c0, c1, depth, dim, classes, features, stride, weight, bias,
+                                labels)) {
+      return;
+    }
     float l[kMaxClasses];
     for (int cell = c0; cell < c1; ++cell) {
       const float* f = features + cell * stride;
