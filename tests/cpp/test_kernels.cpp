@@ -282,6 +282,48 @@ TEST(Ops, EmbeddingArgmaxSoftmaxUpsample) {
   EXPECT_LT(max_rel(sm, ref::softmax_rows(scores, 17)), 1e-6);
 }
 
+// argmax / argmin on every ISA equal the portable scan: ties inside a lane and across lanes
+// (lowest index wins), -0 against +0, rows holding NaN (AVX-512 leaves them to the scan), widths
+// the vector kernel takes (16, 512) and one it does not (17).
+TEST(Ops, ArgmaxArgminRowsOnEveryIsa) {
+  for (int n : {16, 17, 512}) {
+    const int rows = 37;
+    auto s = random_vec(static_cast<size_t>(rows) * n, 73);
+    auto row = [&](int r) { return s.data() + static_cast<long>(r) * n; };
+    row(1)[n - 1] = row(1)[2] = 7.0f;       // tie, far apart (across lanes for n >= 16)
+    row(2)[n - 1] = row(2)[n - 2] = -7.0f;  // tie of the minimum, neighbours
+    row(3)[0] = 9.0f;                       // the first element wins
+    for (int j = 0; j < n; ++j) row(4)[j] = 0.0f;
+    row(4)[n / 2] = -0.0f;          // all equal: index 0
+    row(5)[n / 3] = std::nanf("");  // NaN inside a row
+    row(6)[0] = std::nanf("");      // NaN first
+    for (bool max : {true, false}) {
+      std::vector<std::int32_t> want(rows);
+      if (max) {
+        argmax_rows(rows, n, s.data(), want.data(), {1, Isa::kPortable});
+        EXPECT_EQ(want, ref::argmax_rows(s, n));
+        EXPECT_EQ(want[1], 2);
+        EXPECT_EQ(want[3], 0);
+      } else {
+        argmin_rows(rows, n, s.data(), want.data(), {1, Isa::kPortable});
+        EXPECT_EQ(want[2], n - 2);
+      }
+      EXPECT_EQ(want[4], 0);
+      for (Isa isa : isas()) {
+        for (int threads : {1, 2}) {
+          std::vector<std::int32_t> got(rows, -2);
+          if (max) {
+            argmax_rows(rows, n, s.data(), got.data(), {threads, isa});
+          } else {
+            argmin_rows(rows, n, s.data(), got.data(), {threads, isa});
+          }
+          EXPECT_EQ(got, want) << isa_name(isa) << (max ? " argmax" : " argmin") << " n " << n;
+        }
+      }
+    }
+  }
+}
+
 TEST(Ops, NearestCodeViaGemmMatchesDirectDistances) {
   const int n = 200, dim = 64, codes = 512;
   const auto z = random_vec(n * dim, 80);

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <functional>
+#include <type_traits>
 
 #include "kernels/activation.h"
 #include "kernels/fast_math.h"
@@ -211,7 +212,14 @@ void best_in_rows(int rows, int n, const float* scores, std::int32_t* out, const
   parallel_ranges(
       rows, exec.threads,
       [&](int r0, int r1) {
+        int nan_rows = 0;
+        const bool vector =
+            exec.isa == Isa::kAvx512 &&
+            avx512::best_in_rows(r0, r1, n, scores, std::is_same_v<Better, std::greater<float>>,
+                                 out, &nan_rows);
+        if (vector && nan_rows == 0) return;
         for (int r = r0; r < r1; ++r) {
+          if (vector && out[r] >= 0) continue;  // only the rows holding NaN are left
           const float* s = scores + static_cast<long>(r) * n;
           int best = 0;
           for (int j = 1; j < n; ++j)

@@ -145,6 +145,45 @@ OCCWM_AVX512 bool cell_attention(int c0, int c1, int heads, int head_dim, const 
   return true;
 }
 
+OCCWM_AVX512 bool best_in_rows(int r0, int r1, int n, const float* scores, bool max,
+                               std::int32_t* out, int* nan_rows) noexcept {
+  if (n < 16 || n % 16 != 0) return false;
+  const __m512i lanes = _mm512_set_epi32(15, 14, 13, 12, 11, 10, 9, 8, 7, 6, 5, 4, 3, 2, 1, 0);
+  int nans = 0;
+  for (int r = r0; r < r1; ++r) {
+    const float* s = scores + static_cast<long>(r) * n;
+    __m512 best = _mm512_loadu_ps(s);
+    __m512i at = lanes;
+    __mmask16 nan = _mm512_cmp_ps_mask(best, best, _CMP_UNORD_Q);
+    for (int j = 16; j < n; j += 16) {
+      const __m512 v = _mm512_loadu_ps(s + j);
+      // The comparison predicate must be an immediate: one branch per direction.
+      const __mmask16 up =
+          max ? _mm512_cmp_ps_mask(v, best, _CMP_GT_OQ) : _mm512_cmp_ps_mask(v, best, _CMP_LT_OQ);
+      best = _mm512_mask_mov_ps(best, up, v);
+      at = _mm512_mask_mov_epi32(at, up, _mm512_add_epi32(lanes, _mm512_set1_epi32(j)));
+      nan = static_cast<__mmask16>(nan | _mm512_cmp_ps_mask(v, v, _CMP_UNORD_Q));
+    }
+    if (nan) {
+      out[r] = -1;
+      ++nans;
+      continue;
+    }
+    alignas(64) float bv[16];
+    alignas(64) std::int32_t bi[16];
+    _mm512_store_ps(bv, best);
+    _mm512_store_si512(bi, at);
+    int k = 0;
+    for (int l = 1; l < 16; ++l) {
+      const bool better = max ? bv[l] > bv[k] : bv[l] < bv[k];
+      if (better || (bv[l] == bv[k] && bi[l] < bi[k])) k = l;
+    }
+    out[r] = bi[k];
+  }
+  *nan_rows = nans;
+  return true;
+}
+
 #undef OCCWM_AVX512
 
 }  // namespace occwm::kernels::avx512
