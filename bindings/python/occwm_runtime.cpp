@@ -138,10 +138,10 @@ class Entered {
 class PySession {
  public:
   PySession(std::shared_ptr<PyModel> model, int threads, int max_rollout, const std::string& isa,
-            const std::string& precision)
+            const std::string& precision, bool world_model)
       : model_(std::move(model)),
-        session_(model_->model(),
-                 SessionParams{threads, max_rollout, parse_isa(isa), parse_precision(precision)}) {}
+        session_(model_->model(), SessionParams{threads, max_rollout, parse_isa(isa),
+                                                parse_precision(precision), world_model}) {}
 
   void observe(const LabelsIn& labels, const py::handle& pose) {
     const auto in = labels_view(labels, 1, "labels");
@@ -383,9 +383,12 @@ PYBIND11_MODULE(occwm_runtime, m) {
            [](const PyModel& p) { return "<occwm_runtime.Model " + p.model()->info().name + ">"; });
 
   py::class_<PySession>(m, "Session", "One stream's state over a shared Model")
-      .def(py::init<std::shared_ptr<PyModel>, int, int, const std::string&, const std::string&>(),
+      .def(py::init<std::shared_ptr<PyModel>, int, int, const std::string&, const std::string&,
+                    bool>(),
            py::arg("model"), py::kw_only(), py::arg("threads") = 1, py::arg("max_rollout") = 0,
-           py::arg("isa") = "auto", py::arg("precision") = "auto")
+           py::arg("isa") = "auto", py::arg("precision") = "auto", py::arg("world_model") = true,
+           "world_model=False: no world model (a geometry-head model forecasting from the warp "
+           "alone; observe skips the world step, token outputs are refused)")
       .def("observe", &PySession::observe, py::arg("labels"), py::arg("pose"),
            "Observe one frame: labels (X, Y, Z) uint8 (255 = unknown) at its pose")
       .def("observe_tokens", &PySession::observe_tokens, py::arg("tokens"), py::arg("pose"))

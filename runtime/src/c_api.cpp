@@ -109,8 +109,9 @@ bool read_params(const occwm_session_params* p, occwm::SessionParams* out) noexc
   out->threads = p->threads;
   out->max_rollout = p->max_rollout;
   out->isa = static_cast<occwm::KernelIsa>(p->isa);
-  if (p->struct_size >= sizeof(occwm_session_params))
+  if (p->struct_size >= offsetof(occwm_session_params, skip_world_model))
     out->precision = static_cast<occwm::Precision>(p->precision);
+  if (p->struct_size >= sizeof(occwm_session_params)) out->world_model = p->skip_world_model == 0;
   return true;
 }
 
@@ -254,6 +255,7 @@ void occwm_session_params_default(occwm_session_params* params) {
   params->max_rollout = d.max_rollout;
   params->isa = static_cast<int32_t>(d.isa);
   params->precision = static_cast<int32_t>(d.precision);
+  params->skip_world_model = d.world_model ? 0 : 1;
 }
 
 occwm_status occwm_session_arena_size(const occwm_model* model, const occwm_session_params* params,

@@ -211,6 +211,18 @@ TEST(CApi, PrecisionParamAndShorterParamsOfOlderCallers) {
   p.struct_size = static_cast<uint32_t>(offsetof(occwm_session_params, precision));
   ASSERT_EQ(occwm_session_create(cm.m, &p, nullptr, 0, &s), OCCWM_OK) << occwm_last_error();
   occwm_session_free(s);
+  // skip_world_model: this model forecasts through its world model, so 1 is refused; a caller
+  // built before the field existed (struct up to `precision`) gets the world model.
+  occwm_session_params_default(&p);
+  EXPECT_EQ(p.skip_world_model, 0);
+  p.skip_world_model = 1;
+  EXPECT_EQ(occwm_session_create(cm.m, &p, nullptr, 0, &s), OCCWM_INVALID_ARGUMENT);
+  EXPECT_NE(std::string(occwm_last_error()).find("world_model"), std::string::npos);
+  p.struct_size = static_cast<uint32_t>(offsetof(occwm_session_params, skip_world_model));
+  ASSERT_EQ(occwm_session_create(cm.m, &p, nullptr, 0, &s), OCCWM_OK) << occwm_last_error();
+  occwm_session_free(s);
+  p.precision = 9;  // that struct's precision is still read
+  EXPECT_EQ(occwm_session_create(cm.m, &p, nullptr, 0, &s), OCCWM_INVALID_ARGUMENT);
 }
 
 #if defined(OCCWM_TEST_MODELS_DIR)

@@ -6,6 +6,8 @@
 #include <algorithm>
 #include <cmath>
 #include <random>
+#include <span>
+#include <stdexcept>
 #include <vector>
 
 #include "engine/geo_exec.h"
@@ -257,6 +259,50 @@ TEST(GeoHistorySession, ARefusedObservationLeavesTheHistoryAsItWas) {
   Forecast f(*m, 1);
   ASSERT_TRUE(s.predict(at, f.buffers()));
   EXPECT_TRUE(f == predict_after(m, 0, 4, 1, at));
+}
+
+// SessionParams::world_model = false: the warp-only head's labels and probabilities are those of
+// a session that runs the world model, the arena is smaller, no world step runs, and asking for
+// tokens is refused without touching the state.
+TEST(GeoHistorySession, WithoutTheWorldModelTheForecastsAreTheSame) {
+  const auto m = geo_model(history_head(4));
+  SessionParams off;
+  off.world_model = false;
+  Session a(m, {1, 0}), b(m, off);
+  EXPECT_LT(b.arena_size(), a.arena_size());
+  EXPECT_EQ(Session::arena_bytes(*m, off), b.arena_size());
+  for (int t = 0; t < 6; ++t) {
+    ASSERT_TRUE(a.observe(stream_labels(t), stream_pose(t)));
+    ASSERT_TRUE(b.observe(stream_labels(t), stream_pose(t)));
+  }
+  const std::size_t v = static_cast<std::size_t>(m->voxel_count());
+  const std::size_t pv = v * static_cast<std::size_t>(m->num_classes());
+  const std::vector<FramePose> poses = {stream_pose(6), stream_pose(7), stream_pose(9)};
+  for (std::size_t k : {std::size_t{1}, std::size_t{3}}) {
+    std::vector<std::uint8_t> la(k * v), lb(k * v);
+    std::vector<float> pa(k * pv), pb(k * pv);
+    const std::span<const FramePose> at(poses.data(), k);
+    ASSERT_TRUE(a.rollout(at, {la, pa, {}, {}}));
+    std::vector<std::int32_t> tokens(k * static_cast<std::size_t>(m->token_count()), -7);
+    const Status refused = b.rollout(at, {lb, pb, tokens, {}});
+    EXPECT_EQ(refused.code(), StatusCode::kFailedPrecondition) << refused.message();
+    EXPECT_EQ(tokens.front(), -7);
+    ASSERT_TRUE(b.rollout(at, {lb, pb, {}, {}}));
+    EXPECT_EQ(la, lb) << k << " steps";
+    EXPECT_EQ(pa, pb) << k << " steps";
+  }
+  EXPECT_GT(a.world_steps(), 0);
+  EXPECT_EQ(b.world_steps(), 0);
+}
+
+TEST(GeoHistorySession, WithoutTheWorldModelIsRefusedWhereForecastsNeedIt) {
+  SessionParams off;
+  off.world_model = false;
+  GeoWeights tok = history_head(4);
+  tok.token_input = true;
+  EXPECT_THROW(Session(geo_model(tok), off), std::invalid_argument);
+  EXPECT_THROW(Session(small_model(), off), std::invalid_argument);
+  EXPECT_THROW((void)Session::arena_bytes(*small_model(), off), std::invalid_argument);
 }
 
 }  // namespace

@@ -158,6 +158,22 @@ def test_bf16_session_forecasts_near_fp32(repo_root, seq_path):
     assert np.mean(t32 == t16) >= 0.9
 
 
+def test_default_model_without_the_world_model(repo_root, seq_path):
+    frames = occseq.read_sequence(seq_path).frames
+    m = runtime.Model.load(str(repo_root / "models" / "roboocc-geo-small.occwm"))
+    on, off = runtime.Session(m), runtime.Session(m, world_model=False)
+    for f in frames[:8]:
+        for s in (on, off):
+            s.observe(f.labels, pose(f))
+    future = [pose(f) for f in frames[8:11]]
+    assert np.array_equal(on.rollout(future), off.rollout(future))
+    with pytest.raises(runtime.Error, match="failed precondition: .*world model"):
+        off.predict(pose(frames[8]), tokens=True)
+    small = runtime.Model.load(str(repo_root / "models" / "roboocc-small.occwm"))
+    with pytest.raises(ValueError, match="world_model"):
+        runtime.Session(small, world_model=False)
+
+
 def test_gil_released_and_threads_share_a_model(repo_root, seq_path):
     frames = occseq.read_sequence(seq_path).frames
     m = runtime.Model.load(str(repo_root / "models" / "roboocc-geo-small.occwm"))

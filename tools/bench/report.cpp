@@ -100,9 +100,10 @@ std::string to_markdown(const nlohmann::json& r) {
     }
   }
   for (const auto& run : r["runs"]) {
-    out += fmt::format("threads {}: ISA {}, {}, arena {:.1f} MiB\n", run["threads"].get<int>(),
+    out += fmt::format("threads {}: ISA {}, {}{}, arena {:.1f} MiB\n", run["threads"].get<int>(),
                        run["runtime"]["isa"].get<std::string>(),
                        run["runtime"].value("precision", std::string("fp32")),
+                       run["runtime"].value("world_model", true) ? "" : ", no world model",
                        run["runtime"]["arena_bytes"].get<double>() / (1024.0 * 1024.0));
   }
   out +=

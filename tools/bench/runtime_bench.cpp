@@ -69,8 +69,10 @@ RuntimeBenchResult run_runtime_bench(const std::shared_ptr<const Model>& model, 
   params.threads = opts.threads;
   params.max_rollout = 6;
   params.precision = opts.precision;
+  params.world_model = opts.world_model;
   Session session(model, params);
   RuntimeBenchResult r;
+  r.world_model = opts.world_model;
   r.threads = opts.threads;
   r.isa = kernel_isa_name(session.isa());
   r.precision = precision_name(session.precision());
@@ -157,6 +159,7 @@ nlohmann::json to_json(const RuntimeBenchResult& r) {
   j["threads"] = r.threads;
   j["isa"] = r.isa;
   j["precision"] = r.precision;
+  j["world_model"] = r.world_model;
   j["arena_bytes"] = r.arena_bytes;
   for (const auto& [name, s] : r.ops) {
     j[name + "_ms"] = to_json(s);

@@ -26,6 +26,9 @@ namespace occwm::bench {
 struct RuntimeBenchOptions {
   int threads = 1;
   Precision precision = Precision::kFp32;
+  // SessionParams::world_model: off for a geometry head that forecasts without tokens (what such
+  // a model's user runs; cmd_bench decides).
+  bool world_model = true;
   int warmup = 3;
   int reps = 20;
 };
@@ -34,6 +37,7 @@ struct RuntimeBenchResult {
   int threads = 1;
   std::string isa;
   std::string precision;  // "fp32" | "bf16"
+  bool world_model = true;
   std::size_t arena_bytes = 0;
   std::map<std::string, TimingStats> ops;  // observe, predict, step, rollout_step, rollout6
 };

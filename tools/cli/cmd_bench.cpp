@@ -49,6 +49,7 @@ struct BenchArgs {
   bool no_onnxruntime = false;
   std::string load = "map";
   std::string precision = "fp32";
+  std::string world_model = "auto";
   bool json = false;
   std::string json_out;
 };
@@ -192,6 +193,14 @@ void run_bench(const BenchArgs& a) {
   report["build"] = bench::to_json(bench::build_info());
   const auto& info = model->info();
   const bool geo = model->graph().has_geo_head;
+  // A geometry head that forecasts without tokens does not need the world model: its users run
+  // without it (SessionParams::world_model), and so does the bench unless told otherwise.
+  const bool warp_only = geo && !model->graph().geo.token_input;
+  const bool world_on = a.world_model == "on" || (a.world_model == "auto" && !warp_only);
+  if (!world_on && !warp_only)
+    throw std::runtime_error("bench: --world-model off needs a geometry head without token input");
+  if (!world_on) spdlog::info("bench: the runtime runs without the world model (warp-only head)");
+
   report["model"] = {{"path", model_path.string()},
                      {"name", info.name},
                      {"preset", info.preset},
@@ -260,6 +269,7 @@ void run_bench(const BenchArgs& a) {
     bench::RuntimeBenchOptions opts;
     opts.threads = t;
     opts.precision = a.precision == "bf16" ? Precision::kBf16 : Precision::kFp32;
+    opts.world_model = world_on;
     opts.warmup = a.warmup;
     opts.reps = a.reps;
     nlohmann::json run;
@@ -352,6 +362,11 @@ void register_bench(CLI::App& app) {
                   "The runtime's operands: fp32, or bf16 (fp32 sums; AVX512_BF16 where the CPU has "
                   "it); the other engines stay fp32")
       ->check(CLI::IsMember({"fp32", "bf16"}));
+  cmd->add_option("--world-model", a->world_model,
+                  "The runtime session's world model: auto (off for a geometry head that "
+                  "forecasts without tokens, as the default model, else on), on, off")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"auto", "on", "off"}));
   cmd->add_option("--threads", a->threads, "Thread counts to sweep")
       ->delimiter(',')
       ->capture_default_str()

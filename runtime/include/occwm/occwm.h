@@ -61,11 +61,13 @@ typedef enum occwm_precision {
 } occwm_precision;
 
 typedef struct occwm_session_params {
-  uint32_t struct_size; /* sizeof(occwm_session_params), set by occwm_session_params_default */
-  int32_t threads;      /* kernel threads, >= 1 (results do not depend on it) */
-  int32_t max_rollout;  /* longest rollout planned for (predict = 1); 0 = any length */
-  int32_t isa;          /* occwm_isa */
-  int32_t precision;    /* occwm_precision (absent from structs of 0.1 callers: auto) */
+  uint32_t struct_size;     /* sizeof(occwm_session_params), set by occwm_session_params_default */
+  int32_t threads;          /* kernel threads, >= 1 (results do not depend on it) */
+  int32_t max_rollout;      /* longest rollout planned for (predict = 1); 0 = any length */
+  int32_t isa;              /* occwm_isa */
+  int32_t precision;        /* occwm_precision (absent from structs of 0.1 callers: auto) */
+  int32_t skip_world_model; /* 0 (default): run the world model; 1: SessionParams::world_model =
+                               false (geometry-head models; absent from older callers: 0) */
 } occwm_session_params;
 
 /* Row-major 4x4 rigid transforms of one frame. */

@@ -70,6 +70,12 @@ struct SessionParams {
   KernelIsa isa = KernelIsa::kAuto;
   // kAuto: fp32, unless the environment variable OCCWM_PRECISION (fp32, bf16) says otherwise.
   Precision precision = Precision::kAuto;
+  // false: no world model in this session, for a model whose geometry head forecasts from the
+  // warp of the observed frames alone (no token input, as the default roboocc-geo-small):
+  // observe then only tokenises and keeps the frame (no world step, about 3x cheaper), the
+  // arena holds no world-model state, and forecasts of tokens or token logits are refused
+  // (kFailedPrecondition). Refused at creation for a model whose forecasts need the world model.
+  bool world_model = true;
 };
 
 // Caller-provided outputs of predict (one frame) / rollout (k frames, frame-major). Every span

@@ -124,14 +124,15 @@ void plan_geo(Bump& b, const GeoP& g, std::size_t voxels, GeoBufs& o) {
 
 }  // namespace
 
-std::size_t plan_buffers(std::byte* base, const Prepared& p, int max_rollout, Buffers* out) {
+std::size_t plan_buffers(std::byte* base, const Prepared& p, int max_rollout, bool world,
+                         Buffers* out) {
   Bump b(base);
   Buffers& o = *out;
   const TokenizerP& t = p.tok;
   o.world.enc.clear();
   o.world.dec.clear();
   o.state_begin = b.offset();
-  if (p.has_world) {
+  if (world) {
     for (const LayerP& l : p.world.encoder)
       o.world.enc.push_back(layer_state(b, l, p.world, t.hx, t.hy));
     for (const LayerP& l : p.world.decoder)
@@ -160,7 +161,7 @@ std::size_t plan_buffers(std::byte* base, const Prepared& p, int max_rollout, Bu
   plan_decoder(b, t, o.tok);
   o.decode_bytes = b.offset() - o.scratch_begin;
   o.world_bytes = 0;
-  if (p.has_world) {
+  if (world) {
     b.seek(o.scratch_begin);
     plan_world(b, p.world, t.hx, t.hy, o.world);
     o.world_bytes = b.offset() - o.scratch_begin;

@@ -43,6 +43,17 @@ void check_params(const SessionParams& p) {
 
 double mib(std::size_t bytes) { return static_cast<double>(bytes) / (1024.0 * 1024.0); }
 
+// Whether the session runs the world model (SessionParams::world_model).
+bool session_world(const Prepared& p, const SessionParams& params) {
+  if (params.world_model || !p.has_world) return p.has_world;
+  if (!p.has_geo || p.geo.token_input) {
+    throw std::invalid_argument(
+        "SessionParams.world_model = false: this model forecasts through its world model (only "
+        "a geometry head without token input forecasts without it)");
+  }
+  return false;
+}
+
 }  // namespace
 
 Isa resolve_isa(KernelIsa requested) {
@@ -88,7 +99,8 @@ ArenaBreakdown arena_breakdown(const Model& model, const SessionParams& params) 
   check_params(params);
   Buffers b;
   ArenaBreakdown r;
-  r.total = plan_buffers(nullptr, model.prepared(), params.max_rollout, &b);
+  r.total = plan_buffers(nullptr, model.prepared(), params.max_rollout,
+                         session_world(model.prepared(), params), &b);
   r.state = b.state_end - b.state_begin;
   r.rollout = b.rollout_end - b.rollout_begin;
   r.scratch = b.scratch_end - b.scratch_begin;
@@ -119,8 +131,9 @@ SessionState::SessionState(std::shared_ptr<const Model> model, const SessionPara
         "much slower than fp32",
         kernels::isa_name(exec_.isa));
   }
+  world_ = session_world(*p_, params);
   Buffers measure;
-  arena_size_ = plan_buffers(nullptr, *p_, params.max_rollout, &measure);
+  arena_size_ = plan_buffers(nullptr, *p_, params.max_rollout, world_, &measure);
   if (arena.empty()) {
     owned_ = std::unique_ptr<std::byte[], ArenaDelete>(
         static_cast<std::byte*>(
@@ -137,7 +150,7 @@ SessionState::SessionState(std::shared_ptr<const Model> model, const SessionPara
     arena_ = arena.data();
   }
   std::memset(arena_, 0, arena_size_);
-  plan_buffers(arena_, *p_, params.max_rollout, &b_);
+  plan_buffers(arena_, *p_, params.max_rollout, world_, &b_);
   pool_ = std::make_unique<kernels::ThreadPool>(exec_.threads);
   cells_ = model_->token_count();
   voxels_ = model_->voxel_count();
@@ -249,7 +262,7 @@ void SessionState::decode_into(const std::int32_t* tokens, std::uint8_t* labels,
 }
 
 void SessionState::commit_pending(const FramePose& next) noexcept {
-  if (!p_->has_world || frames_ == 0) return;
+  if (!world_ || frames_ == 0) return;
   float cond[kPoseDim];
   encode_pose(pending_pose_, next, cond);
   const bool reuse =
@@ -311,6 +324,11 @@ Status SessionState::rollout(std::span<const FramePose> poses,
     return Status::error(StatusCode::kFailedPrecondition,
                          "forecast: no frame observed yet (call observe first)");
   }
+  if (!world_ && (!out.tokens.empty() || !out.token_logits.empty())) {
+    return Status::error(StatusCode::kFailedPrecondition,
+                         "forecast: tokens need the world model, which this session runs without "
+                         "(SessionParams::world_model = false)");
+  }
   const std::size_t k = poses.size();
   if (k == 0) return Status::error(StatusCode::kInvalidArgument, "rollout: no poses given");
   if (params_.max_rollout > 0 && k > static_cast<std::size_t>(params_.max_rollout)) {
@@ -335,7 +353,7 @@ Status SessionState::rollout(std::span<const FramePose> poses,
   // for no tokens either, the speculative world steps are skipped (observe then runs the
   // committed one itself).
   const bool world =
-      !geo || p_->geo.token_input || !out.tokens.empty() || !out.token_logits.empty();
+      world_ && (!geo || p_->geo.token_input || !out.tokens.empty() || !out.token_logits.empty());
   for (std::size_t j = 0; j < k; ++j) {
     if (world) {
       float cond[kPoseDim];

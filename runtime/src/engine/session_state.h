@@ -97,6 +97,7 @@ class SessionState {
   FramePose pending_pose_;
   // The head slot holds a speculative step of the pending frame with this condition.
   bool head_valid_ = false;
+  bool world_ = false;  // the session runs the world model (SessionParams::world_model)
   float head_cond_[18] = {};
   // The geometry head's history ring (Buffers::geo_hist): geo_count_ frames held, the newest in
   // slot geo_newest_.

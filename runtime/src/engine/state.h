@@ -97,6 +97,8 @@ struct Buffers {
 
 // Lays out every buffer in an arena starting at `base` (nullptr: only measure). max_rollout as
 // in SessionParams. Returns the arena bytes.
-std::size_t plan_buffers(std::byte* base, const Prepared& p, int max_rollout, Buffers* out);
+// world: plan the world model's state and scratch (p.has_world and SessionParams::world_model).
+std::size_t plan_buffers(std::byte* base, const Prepared& p, int max_rollout, bool world,
+                         Buffers* out);
 
 }  // namespace occwm::engine
