@@ -21,7 +21,10 @@
 
 namespace occwm::kernels {
 
-inline constexpr long kMinParallelWork = 1L << 17;
+// About 5 us of work on one core, against a team barrier's ~1 us. (1 << 17 left the small
+// model's LayerNorms, GroupNorm statistics and BatchNorm affines, 900 x 32 values each, on one
+// thread: 2 threads ran its predict 6 % and its observe 10 % slower than with this bound.)
+inline constexpr long kMinParallelWork = 1L << 14;
 
 // A reusable barrier for a fixed number of threads: spin, then yield.
 class TeamBarrier {
