@@ -108,6 +108,42 @@ TEST(Gemm, LinearMatchesReferenceOnEveryIsa) {
   }
 }
 
+// Act::kSilu applies silu_row to each finished tile: bit for bit the unactivated product
+// followed by silu_row of the kernel's ISA over the same column runs (32 columns on AVX-512,
+// halves of 16 elsewhere: silu_row's vector body and scalar tail may differ by an ulp, so the
+// runs matter), for fp32 and bf16 operands, partial panels, 1-2 threads.
+TEST(Gemm, SiluEpilogueEqualsSiluAfterTheProduct) {
+  struct Shape {
+    int rows, in, out;
+  };
+  for (const Shape s : {Shape{900, 32, 64}, Shape{37, 1100, 12}, Shape{5, 64, 40}}) {
+    const auto x = random_vec(static_cast<size_t>(s.rows) * s.in, 5, -3.0f, 3.0f);
+    const auto w = random_vec(static_cast<size_t>(s.out) * s.in, 6);
+    const auto b = random_vec(s.out, 7);
+    const PackedWeights pw = pack_nk(w, s.out, s.in, b);
+    for (Isa isa : isas()) {
+      for (bool bf16 : {false, true}) {
+        // The bf16 portable kernel runs off AVX512_BF16; its SiLU is the portable one.
+        const bool avx512 = isa == Isa::kAvx512 && (!bf16 || avx512_bf16_supported());
+        const Isa silu_isa = bf16 && !avx512 ? Isa::kPortable : isa;
+        const int run = avx512 ? 32 : 16;
+        for (int threads : {1, 2}) {
+          const Exec e{threads, isa, bf16};
+          std::vector<float> want(static_cast<size_t>(s.rows) * s.out), got(want.size());
+          linear(pw.view(), s.rows, x.data(), s.in, want.data(), s.out, Act::kNone, e);
+          for (int r = 0; r < s.rows; ++r)
+            for (int c0 = 0; c0 < s.out; c0 += run)
+              silu_row(want.data() + static_cast<long>(r) * s.out + c0, std::min(run, s.out - c0),
+                       silu_isa);
+          linear(pw.view(), s.rows, x.data(), s.in, got.data(), s.out, Act::kSilu, e);
+          EXPECT_EQ(got, want) << isa_name(isa) << (bf16 ? " bf16 " : " fp32 ") << threads
+                               << " threads, in " << s.in;
+        }
+      }
+    }
+  }
+}
+
 TEST(Gemm, StridedOutputLeavesOtherColumnsAndResidualMayAliasOutput) {
   const int rows = 50, in = 40, out = 20, ldo = 48;
   const auto x = random_vec(rows * in, 5);

@@ -106,8 +106,7 @@ void temporal(const Ctx& c, const TemporalP& t, LayerState& st, float* cond, con
   }
   kernels::residual_layer_norm(c.cells, ch, c.b.tmp, alpha1, x.data, t.eps, mul1, add1, c.b.o1,
                                c.e);
-  kernels::linear(t.fc1.view(), c.cells, c.b.o1, ch, c.b.hid, t.ffn, Act::kNone, c.e);
-  kernels::silu_inplace(c.b.hid, static_cast<long>(c.cells) * t.ffn, c.e);
+  kernels::linear(t.fc1.view(), c.cells, c.b.o1, ch, c.b.hid, t.ffn, Act::kSilu, c.e);
   kernels::linear(t.fc2.view(), c.cells, c.b.hid, t.ffn, c.b.tmp, ch, Act::kNone, c.e);
   kernels::residual_layer_norm(c.cells, ch, c.b.tmp, alpha2, c.b.o1, t.eps, mul2, add2, y.data,
                                c.e);

@@ -99,6 +99,8 @@ OCCWM_AVX2 void tile_half(const GemmCall& c, int m0, int p, int half, int s0, in
     }
   }
   for (int i = 0; i < MR; ++i) store16(orow[i], ncols, acc[i][0], acc[i][1]);
+  if (last && c.act == Act::kSilu)
+    for (int i = 0; i < MR; ++i) silu_row(orow[i], ncols, Isa::kAvx2);
 }
 
 template <int MR>

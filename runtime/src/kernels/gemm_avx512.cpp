@@ -81,6 +81,8 @@ OCCWM_AVX512 void tile(const GemmCall& c, int m0, int p, int s0, int s1, bool fi
     _mm512_mask_storeu_ps(orow[i], k0, acc[i][0]);
     _mm512_mask_storeu_ps(orow[i] + 16, k1, acc[i][1]);
   }
+  if (last && c.act == Act::kSilu)
+    for (int i = 0; i < MR; ++i) silu_row(orow[i], ncols, Isa::kAvx512);
 }
 
 }  // namespace

@@ -115,6 +115,8 @@ OCCWM_AVX512_BF16 void tile(const GemmCall& c, const std::uint16_t* ap, int astr
     _mm512_mask_storeu_ps(orow[i], k0, acc[i][0]);
     _mm512_mask_storeu_ps(orow[i] + 16, k1, acc[i][1]);
   }
+  if (last && c.act == Act::kSilu)
+    for (int i = 0; i < MR; ++i) silu_row(orow[i], ncols, Isa::kAvx512);
 }
 
 // Row blocks [b0, b1) of the call (one thread's share): per K block, a tile's A rows are

@@ -57,6 +57,8 @@ void bf16_tile_half(const GemmCall& c, int m0, int p, int half, int s0, int s1, 
       for (int j = 0; j < kBf16Half; ++j) acc[i][j] = std::max(acc[i][j], 0.0f);
   for (int i = 0; i < MR; ++i)
     for (int j = 0; j < ncols; ++j) orow[i][j] = acc[i][j];
+  if (last && c.act == Act::kSilu)
+    for (int i = 0; i < MR; ++i) silu_row(orow[i], ncols, Isa::kPortable);
 }
 
 }  // namespace

@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <type_traits>
 
+#include "kernels/activation.h"
 #include "kernels/gemm.h"
 #include "kernels/parallel.h"
 

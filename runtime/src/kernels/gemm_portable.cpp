@@ -51,6 +51,8 @@ void tile_half(const GemmCall& c, int m0, int p, int half, int s0, int s1, bool 
       for (int j = 0; j < kHalf; ++j) acc[i][j] = std::max(acc[i][j], 0.0f);
   for (int i = 0; i < MR; ++i)
     for (int j = 0; j < ncols; ++j) orow[i][j] = acc[i][j];
+  if (last && c.act == Act::kSilu)
+    for (int i = 0; i < MR; ++i) silu_row(orow[i], ncols, Isa::kPortable);
 }
 
 template <int MR>

@@ -19,7 +19,8 @@ struct Exec {
   bool bf16 = false;
 };
 
-enum class Act : std::uint8_t { kNone = 0, kRelu = 1 };
+// kSilu: x * sigmoid(x) by silu_row (activation.h) of the kernel's ISA, on each finished tile.
+enum class Act : std::uint8_t { kNone = 0, kRelu = 1, kSilu = 2 };
 
 // A 2D feature map stored channels-last with a zero border of `pad` pixels on every side:
 // element (x, y, c) is at data[((x + pad) * (w + 2 pad) + (y + pad)) * stride + c],
