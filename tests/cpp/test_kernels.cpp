@@ -4,7 +4,6 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <random>
 #include <vector>
 
 #include "kernels/activation.h"
@@ -13,17 +12,12 @@
 #include "kernels/isa.h"
 #include "kernels/ops.h"
 #include "kernels/reference.h"
+#include "test_random.h"
 
 namespace occwm::kernels {
 namespace {
 
-std::vector<float> random_vec(size_t n, unsigned seed, float lo = -1.0f, float hi = 1.0f) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<float> u(lo, hi);
-  std::vector<float> v(n);
-  for (float& x : v) x = u(rng);
-  return v;
-}
+using occwm::testing::random_vec;
 
 ref::Image random_image(int h, int w, int c, unsigned seed) {
   ref::Image im(h, w, c);

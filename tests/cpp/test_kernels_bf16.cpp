@@ -5,24 +5,18 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <random>
 #include <vector>
 
 #include "kernels/bf16.h"
 #include "kernels/conv.h"
 #include "kernels/gemm.h"
 #include "kernels/isa.h"
+#include "test_random.h"
 
 namespace occwm::kernels {
 namespace {
 
-std::vector<float> random_vec(size_t n, unsigned seed, float lo = -1.0f, float hi = 1.0f) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<float> u(lo, hi);
-  std::vector<float> v(n);
-  for (float& x : v) x = u(rng);
-  return v;
-}
+using occwm::testing::random_vec;
 
 std::vector<float> rounded(std::vector<float> v) {
   for (float& x : v) x = round_bf16(x);

@@ -7,6 +7,8 @@
 
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #include <immintrin.h>
+
+#include "kernels/gemm_avx512_tile.h"
 #define OCCWM_HAVE_AVX512_KERNEL 1
 #endif
 
@@ -21,36 +23,8 @@ constexpr int kMr = 8;
 
 template <int MR>
 OCCWM_AVX512 void tile(const GemmCall& c, int m0, int p, int s0, int s1, bool first, bool last) {
-  const int col0 = p * kPanel;
-  const int ncols = std::min(kPanel, c.b->n - col0);
-  const __mmask16 k0 = ncols >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << ncols) - 1u);
-  const __mmask16 k1 = ncols >= 32  ? __mmask16(0xFFFF)
-                       : ncols > 16 ? __mmask16((1u << (ncols - 16)) - 1u)
-                                    : __mmask16(0);
-  __m512 acc[MR][2];
-  float* orow[MR];
-  for (int i = 0; i < MR; ++i) orow[i] = c.out + c.o.offset(m0 + i) + col0;
-  if (first) {
-    __m512 b0 = _mm512_setzero_ps(), b1 = _mm512_setzero_ps();
-    if (c.b->bias) {
-      b0 = _mm512_loadu_ps(c.b->bias + col0);
-      b1 = _mm512_loadu_ps(c.b->bias + col0 + 16);
-    }
-    for (int i = 0; i < MR; ++i) {
-      acc[i][0] = b0;
-      acc[i][1] = b1;
-      if (c.res) {
-        const float* r = c.res + c.r.offset(m0 + i) + col0;
-        acc[i][0] = _mm512_add_ps(acc[i][0], _mm512_maskz_loadu_ps(k0, r));
-        acc[i][1] = _mm512_add_ps(acc[i][1], _mm512_maskz_loadu_ps(k1, r + 16));
-      }
-    }
-  } else {
-    for (int i = 0; i < MR; ++i) {
-      acc[i][0] = _mm512_maskz_loadu_ps(k0, orow[i]);
-      acc[i][1] = _mm512_maskz_loadu_ps(k1, orow[i] + 16);
-    }
-  }
+  avx512_tile::Tile<MR> t;
+  avx512_tile::begin(c, m0, p, first, t);
   const int len = c.seg_len;
   const float* bp =
       c.b->data + static_cast<long>(p) * c.b->k * kPanel + static_cast<long>(s0) * len * kPanel;
@@ -65,24 +39,12 @@ OCCWM_AVX512 void tile(const GemmCall& c, int m0, int p, int s0, int s1, bool fi
 #pragma GCC unroll 8
       for (int i = 0; i < MR; ++i) {
         const __m512 av = _mm512_set1_ps(a[i][k]);
-        acc[i][0] = _mm512_fmadd_ps(av, w0, acc[i][0]);
-        acc[i][1] = _mm512_fmadd_ps(av, w1, acc[i][1]);
+        t.acc[i][0] = _mm512_fmadd_ps(av, w0, t.acc[i][0]);
+        t.acc[i][1] = _mm512_fmadd_ps(av, w1, t.acc[i][1]);
       }
     }
   }
-  if (last && c.act == Act::kRelu) {
-    const __m512 z = _mm512_setzero_ps();
-    for (int i = 0; i < MR; ++i) {
-      acc[i][0] = _mm512_maskz_max_ps(__mmask16(0xFFFF), acc[i][0], z);
-      acc[i][1] = _mm512_maskz_max_ps(__mmask16(0xFFFF), acc[i][1], z);
-    }
-  }
-  for (int i = 0; i < MR; ++i) {
-    _mm512_mask_storeu_ps(orow[i], k0, acc[i][0]);
-    _mm512_mask_storeu_ps(orow[i] + 16, k1, acc[i][1]);
-  }
-  if (last && c.act == Act::kSilu)
-    for (int i = 0; i < MR; ++i) silu_row(orow[i], ncols, Isa::kAvx512);
+  avx512_tile::end(c, last, t);
 }
 
 }  // namespace

@@ -10,6 +10,8 @@
 
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #include <immintrin.h>
+
+#include "kernels/gemm_avx512_tile.h"
 #define OCCWM_HAVE_AVX512_BF16_KERNEL 1
 #endif
 
@@ -59,36 +61,8 @@ OCCWM_AVX512_BF16 void to_bf16_row(const float* src, int len, std::uint16_t* dst
 template <int MR>
 OCCWM_AVX512_BF16 void tile(const GemmCall& c, const std::uint16_t* ap, int astride, int m0, int p,
                             int s0, int s1, bool first, bool last) {
-  const int col0 = p * kPanel;
-  const int ncols = std::min(kPanel, c.b->n - col0);
-  const __mmask16 k0 = ncols >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << ncols) - 1u);
-  const __mmask16 k1 = ncols >= 32  ? __mmask16(0xFFFF)
-                       : ncols > 16 ? __mmask16((1u << (ncols - 16)) - 1u)
-                                    : __mmask16(0);
-  __m512 acc[MR][2];
-  float* orow[MR];
-  for (int i = 0; i < MR; ++i) orow[i] = c.out + c.o.offset(m0 + i) + col0;
-  if (first) {
-    __m512 b0 = _mm512_setzero_ps(), b1 = _mm512_setzero_ps();
-    if (c.b->bias) {
-      b0 = _mm512_loadu_ps(c.b->bias + col0);
-      b1 = _mm512_loadu_ps(c.b->bias + col0 + 16);
-    }
-    for (int i = 0; i < MR; ++i) {
-      acc[i][0] = b0;
-      acc[i][1] = b1;
-      if (c.res) {
-        const float* r = c.res + c.r.offset(m0 + i) + col0;
-        acc[i][0] = _mm512_add_ps(acc[i][0], _mm512_maskz_loadu_ps(k0, r));
-        acc[i][1] = _mm512_add_ps(acc[i][1], _mm512_maskz_loadu_ps(k1, r + 16));
-      }
-    }
-  } else {
-    for (int i = 0; i < MR; ++i) {
-      acc[i][0] = _mm512_maskz_loadu_ps(k0, orow[i]);
-      acc[i][1] = _mm512_maskz_loadu_ps(k1, orow[i] + 16);
-    }
-  }
+  avx512_tile::Tile<MR> t;
+  avx512_tile::begin(c, m0, p, first, t);
   const int pairs = (s1 - s0) * c.seg_len / 2;
   const std::uint16_t* bp = c.b->bf16 + static_cast<long>(p) * c.b->k * kPanel +
                             static_cast<long>(s0) * c.seg_len * kPanel;
@@ -100,23 +74,11 @@ OCCWM_AVX512_BF16 void tile(const GemmCall& c, const std::uint16_t* ap, int astr
       std::int32_t pair;
       std::memcpy(&pair, ap + static_cast<long>(i) * astride + 2 * r, sizeof pair);
       const __m512bh av = as_bf16x32(_mm512_set1_epi32(pair));
-      acc[i][0] = _mm512_dpbf16_ps(acc[i][0], av, w0);
-      acc[i][1] = _mm512_dpbf16_ps(acc[i][1], av, w1);
+      t.acc[i][0] = _mm512_dpbf16_ps(t.acc[i][0], av, w0);
+      t.acc[i][1] = _mm512_dpbf16_ps(t.acc[i][1], av, w1);
     }
   }
-  if (last && c.act == Act::kRelu) {
-    const __m512 z = _mm512_setzero_ps();
-    for (int i = 0; i < MR; ++i) {
-      acc[i][0] = _mm512_maskz_max_ps(__mmask16(0xFFFF), acc[i][0], z);
-      acc[i][1] = _mm512_maskz_max_ps(__mmask16(0xFFFF), acc[i][1], z);
-    }
-  }
-  for (int i = 0; i < MR; ++i) {
-    _mm512_mask_storeu_ps(orow[i], k0, acc[i][0]);
-    _mm512_mask_storeu_ps(orow[i] + 16, k1, acc[i][1]);
-  }
-  if (last && c.act == Act::kSilu)
-    for (int i = 0; i < MR; ++i) silu_row(orow[i], ncols, Isa::kAvx512);
+  avx512_tile::end(c, last, t);
 }
 
 // Row blocks [b0, b1) of the call (one thread's share): per K block, a tile's A rows are
