@@ -12,6 +12,7 @@ target_sources(occwm_runtime_objects PRIVATE
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/geo_history.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/geo_reference.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/isa.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/label_conv.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/ops.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/ops_avx512.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/parallel.cpp

@@ -23,6 +23,7 @@ endfunction()
 
 occwm_runtime_test(test_kernels test_kernels.cpp)
 occwm_runtime_test(test_kernels_bf16 test_kernels_bf16.cpp)
+occwm_runtime_test(test_label_conv test_label_conv.cpp)
 occwm_runtime_test(test_parity test_parity.cpp)
 occwm_runtime_test(test_session test_session.cpp)
 occwm_runtime_test(test_session_errors test_session_errors.cpp)

@@ -67,7 +67,9 @@ LayerState layer_state(Bump& b, const LayerP& l, const WorldP& w, int hx, int hy
 }
 
 void plan_encoder(Bump& b, const TokenizerP& t, TokBufs& o) {
-  o.emb = b.map(t.gx, t.gy, t.enc_in.pad, t.gz * t.embed_dim);
+  o.runs = b.take<std::uint16_t>(
+      static_cast<std::size_t>(kernels::label_conv_run_slots(t.gx, t.gy, t.gz)));
+  o.counts = b.take<std::uint16_t>(static_cast<std::size_t>(t.gx) * t.gy);
   o.fx = b.map(t.gx, t.gy, 1, t.c1);
   o.fh = b.map(t.gx, t.gy, 1, t.c1);
   o.ft = b.map(t.gx, t.gy, 0, t.c1);

@@ -113,6 +113,28 @@ std::vector<ResBlockP> res_blocks(const std::vector<ResBlock2d>& v, int channels
   return out;
 }
 
+// The encoder's conv_in over the class embedding, folded into prefix tables (kernels/label_conv.h).
+kernels::LabelConv fold_conv_in(const Conv2d& c, const TokenizerP& t) {
+  const std::string where = "encoder.conv_in";
+  const int in = t.gz * t.embed_dim;
+  need(c.in == in, where,
+       "in_channels " + std::to_string(c.in) + ", expected " + std::to_string(in));
+  need(c.kernel % 2 == 1 && c.pad == c.kernel / 2, where,
+       "needs an odd kernel with 'same' padding");
+  need(c.stride == 1, where, "stride " + std::to_string(c.stride));
+  need(c.kernel * c.kernel <= kMaxSegments, where, "kernel too large");
+  need(c.out >= 1, where, "no output channels");
+  const int rows = t.classes + 1;
+  try {
+    return kernels::fold_label_conv(
+        values(c.weight, int64_t{c.out} * c.in * c.kernel * c.kernel, where),
+        values(c.bias, c.out, where), c.out, t.gz, t.embed_dim,
+        {t.class_embed, static_cast<std::size_t>(rows) * t.embed_dim}, rows, c.kernel);
+  } catch (const std::invalid_argument& e) {
+    fail(where, e.what());
+  }
+}
+
 TokenizerP prepare_tokenizer(const TokenizerGraph& g) {
   TokenizerP t;
   const std::string w = "tokenizer";
@@ -137,7 +159,7 @@ TokenizerP prepare_tokenizer(const TokenizerGraph& g) {
   t.class_embed =
       values(g.class_embed, int64_t{t.classes + 1} * t.embed_dim, w + ".class_embed").data();
 
-  t.enc_in = pack_conv2d(g.enc_conv_in, t.gz * t.embed_dim, -1, 1, "encoder.conv_in");
+  t.enc_in = fold_conv_in(g.enc_conv_in, t);
   t.c1 = t.enc_in.cout;
   t.enc_full = res_blocks(g.enc_res_full, t.c1, "encoder.res_full", &t.max_groups);
   t.enc_down = pack_conv2d(g.enc_down, t.c1, -1, 2, "encoder.down");

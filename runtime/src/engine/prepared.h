@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "kernels/conv.h"
+#include "kernels/label_conv.h"
 #include "occwm/model_graph.h"
 
 namespace occwm::engine {
@@ -78,7 +79,7 @@ struct TokenizerP {
   int embed_dim = 0, voxel_dim = 0, classes = 0, unknown_label = 255;
   int codes = 0, code_dim = 0, c1 = 0, c2 = 0;
   const float* class_embed = nullptr;
-  Conv enc_in;
+  kernels::LabelConv enc_in;  // conv_in with class_embed folded in
   std::vector<ResBlockP> enc_full;
   Conv enc_down;
   std::vector<ResBlockP> enc_half;

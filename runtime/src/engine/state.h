@@ -60,7 +60,9 @@ struct WorldBufs {
 
 struct TokBufs {
   // encoder
-  FeatureMap emb, fx, fh, ft, hx, hh, ht;
+  std::uint16_t* runs = nullptr;    // label_conv scratch: [pixels][Z][2]
+  std::uint16_t* counts = nullptr;  // [pixels]
+  FeatureMap fx, fh, ft, hx, hh, ht;
   float* ze = nullptr;    // [cells][code_dim]
   float* dist = nullptr;  // [cells][codes]
   // decoder

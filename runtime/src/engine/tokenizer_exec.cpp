@@ -6,10 +6,9 @@ void run_encoder(const TokenizerP& t, const TokBufs& b, const std::uint8_t* labe
                  std::int32_t* tokens, const Exec& e, BlockTrace* trace) noexcept {
   // The activation buffers are shared with the other stages: re-zero the padding first.
   kernels::team_serial([&] {
-    for (const FeatureMap* m : {&b.emb, &b.fx, &b.fh, &b.hx, &b.hh}) kernels::clear_border(*m);
+    for (const FeatureMap* m : {&b.fx, &b.fh, &b.hx, &b.hh}) kernels::clear_border(*m);
   });
-  kernels::embed_labels(labels, t.gz, t.class_embed, t.embed_dim, t.classes, b.emb, e);
-  conv2d(t.enc_in, b.emb, b.fx, nullptr, Act::kNone, e);
+  kernels::label_conv(t.enc_in, labels, b.runs, b.counts, b.fx, e);
   trace_map(trace, "encoder.conv_in", false, 0, b.fx);
   for (const ResBlockP& blk : t.enc_full) {
     res_block(blk, b.fx, b.fh, b.ft, b.gn, e);

@@ -183,26 +183,6 @@ void embed_tokens(const std::int32_t* tokens, const float* table, const FeatureM
       static_cast<long>(out.h) * out.w * out.channels);
 }
 
-void embed_labels(const std::uint8_t* labels, int depth, const float* class_embed, int dim,
-                  int unknown_row, const FeatureMap& out, const Exec& exec) noexcept {
-  parallel_ranges(
-      out.h, exec.threads,
-      [&](int x0, int x1) {
-        for (int x = x0; x < x1; ++x) {
-          for (int y = 0; y < out.w; ++y) {
-            const std::uint8_t* lab = labels + (static_cast<long>(x) * out.w + y) * depth;
-            float* o = out.at(x, y);
-            for (int z = 0; z < depth; ++z) {
-              const int row = lab[z] == 255 ? unknown_row : lab[z];
-              const float* e = class_embed + static_cast<long>(row) * dim;
-              for (int d = 0; d < dim; ++d) o[z * dim + d] = e[d];
-            }
-          }
-        }
-      },
-      static_cast<long>(out.h) * out.w * depth * dim);
-}
-
 namespace {
 
 // The index of the first minimum (Better = std::less) or maximum (std::greater) of each row.

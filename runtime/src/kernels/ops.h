@@ -40,11 +40,6 @@ void channel_affine(const float* in, int in_stride, const float* scale, const fl
 void embed_tokens(const std::int32_t* tokens, const float* table, const FeatureMap& out,
                   const Exec& exec) noexcept;
 
-// Tokenizer input: labels (x, y, z) flat (x * w + y) * depth + z; row = label, 255 ->
-// `unknown_row`. out(x, y, z * dim + d) = class_embed[row][d]. Labels must be validated beforehand.
-void embed_labels(const std::uint8_t* labels, int depth, const float* class_embed, int dim,
-                  int unknown_row, const FeatureMap& out, const Exec& exec) noexcept;
-
 // Index of the minimum of each row of `scores` ([rows][n]), lowest index on ties.
 void argmin_rows(int rows, int n, const float* scores, std::int32_t* out,
                  const Exec& exec) noexcept;

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "kernels/fast_math.h"
+#include "kernels/label_conv.h"
 #include "kernels/limits.h"
 
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
@@ -184,6 +185,77 @@ OCCWM_AVX512 bool best_in_rows(int r0, int r1, int n, const float* scores, bool 
   return true;
 }
 
+namespace {
+
+// One output pixel per iteration: NV registers of 16 output channels.
+template <int NV>
+OCCWM_AVX512 void label_conv_pixels(const LabelConv& c, int x0, int x1, const std::uint16_t* runs,
+                                    const std::uint16_t* counts, const FeatureMap& out) {
+  constexpr int kCout = NV * 16;
+  const int half = c.k / 2;
+  const long tap_floats = static_cast<long>(c.rows) * (c.depth + 1) * kCout;
+  __m512 bias[NV];
+  for (int v = 0; v < NV; ++v) bias[v] = _mm512_loadu_ps(c.bias.data() + 16 * v);
+  for (int x = x0; x < x1; ++x) {
+    for (int y = 0; y < out.w; ++y) {
+      __m512 acc[NV];
+      for (int v = 0; v < NV; ++v) acc[v] = bias[v];
+      for (int i = 0; i < c.k; ++i) {
+        const int sx = x + i - half;
+        if (sx < 0 || sx >= out.h) continue;
+        for (int l = 0; l < c.k; ++l) {
+          const int sy = y + l - half;
+          if (sy < 0 || sy >= out.w) continue;
+          const long pixel = static_cast<long>(sx) * out.w + sy;
+          const float* tab = c.prefix.data() + (i * c.k + l) * tap_floats;
+          const std::uint16_t* run = runs + pixel * c.depth * 2;
+          const int n = counts[pixel];
+          for (int q = 0; q < n; ++q) {
+            const float* end = tab + static_cast<long>(run[2 * q]) * kCout;
+            for (int v = 0; v < NV; ++v)
+              acc[v] = _mm512_add_ps(acc[v], _mm512_loadu_ps(end + 16 * v));
+            if (run[2 * q + 1] == kLabelConvNoStart) continue;
+            const float* start = tab + static_cast<long>(run[2 * q + 1]) * kCout;
+            for (int v = 0; v < NV; ++v)
+              acc[v] = _mm512_sub_ps(acc[v], _mm512_loadu_ps(start + 16 * v));
+          }
+        }
+      }
+      float* o = out.at(x, y);
+      for (int v = 0; v < NV; ++v) _mm512_storeu_ps(o + 16 * v, acc[v]);
+    }
+  }
+}
+
+}  // namespace
+
+bool label_conv_rows(const LabelConv& c, int x0, int x1, const std::uint16_t* runs,
+                     const std::uint16_t* counts, const FeatureMap& out) noexcept {
+  if (c.cout % 16 != 0) return false;
+  switch (c.cout / 16) {
+    case 1:
+      label_conv_pixels<1>(c, x0, x1, runs, counts, out);
+      return true;
+    case 2:
+      label_conv_pixels<2>(c, x0, x1, runs, counts, out);
+      return true;
+    case 3:
+      label_conv_pixels<3>(c, x0, x1, runs, counts, out);
+      return true;
+    case 4:
+      label_conv_pixels<4>(c, x0, x1, runs, counts, out);
+      return true;
+    case 6:
+      label_conv_pixels<6>(c, x0, x1, runs, counts, out);
+      return true;
+    case 8:
+      label_conv_pixels<8>(c, x0, x1, runs, counts, out);
+      return true;
+    default:
+      return false;
+  }
+}
+
 #undef OCCWM_AVX512
 
 }  // namespace occwm::kernels::avx512
@@ -199,6 +271,13 @@ bool classify_labels(int, int, int, int, int, const float*, long, const float*, 
 
 bool cell_attention(int, int, int, int, const float*, const float* const*, const float* const*, int,
                     const float*, float*) noexcept {
+  return false;
+}
+
+bool best_in_rows(int, int, int, const float*, bool, std::int32_t*, int*) noexcept { return false; }
+
+bool label_conv_rows(const LabelConv&, int, int, const std::uint16_t*, const std::uint16_t*,
+                     const FeatureMap&) noexcept {
   return false;
 }
 

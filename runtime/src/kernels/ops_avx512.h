@@ -8,6 +8,11 @@
 
 #include <cstdint>
 
+namespace occwm::kernels {
+struct FeatureMap;
+struct LabelConv;
+}  // namespace occwm::kernels
+
 namespace occwm::kernels::avx512 {
 
 // Labels only (no logits, no probabilities) of the voxels of cells [c0, c1), feature rows
@@ -29,5 +34,10 @@ bool cell_attention(int c0, int c1, int heads, int head_dim, const float* q,
 // the caller's loop (*nan_rows counts them; their out[r] is -1). Takes n a multiple of 16.
 bool best_in_rows(int r0, int r1, int n, const float* scores, bool max, std::int32_t* out,
                   int* nan_rows) noexcept;
+
+// label_conv (label_conv.h) of output rows [x0, x1) from the runs of every pixel: the sums in
+// vector registers, in the portable kernel's order. Takes cout a multiple of 16, up to 128.
+bool label_conv_rows(const LabelConv& c, int x0, int x1, const std::uint16_t* runs,
+                     const std::uint16_t* counts, const FeatureMap& out) noexcept;
 
 }  // namespace occwm::kernels::avx512
