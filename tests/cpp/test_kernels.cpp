@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <stdexcept>
 #include <vector>
 
 #include "kernels/activation.h"
@@ -199,6 +200,29 @@ TEST(Conv, Conv2dMatchesReference) {
       EXPECT_EQ(dst.buf.back(), 0.0f);
     }
   }
+}
+
+TEST(Conv, UpsampleConvEqualsTheConvOfTheUpsampledMap) {
+  for (const auto& [h, w, cin, cout] :
+       {std::array{6, 5, 8, 16}, std::array{7, 7, 16, 33}, std::array{3, 4, 64, 32}}) {
+    const ref::Image in = random_image(h, w, cin, 21);
+    const auto wt = random_vec(static_cast<size_t>(cout) * cin * 9, 22, -0.3f, 0.3f);
+    const auto b = random_vec(cout, 23);
+    const ref::Image want = ref::conv2d(ref::upsample2x(in), wt.data(), b.data(), cout, 3, 1, 1);
+    const auto packed = pack_upsample_conv(wt, b, cout, cin);
+    const OwnedMap src(in, 1);
+    for (Isa isa : isas()) {
+      for (int threads : {1, 2}) {
+        OwnedMap dst(2 * h, 2 * w, cout, 1);
+        upsample_conv(packed, src.map, dst.map, Act::kNone, {threads, isa});
+        EXPECT_LT(max_rel(dst.image().v, want.v), 1e-5) << isa_name(isa) << " cout " << cout;
+        EXPECT_EQ(dst.buf.front(), 0.0f);  // the border stays zero
+        EXPECT_EQ(dst.buf.back(), 0.0f);
+      }
+    }
+  }
+  EXPECT_THROW(pack_upsample_conv(std::vector<float>(10), std::vector<float>(2), 2, 1),
+               std::invalid_argument);
 }
 
 TEST(Conv, CausalConv3dAsTapStackMatchesReference) {

@@ -87,7 +87,6 @@ void plan_decoder(Bump& b, const TokenizerP& t, TokBufs& o) {
   o.dhx = b.map(t.hx, t.hy, 1, d2);
   o.dhh = b.map(t.hx, t.hy, 1, d2);
   o.dht = b.map(t.hx, t.hy, 0, d2);
-  o.up = b.map(t.gx, t.gy, t.dec_up.pad, d2);
   o.dfx = b.map(t.gx, t.gy, 1, d1);
   o.dfh = b.map(t.gx, t.gy, 1, d1);
   o.dft = b.map(t.gx, t.gy, 0, d1);

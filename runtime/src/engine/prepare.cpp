@@ -68,6 +68,19 @@ Conv pack_conv2d(const Conv2d& c, int in, int out, int stride, const std::string
   return p;
 }
 
+UpConv pack_upsample_conv(const Conv2d& c, int in, const std::string& where) {
+  need(c.in == in, where,
+       "in_channels " + std::to_string(c.in) + ", expected " + std::to_string(in));
+  need(c.kernel == 3 && c.pad == 1 && c.stride == 1, where,
+       "the conv after the upsampling must be 3x3, stride 1, padding 1");
+  UpConv p;
+  p.cin = c.in;
+  p.cout = c.out;
+  p.w = kernels::pack_upsample_conv(values(c.weight, int64_t{c.out} * c.in * 9, where),
+                                    values(c.bias, c.out, where), c.out, c.in);
+  return p;
+}
+
 Conv pack_causal(const CausalConv3d& c, int channels, const std::string& where) {
   need(c.in == channels && c.out == channels, where, "causal conv must map C -> C");
   const auto [kt, kx, ky] = c.kernel;
@@ -182,7 +195,7 @@ TokenizerP prepare_tokenizer(const TokenizerGraph& g) {
   t.dec_in = pack_conv2d(g.dec_conv_in, t.code_dim, -1, 1, "decoder.conv_in");
   const int d2 = t.dec_in.cout;
   t.dec_half = res_blocks(g.dec_res_half, d2, "decoder.res_half", &t.max_groups);
-  t.dec_up = pack_conv2d(g.dec_up, d2, -1, 1, "decoder.up");
+  t.dec_up = pack_upsample_conv(g.dec_up, d2, "decoder.up");
   const int d1 = t.dec_up.cout;
   t.dec_full = res_blocks(g.dec_res_full, d1, "decoder.res_full", &t.max_groups);
   t.dec_norm = group_norm(g.dec_norm_out, d1, "decoder.norm_out");

@@ -3,6 +3,7 @@
 // Built once per Model (prepare.cpp), read-only afterwards.
 #pragma once
 
+#include <array>
 #include <string>
 #include <vector>
 
@@ -17,6 +18,13 @@ using kernels::PackedWeights;
 struct Conv {  // 2D conv (kt = 1) or causal 3D conv, square spatial kernel
   PackedWeights w;
   int cin = 0, cout = 0, kt = 1, k = 1, stride = 1, pad = 0;
+};
+
+// A 3x3 conv after a nearest 2x upsampling, as the four 2x2 convs of the output parities
+// (kernels::upsample_conv).
+struct UpConv {
+  std::array<PackedWeights, 4> w;
+  int cin = 0, cout = 0;
 };
 
 struct GroupNormP {
@@ -89,7 +97,7 @@ struct TokenizerP {
   const float* codebook = nullptr;
   Conv dec_in;
   std::vector<ResBlockP> dec_half;
-  Conv dec_up;
+  UpConv dec_up;
   std::vector<ResBlockP> dec_full;
   GroupNormP dec_norm;
   Conv dec_out;

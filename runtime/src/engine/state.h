@@ -66,7 +66,7 @@ struct TokBufs {
   float* ze = nullptr;    // [cells][code_dim]
   float* dist = nullptr;  // [cells][codes]
   // decoder
-  FeatureMap zq, dhx, dhh, dht, up, dfx, dfh, dft;
+  FeatureMap zq, dhx, dhh, dht, dfx, dfh, dft;
   float* out = nullptr;  // [voxel cells][Z * D']
   double* gn = nullptr;
 };

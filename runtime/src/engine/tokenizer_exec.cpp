@@ -34,8 +34,7 @@ void run_decoder(const TokenizerP& t, const TokBufs& b, const std::int32_t* toke
                  std::uint8_t* labels, float* probs, float* logits, const Exec& e,
                  BlockTrace* trace) noexcept {
   kernels::team_serial([&] {
-    for (const FeatureMap* m : {&b.zq, &b.dhx, &b.dhh, &b.up, &b.dfx, &b.dfh})
-      kernels::clear_border(*m);
+    for (const FeatureMap* m : {&b.zq, &b.dhx, &b.dhh, &b.dfx, &b.dfh}) kernels::clear_border(*m);
   });
   kernels::embed_tokens(tokens, t.codebook, b.zq, e);
   conv2d(t.dec_in, b.zq, b.dhx, nullptr, Act::kNone, e);
@@ -44,8 +43,7 @@ void run_decoder(const TokenizerP& t, const TokBufs& b, const std::int32_t* toke
     res_block(blk, b.dhx, b.dhh, b.dht, b.gn, e);
     trace_map(trace, blk.name.c_str(), false, 0, b.dhx);
   }
-  kernels::upsample2x(b.dhx, b.up, e);
-  conv2d(t.dec_up, b.up, b.dfx, nullptr, Act::kNone, e);
+  kernels::upsample_conv(t.dec_up.w, b.dhx, b.dfx, Act::kNone, e);
   trace_map(trace, "decoder.up", false, 0, b.dfx);
   for (const ResBlockP& blk : t.dec_full) {
     res_block(blk, b.dfx, b.dfh, b.dft, b.gn, e);

@@ -51,6 +51,58 @@ void conv(const PackedMatrix& w, int kt, int kx, int ky, int stride, int pad,
   gemm(c, exec);
 }
 
+std::array<PackedWeights, 4> pack_upsample_conv(std::span<const float> weight,
+                                                std::span<const float> bias, int cout, int cin) {
+  if (weight.size() != static_cast<size_t>(cout) * cin * 9)
+    throw std::invalid_argument("pack_upsample_conv: weight size mismatch");
+  // along one axis, the 3x3 taps each 2x2 tap of parity p takes: {begin, end}
+  constexpr int kFrom[2][2][2] = {{{0, 1}, {1, 3}}, {{0, 2}, {2, 3}}};
+  std::array<PackedWeights, 4> out;
+  std::vector<float> w2(static_cast<size_t>(cout) * cin * 4);
+  for (int p = 0; p < 2; ++p)
+    for (int q = 0; q < 2; ++q) {
+      for (int o = 0; o < cout; ++o)
+        for (int i = 0; i < cin; ++i)
+          for (int a = 0; a < 2; ++a)
+            for (int b = 0; b < 2; ++b) {
+              double sum = 0.0;
+              for (int dx = kFrom[p][a][0]; dx < kFrom[p][a][1]; ++dx)
+                for (int dy = kFrom[q][b][0]; dy < kFrom[q][b][1]; ++dy)
+                  sum += static_cast<double>(
+                      weight[((static_cast<size_t>(o) * cin + i) * 3 + dx) * 3 + dy]);
+              w2[((static_cast<size_t>(o) * cin + i) * 2 + a) * 2 + b] = static_cast<float>(sum);
+            }
+      out[static_cast<size_t>(2 * p + q)] = pack_conv(w2, bias, cout, cin, 1, 2, 2);
+    }
+  return out;
+}
+
+void upsample_conv(const std::array<PackedWeights, 4>& w, const FeatureMap& in,
+                   const FeatureMap& out, Act act, const Exec& exec) noexcept {
+  const long ipw = in.padded_w(), opw = out.padded_w();
+  for (int p = 0; p < 2; ++p)
+    for (int q = 0; q < 2; ++q) {
+      // tap (a, b) of parity (p, q) reads low-res pixel (x + a + p - 1, y + b + q - 1)
+      const float* seg[4];
+      for (int a = 0; a < 2; ++a)
+        for (int b = 0; b < 2; ++b)
+          seg[2 * a + b] = in.data + ((a + p) * ipw + (b + q)) * in.stride;
+      const PackedMatrix m = w[static_cast<size_t>(2 * p + q)].view();
+      GemmCall c;
+      c.m = in.h * in.w;
+      c.seg = seg;
+      c.nseg = 4;
+      c.seg_len = in.channels;
+      c.a = Rows::conv_input(in, in.w, 1, 1);
+      c.b = &m;
+      // output pixel (2x + p, 2y + q): every other pixel of every other row
+      c.out = out.data + (p * opw + q) * out.stride;
+      c.o = {out.stride, in.w, 2, static_cast<int>(opw), out.pad};
+      c.act = act;
+      gemm(c, exec);
+    }
+}
+
 void linear(const PackedMatrix& w, int rows, const float* x, long x_stride, float* y, long y_stride,
             Act act, const Exec& exec, const float* res, long res_stride) noexcept {
   const float* seg[1] = {x};
