@@ -49,18 +49,6 @@ OCCWM_AVX512 inline void classify_block(const float* f, int count, int dim, int 
   _mm512_mask_cvtepi32_storeu_epi8(labels, live, best_k);
 }
 
-// The sum of the 16 lanes. The masked forms: GCC 12 reports -Wmaybe-uninitialized on the
-// "undefined" source operand of _mm512_reduce_add_ps, _mm512_shuffle_f32x4 and
-// _mm512_castps512_ps128.
-OCCWM_AVX512 inline float lane_sum(__m512 v) {
-  v = _mm512_add_ps(v, _mm512_mask_shuffle_f32x4(v, 0xFFFF, v, v, _MM_SHUFFLE(1, 0, 3, 2)));
-  v = _mm512_add_ps(v, _mm512_mask_shuffle_f32x4(v, 0xFFFF, v, v, _MM_SHUFFLE(2, 3, 0, 1)));
-  __m128 x = _mm512_mask_extractf32x4_ps(_mm_setzero_ps(), 0xF, v, 0);
-  x = _mm_add_ps(x, _mm_movehl_ps(x, x));
-  x = _mm_add_ss(x, _mm_shuffle_ps(x, x, 1));
-  return _mm_cvtss_f32(x);
-}
-
 }  // namespace
 
 OCCWM_AVX512 bool classify_labels(int c0, int c1, int depth, int dim, int classes,
@@ -78,67 +66,128 @@ OCCWM_AVX512 bool classify_labels(int c0, int c1, int depth, int dim, int classe
   return true;
 }
 
-// Frame-major over a block of cells: the K (then V) rows of the block are read frame after frame,
-// one contiguous run each, instead of 2n interleaved streams per cell (the caches of a window
-// outgrow the L2 and those streams left the kernel waiting on memory). The sums over the frames
-// keep their order, so the result is the cell-major loop's.
+// The 16 lane sums of p[0..16) as one vector (lane l = the sum of p[l]): pairs of rows combined
+// by 32-bit, then 64-bit unpacks, then 128-bit lane shuffles, 15 adds in all instead of 16
+// horizontal reductions. The masked forms: GCC 12 reports -Wmaybe-uninitialized on the
+// "undefined" source operand of the plain unpacks and _mm512_shuffle_f32x4.
+OCCWM_AVX512 inline __m512 lane_sums16(const __m512* p) {
+  __m512 u[8], w[4], y[2];
+  for (int i = 0; i < 8; ++i)
+    u[i] = _mm512_add_ps(_mm512_mask_unpacklo_ps(p[2 * i], 0xFFFF, p[2 * i], p[2 * i + 1]),
+                         _mm512_mask_unpackhi_ps(p[2 * i], 0xFFFF, p[2 * i], p[2 * i + 1]));
+  for (int i = 0; i < 4; ++i) {
+    const __m512d a = _mm512_castps_pd(u[2 * i]), b = _mm512_castps_pd(u[2 * i + 1]);
+    w[i] = _mm512_add_ps(_mm512_castpd_ps(_mm512_mask_unpacklo_pd(a, 0xFF, a, b)),
+                         _mm512_castpd_ps(_mm512_mask_unpackhi_pd(a, 0xFF, a, b)));
+  }
+  // w[i]: rows 4i..4i+3 in every 128-bit lane, each lane a quarter of the sum
+  for (int i = 0; i < 2; ++i)
+    y[i] = _mm512_add_ps(_mm512_mask_shuffle_f32x4(w[2 * i], 0xFFFF, w[2 * i], w[2 * i + 1], 0x88),
+                         _mm512_mask_shuffle_f32x4(w[2 * i], 0xFFFF, w[2 * i], w[2 * i + 1], 0xDD));
+  return _mm512_add_ps(_mm512_mask_shuffle_f32x4(y[0], 0xFFFF, y[0], y[1], 0x88),
+                       _mm512_mask_shuffle_f32x4(y[0], 0xFFFF, y[0], y[1], 0xDD));
+}
+
+// exp_fast (fast_math.h) on 16 lanes: the scalar function in a loop the compiler vectorises
+// (the same operations, this file is built without FMA contraction).
+OCCWM_AVX512 inline __m512 exp_fast16(__m512 x) {
+  alignas(64) float v[16];
+  _mm512_store_ps(v, x);
+  for (float& e : v) e = exp_fast(e);
+  return _mm512_load_ps(v);
+}
+
+// K and V rows come from the window's ring slots, mostly not in cache: software prefetch 4 KB
+// ahead in the same run (a microbenchmark over 8 layers of caches: 0.30 -> 0.19 ms per call for
+// 900 cells x 2 heads x 16 frames; 2 KB and 16 KB ahead were slower). An address past the end of
+// the run is only a hint (prefetches never fault); it is formed as an integer.
+OCCWM_AVX512 inline void prefetch_ahead(const float* p) {
+  constexpr std::uintptr_t kAhead = 4096;
+  _mm_prefetch(reinterpret_cast<const char*>(reinterpret_cast<std::uintptr_t>(p) + kAhead),
+               _MM_HINT_T0);
+}
+
+// The (cell, head) pairs of [c0, c1) in blocks, frame-major: each frame's K (then V) rows of the
+// block are read once, one contiguous run (the caches of a window outgrow the L2; per-cell
+// streams over the frames left the kernel waiting on memory). Scores of 16 pairs at a time
+// (lane_sums16), kept [frame][pair] so that the softmax over the frames runs down the columns
+// with the pairs in the lanes; the sums over the frames keep their order.
 OCCWM_AVX512 bool cell_attention(int c0, int c1, int heads, int head_dim, const float* q,
                                  const float* const* keys, const float* const* values, int n,
                                  const float* slopes, float* out) noexcept {
   constexpr int kMaxChunks = 16;      // head_dim <= 256
-  constexpr int kScoreFloats = 4096;  // the block's scores, [cell][head][frame], 16 KB of stack
-  const int per_cell = heads * n;
+  constexpr int kScoreFloats = 4096;  // the block's scores, [frame][pair], 16 KB of stack
   if (head_dim % 16 != 0 || head_dim > 16 * kMaxChunks || n < 1 || n > kMaxAttentionKeys ||
-      per_cell > kScoreFloats) {
+      16 * n > kScoreFloats) {
     return false;
   }
-  const int dim = heads * head_dim, chunks = head_dim / 16;
+  const int chunks = head_dim / 16;
   const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(head_dim)));
-  const int block = kScoreFloats / per_cell;
+  const int block = kScoreFloats / n / 16 * 16;  // pairs per block, a multiple of 16
+  const long p0 = static_cast<long>(c0) * heads, p1 = static_cast<long>(c1) * heads;
   alignas(64) float sc[kScoreFloats];
-  for (int b0 = c0; b0 < c1; b0 += block) {
-    const int b1 = std::min(c1, b0 + block);
-    // Scores, frame by frame.
+  alignas(64) float slope[kScoreFloats];  // per pair of the block
+  for (long b0 = p0; b0 < p1; b0 += block) {
+    const long b1 = std::min(p1, b0 + block);
+    // Scores, frame by frame, 16 pairs at a time; lanes past b1 hold zeros.
+    for (long pr = b0; pr < b0 + (b1 - b0 + 15) / 16 * 16; ++pr)
+      slope[pr - b0] = pr < b1 ? slopes[pr % heads] : 0.0f;
     for (int j = 0; j < n; ++j) {
       const float* kj = keys[j];
-      for (int cell = b0; cell < b1; ++cell) {
-        for (int h = 0; h < heads; ++h) {
-          const long off = static_cast<long>(cell) * dim + static_cast<long>(h) * head_dim;
+      const __m512 dist = _mm512_set1_ps(static_cast<float>(n - 1 - j));
+      for (long g = b0; g < b1; g += 16) {
+        const int live = static_cast<int>(std::min<long>(16, b1 - g));
+        __m512 prod[16];
+        for (int l = 0; l < 16; ++l) {
+          if (l >= live) {
+            prod[l] = _mm512_setzero_ps();
+            continue;
+          }
+          const long off = (g + l) * head_dim;
+          for (int c = 0; c < chunks; ++c) prefetch_ahead(kj + off + 16 * c);
           __m512 acc = _mm512_mul_ps(_mm512_loadu_ps(q + off), _mm512_loadu_ps(kj + off));
           for (int c = 1; c < chunks; ++c) {
             acc = _mm512_fmadd_ps(_mm512_loadu_ps(q + off + 16 * c),
                                   _mm512_loadu_ps(kj + off + 16 * c), acc);
           }
-          sc[(cell - b0) * per_cell + h * n + j] =
-              lane_sum(acc) * scale - slopes[h] * static_cast<float>(n - 1 - j);
+          prod[l] = acc;
         }
+        const __m512 sl = _mm512_load_ps(slope + (g - b0));
+        _mm512_store_ps(sc + j * block + (g - b0),
+                        _mm512_sub_ps(_mm512_mul_ps(lane_sums16(prod), _mm512_set1_ps(scale)),
+                                      _mm512_mul_ps(sl, dist)));
       }
     }
-    // Softmax over the frames of each (cell, head): the weights replace the scores.
-    for (int r = 0; r < (b1 - b0) * heads; ++r) {
-      float* p = sc + r * n;
-      float mx = -INFINITY;
-      for (int j = 0; j < n; ++j) mx = std::max(mx, p[j]);
-      for (int j = 0; j < n; ++j) p[j] = exp_fast(p[j] - mx);
-      float sum = 0.0f;
-      for (int j = 0; j < n; ++j) sum += p[j];
-      const float inv = 1.0f / sum;
-      for (int j = 0; j < n; ++j) p[j] *= inv;
+    // Softmax over the frames, the pairs in the lanes: the weights replace the scores.
+    for (long g = b0; g < b1; g += 16) {
+      float* col = sc + (g - b0);
+      __m512 mx = _mm512_set1_ps(-INFINITY);
+      for (int j = 0; j < n; ++j)
+        mx = _mm512_mask_max_ps(mx, 0xFFFF, mx, _mm512_load_ps(col + j * block));
+      __m512 sum = _mm512_setzero_ps();
+      for (int j = 0; j < n; ++j) {
+        const __m512 e = exp_fast16(_mm512_sub_ps(_mm512_load_ps(col + j * block), mx));
+        _mm512_store_ps(col + j * block, e);
+        sum = _mm512_add_ps(sum, e);
+      }
+      const __m512 inv = _mm512_div_ps(_mm512_set1_ps(1.0f), sum);
+      for (int j = 0; j < n; ++j)
+        _mm512_store_ps(col + j * block, _mm512_mul_ps(_mm512_load_ps(col + j * block), inv));
     }
     // out = sum_j w_j v_j, frame by frame.
-    const long o0 = static_cast<long>(b0) * dim, o1 = static_cast<long>(b1) * dim;
-    for (long o = o0; o < o1; o += 16) _mm512_storeu_ps(out + o, _mm512_setzero_ps());
+    for (long o = b0 * head_dim; o < b1 * head_dim; o += 16)
+      _mm512_storeu_ps(out + o, _mm512_setzero_ps());
     for (int j = 0; j < n; ++j) {
       const float* vj = values[j];
-      for (int cell = b0; cell < b1; ++cell) {
-        for (int h = 0; h < heads; ++h) {
-          const long off = static_cast<long>(cell) * dim + static_cast<long>(h) * head_dim;
-          const __m512 w = _mm512_set1_ps(sc[(cell - b0) * per_cell + h * n + j]);
-          for (int c = 0; c < chunks; ++c) {
-            float* o = out + off + 16 * c;
-            _mm512_storeu_ps(
-                o, _mm512_fmadd_ps(w, _mm512_loadu_ps(vj + off + 16 * c), _mm512_loadu_ps(o)));
-          }
+      const float* wj = sc + j * block;
+      for (long pr = b0; pr < b1; ++pr) {
+        const long off = pr * head_dim;
+        for (int c = 0; c < chunks; ++c) prefetch_ahead(vj + off + 16 * c);
+        const __m512 w = _mm512_set1_ps(wj[pr - b0]);
+        for (int c = 0; c < chunks; ++c) {
+          float* o = out + off + 16 * c;
+          _mm512_storeu_ps(
+              o, _mm512_fmadd_ps(w, _mm512_loadu_ps(vj + off + 16 * c), _mm512_loadu_ps(o)));
         }
       }
     }
