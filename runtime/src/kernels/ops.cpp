@@ -20,21 +20,29 @@ void group_norm(const FeatureMap& in, int groups, float eps, const float* gamma,
   parallel_ranges(
       in.h, exec.threads,
       [&](int x0, int x1) {
+        // Per channel along the row first (independent sums the compiler vectorises; per
+        // pixel, a group's few channels made one short dependent chain), then per group.
+        double cs[kMaxNormChannels], cq[kMaxNormChannels];
         for (int x = x0; x < x1; ++x) {
-          double* ps = partial + static_cast<long>(x) * groups * 2;
-          for (int g = 0; g < 2 * groups; ++g) ps[g] = 0.0;
+          std::fill(cs, cs + channels, 0.0);
+          std::fill(cq, cq + channels, 0.0);
           for (int y = 0; y < in.w; ++y) {
             const float* p = in.at(x, y);
-            for (int g = 0; g < groups; ++g) {
-              double s = 0.0, q = 0.0;
-              for (int c = g * per_group; c < (g + 1) * per_group; ++c) {
-                const double v = static_cast<double>(p[c]);
-                s += v;
-                q += v * v;
-              }
-              ps[2 * g] += s;
-              ps[2 * g + 1] += q;
+            for (int c = 0; c < channels; ++c) {
+              const double v = static_cast<double>(p[c]);
+              cs[c] += v;
+              cq[c] += v * v;
             }
+          }
+          double* ps = partial + static_cast<long>(x) * groups * 2;
+          for (int g = 0; g < groups; ++g) {
+            double s = 0.0, q = 0.0;
+            for (int c = g * per_group; c < (g + 1) * per_group; ++c) {
+              s += cs[c];
+              q += cq[c];
+            }
+            ps[2 * g] = s;
+            ps[2 * g + 1] = q;
           }
         }
       },
@@ -70,6 +78,33 @@ void group_norm(const FeatureMap& in, int groups, float eps, const float* gamma,
       static_cast<long>(in.h) * in.w * channels * (silu_after ? 8 : 1));
 }
 
+namespace {
+
+constexpr int kLanes = 8;
+
+// sum_c v_c (square false) or sum_c (v_c - m)^2 in double: channel c in partial c % kLanes,
+// the partials added in a fixed order. (One dependent chain per row kept LayerNorm waiting on
+// its adds.)
+double lane_sum(const float* v, int n, double m, bool square) {
+  double part[kLanes] = {};
+  int c = 0;
+  for (; c + kLanes <= n; c += kLanes) {
+    for (int l = 0; l < kLanes; ++l) {
+      const double d = static_cast<double>(v[c + l]) - m;
+      part[l] += square ? d * d : d;
+    }
+  }
+  for (int l = 0; c + l < n; ++l) {
+    const double d = static_cast<double>(v[c + l]) - m;
+    part[l] += square ? d * d : d;
+  }
+  double s = 0.0;
+  for (int l = 0; l < kLanes; ++l) s += part[l];
+  return s;
+}
+
+}  // namespace
+
 void residual_layer_norm(int rows, int channels, const float* x, const float* alpha,
                          const float* res, float eps, const float* mul, const float* add,
                          float* out, const Exec& exec) noexcept {
@@ -80,19 +115,15 @@ void residual_layer_norm(int rows, int channels, const float* x, const float* al
         for (int r = r0; r < r1; ++r) {
           const float* xr = x + static_cast<long>(r) * channels;
           const float* rr = res ? res + static_cast<long>(r) * channels : nullptr;
-          double s = 0.0;
           for (int c = 0; c < channels; ++c) {
             float v = alpha ? alpha[c] * xr[c] : xr[c];
             if (rr) v += rr[c];
             t[c] = v;
-            s += static_cast<double>(v);
           }
-          const double m = s / channels;
-          double q = 0.0;
-          for (int c = 0; c < channels; ++c) {
-            const double d = static_cast<double>(t[c]) - m;
-            q += d * d;
-          }
+          // Sums in kLanes independent partials (channel c in partial c % kLanes), added in a
+          // fixed order: one dependent chain per row kept the kernel waiting on its adds.
+          const double m = lane_sum(t, channels, 0.0, false) / channels;
+          const double q = lane_sum(t, channels, m, true);
           const float rstd =
               static_cast<float>(1.0 / std::sqrt(q / channels + static_cast<double>(eps)));
           const float mf = static_cast<float>(m);
