@@ -262,8 +262,8 @@ TEST(GeoHistorySession, ARefusedObservationLeavesTheHistoryAsItWas) {
 }
 
 // SessionParams::world_model = false: the warp-only head's labels and probabilities are those of
-// a session that runs the world model, the arena is smaller, no world step runs, and asking for
-// tokens is refused without touching the state.
+// a session that runs the world model, the arena is smaller, no world step or tokenizer runs in
+// observe, and asking for tokens is refused without touching the state.
 TEST(GeoHistorySession, WithoutTheWorldModelTheForecastsAreTheSame) {
   const auto m = geo_model(history_head(4));
   SessionParams off;
@@ -293,6 +293,14 @@ TEST(GeoHistorySession, WithoutTheWorldModelTheForecastsAreTheSame) {
   }
   EXPECT_GT(a.world_steps(), 0);
   EXPECT_EQ(b.world_steps(), 0);
+  // Without the world model observe does not tokenise; encode still does, on request.
+  EXPECT_EQ(a.last_tokens().size(), static_cast<std::size_t>(m->token_count()));
+  EXPECT_TRUE(b.last_tokens().empty());
+  std::vector<std::int32_t> ta(static_cast<std::size_t>(m->token_count()), -1), tb(ta);
+  ASSERT_TRUE(a.encode(stream_labels(5), ta));
+  ASSERT_TRUE(b.encode(stream_labels(5), tb));
+  EXPECT_EQ(ta, tb);
+  EXPECT_TRUE(std::equal(ta.begin(), ta.end(), a.last_tokens().begin()));
 }
 
 TEST(GeoHistorySession, WithoutTheWorldModelIsRefusedWhereForecastsNeedIt) {

@@ -310,7 +310,7 @@ TEST(Ops, CellAttentionMatchesReference) {
       }
 }
 
-TEST(Ops, EmbeddingArgmaxSoftmaxUpsample) {
+TEST(Ops, EmbeddingArgmaxSoftmax) {
   const int rows = 30, dim = 6;
   const auto table = random_vec(512 * dim, 70);
   std::vector<std::int32_t> tok(rows * rows);
@@ -318,12 +318,6 @@ TEST(Ops, EmbeddingArgmaxSoftmaxUpsample) {
   OwnedMap m(rows, rows, dim, 1);
   embed_tokens(tok.data(), table.data(), m.map, {2, Isa::kPortable});
   EXPECT_EQ(m.image().v, ref::embedding(tok, table.data(), dim));
-
-  const ref::Image small = random_image(5, 5, 3, 71);
-  const OwnedMap s(small, 1);
-  OwnedMap up(10, 10, 3, 1);
-  upsample2x(s.map, up.map, {2, Isa::kPortable});
-  EXPECT_EQ(up.image().v, ref::upsample2x(small).v);
 
   auto scores = random_vec(40 * 17, 72);
   scores[3 * 17 + 5] = scores[3 * 17 + 9] = 5.0f;  // a tie: lowest index wins

@@ -14,7 +14,7 @@ import os
 
 import pytest
 
-OPS = ("observe", "predict", "rollout_step", "rollout6")
+OPS = ("observe", "encode", "predict", "rollout_step", "rollout6")
 
 
 def _source_without_onnxruntime(repo_root, tmp_path):

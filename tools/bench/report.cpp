@@ -5,7 +5,7 @@
 namespace occwm::bench {
 
 namespace {
-constexpr const char* kOps[] = {"observe", "predict", "step", "rollout_step", "rollout6"};
+constexpr const char* kOps[] = {"observe", "encode", "predict", "step", "rollout_step", "rollout6"};
 constexpr const char* kTitles[] = {"runtime", "PyTorch", "PyTorch streaming", "ONNX Runtime",
                                    "ONNX Runtime streaming"};
 

@@ -101,6 +101,19 @@ RuntimeBenchResult run_runtime_bench(const std::shared_ptr<const Model>& model, 
     observe_ms.push_back(std::chrono::duration<double, std::milli>(t2 - t1).count());
     step_ms.push_back(std::chrono::duration<double, std::milli>(t2 - t0).count());
   }
+  // The tokenizer alone (Session::encode of the next frames): what every other engine's observe
+  // runs, and what the runtime's observe runs besides committing the world step (nothing of it
+  // in a session without the world model).
+  std::vector<std::int32_t> tokens(static_cast<std::size_t>(model->token_count()));
+  std::vector<double> encode_ms;
+  for (int i = 0; i < total; ++i) {
+    const Frame& f = seq.frames[static_cast<std::size_t>(i) % seq.frames.size()];
+    const auto t0 = std::chrono::steady_clock::now();
+    check(session.encode(f.labels, tokens), "encode");
+    const double t = elapsed_ms(t0);
+    if (i >= opts.warmup) encode_ms.push_back(t);
+  }
+  r.ops["encode"] = summarize(encode_ms);
   r.ops["predict"] = summarize(predict_ms);
   r.ops["observe"] = summarize(observe_ms);
   r.ops["step"] = summarize(step_ms);

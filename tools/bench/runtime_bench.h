@@ -3,6 +3,8 @@
 // Operations, at steady state (the history holds a full attention window of observed frames):
 //   observe       one observed frame right after a predict at its pose (the robot loop): the
 //                 tokenizer encoder plus committing the already computed world step
+//   encode        the tokenizer encoder alone on one frame (Session::encode): the other engines'
+//                 observe; a session without the world model runs none of it in its observe
 //   predict       the forecast of the next frame at a new pose: one world step + decoding
 //   step          observe + predict, one iteration of a fixed-rate robot loop
 //   rollout_step  a 1-step rollout
@@ -39,7 +41,7 @@ struct RuntimeBenchResult {
   std::string precision;  // "fp32" | "bf16"
   bool world_model = true;
   std::size_t arena_bytes = 0;
-  std::map<std::string, TimingStats> ops;  // observe, predict, step, rollout_step, rollout6
+  std::map<std::string, TimingStats> ops;  // observe, encode, predict, step, rollout_step, rollout6
 };
 
 // Throws std::runtime_error when the sequence is too short or a step fails.

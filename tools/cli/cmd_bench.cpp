@@ -117,10 +117,12 @@ struct WorkDir {
 
 nlohmann::json skipped(const std::string& reason) { return {{"skipped", reason}}; }
 
-constexpr const char* kEngineOps[] = {"observe", "predict", "rollout_step", "rollout6"};
+constexpr const char* kEngineOps[] = {"observe", "encode", "predict", "rollout_step", "rollout6"};
 
-// `<op>_ms_p50` beside each `<op>_ms`, as the runtime's object has them.
+// `<op>_ms_p50` beside each `<op>_ms`, as the runtime's object has them. Every other engine's
+// observe is its tokenizer on one frame, so it is also its `encode`.
 void add_p50(nlohmann::json& engine) {
+  if (engine.contains("observe_ms")) engine["encode_ms"] = engine["observe_ms"];
   for (const char* op : kEngineOps) {
     const std::string key = std::string(op) + "_ms";
     if (engine.contains(key)) engine[key + "_p50"] = engine[key]["p50"];

@@ -72,9 +72,10 @@ struct SessionParams {
   Precision precision = Precision::kAuto;
   // false: no world model in this session, for a model whose geometry head forecasts from the
   // warp of the observed frames alone (no token input, as the default roboocc-geo-small):
-  // observe then only tokenises and keeps the frame (no world step, about 3x cheaper), the
-  // arena holds no world-model state, and forecasts of tokens or token logits are refused
-  // (kFailedPrecondition). Refused at creation for a model whose forecasts need the world model.
+  // observe then only keeps the frame for the warp (no tokenizer, no world step; last_tokens()
+  // stays empty, encode() still tokenises on request), the arena holds no world-model state, and
+  // forecasts of tokens or token logits are refused (kFailedPrecondition). Refused at creation
+  // for a model whose forecasts need the world model.
   bool world_model = true;
 };
 
@@ -132,7 +133,8 @@ class Session {
 
   [[nodiscard]] int frames_observed() const noexcept;  // since creation / reset
   [[nodiscard]] int world_steps() const noexcept;      // committed world steps
-  // Tokens of the latest observed frame (empty before the first observe).
+  // Tokens of the latest observed frame (empty before the first observe, and always in a session
+  // without the world model, which does not tokenise what it observes).
   [[nodiscard]] std::span<const std::int32_t> last_tokens() const noexcept;
   [[nodiscard]] std::size_t arena_size() const noexcept;
   [[nodiscard]] const SessionParams& params() const noexcept;

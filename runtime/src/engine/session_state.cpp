@@ -181,7 +181,7 @@ Precision SessionState::precision() const noexcept {
 }
 
 std::span<const std::int32_t> SessionState::last_tokens() const noexcept {
-  if (frames_ == 0) return {};
+  if (frames_ == 0 || !world_) return {};
   return {b_.pending_tokens, static_cast<std::size_t>(cells_)};
 }
 
@@ -281,7 +281,8 @@ Status SessionState::observe(std::span<const std::uint8_t> labels, const FramePo
   if (Status s = check_labels(labels); !s) return s;
   if (Status s = check_pose(pose, "observe: pose"); !s) return s;
   commit_pending(pose);
-  encode_into(labels.data(), b_.pending_tokens);
+  // Tokens feed the world model only: a session without it keeps the frame and nothing else.
+  if (world_) encode_into(labels.data(), b_.pending_tokens);
   // The geometry head warps the observed frames themselves (unknown voxels included).
   if (p_->has_geo) std::memcpy(geo_push(pose), labels.data(), labels.size());
   append(pose);

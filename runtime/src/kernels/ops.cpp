@@ -274,20 +274,6 @@ void softmax_rows(int rows, int n, const float* in, float* out, const Exec& exec
       static_cast<long>(rows) * n * 8);
 }
 
-void upsample2x(const FeatureMap& in, const FeatureMap& out, const Exec& exec) noexcept {
-  parallel_ranges(
-      out.h, exec.threads,
-      [&](int x0, int x1) {
-        for (int x = x0; x < x1; ++x) {
-          for (int y = 0; y < out.w; ++y) {
-            const float* src = in.at(x / 2, y / 2);
-            std::copy(src, src + in.channels, out.at(x, y));
-          }
-        }
-      },
-      static_cast<long>(out.h) * out.w * in.channels);
-}
-
 void classify_voxels(int cells, int depth, int dim, int classes, const float* features, long stride,
                      const float* weight, const float* bias, std::uint8_t* labels, float* probs,
                      float* logits, const Exec& exec) noexcept {

@@ -49,9 +49,6 @@ void argmax_rows(int rows, int n, const float* scores, std::int32_t* out,
 // Row-wise softmax (may run in place).
 void softmax_rows(int rows, int n, const float* in, float* out, const Exec& exec) noexcept;
 
-// Nearest-neighbour 2x upsampling of in's interior into out's interior (out.h = 2 in.h).
-void upsample2x(const FeatureMap& in, const FeatureMap& out, const Exec& exec) noexcept;
-
 // The tokenizer's per-voxel classifier: features [cells][depth * dim] (row stride `stride`),
 // logits_v = W f_v + b for the `depth` voxels of each cell, W (classes, dim). Writes the argmax
 // class of voxel (cell * depth + z) to labels, the softmax probabilities and the raw logits
