@@ -133,7 +133,10 @@ void add_p50(nlohmann::json& engine) {
 nlohmann::json flatten_pytorch(const nlohmann::json& pt) {
   nlohmann::json flat = pt["config"];
   if (pt.contains("check")) flat["check"] = pt["check"];
-  for (const char* op : kEngineOps) flat[std::string(op) + "_ms"] = pt[std::string(op) + "_ms"];
+  for (const char* op : kEngineOps) {
+    const std::string key = std::string(op) + "_ms";
+    if (pt.contains(key)) flat[key] = pt[key];
+  }
   add_p50(flat);
   return flat;
 }
