@@ -147,7 +147,13 @@ void BM_Conv(benchmark::State& state) {
       return;
     }
     const PackedWeights pw = pack_conv(w, b, s.cout, s.cin, s.kt, s.k, s.k);
-    const Exec exec{1, isa, impl == 5};
+    // bf16 as a session runs it: the inputs rounded once into the arena's scratch
+    std::vector<std::uint16_t> scratch(static_cast<size_t>(s.kt) * maps[0].span_floats());
+    Exec exec{1, isa, impl == 5};
+    if (impl == 5) {
+      exec.bf16_scratch = scratch.data();
+      exec.bf16_scratch_len = static_cast<long>(scratch.size());
+    }
     for (auto _ : state) {
       conv(pw.view(), s.kt, s.k, s.k, 1, pad, maps.data(), om, nullptr, Act::kNone, exec);
       benchmark::DoNotOptimize(out.data());

@@ -165,7 +165,46 @@ TEST(Bf16, ConvsEqualRoundedOperandsProduct) {
       conv(pw.view(), cs.kt, cs.k, cs.k, cs.stride, pad, maps.data(), om, nullptr, Act::kNone,
            exec);
       EXPECT_LT(max_rel(out, want), 1e-5) << name << " kt " << cs.kt << " k " << cs.k;
+      // With the session's scratch, the inputs are rounded once before the GEMM (a scratch too
+      // small for the kt frames: rounded as read, as without one): the same bits either way.
+      const long need = cs.kt * maps[0].span_floats();
+      for (const long len : {need, need - 1}) {
+        std::vector<std::uint16_t> scratch(static_cast<size_t>(need), 0xFFFF);
+        Exec with = exec;
+        with.bf16_scratch = scratch.data();
+        with.bf16_scratch_len = len;
+        std::vector<float> out2(want.size());
+        const FeatureMap om2{out2.data(), oh, oh, 0, cs.cout, cs.cout};
+        conv(pw.view(), cs.kt, cs.k, cs.k, cs.stride, pad, maps.data(), om2, nullptr, Act::kNone,
+             with);
+        EXPECT_EQ(out2, out) << name << " scratch " << len << " of " << need;
+        const bool used = scratch.front() != 0xFFFF;
+        EXPECT_EQ(used, len == need && cs.k > 1) << name;  // 1x1 convs read each value once
+      }
     }
+  }
+}
+
+TEST(Bf16, UpsampleConvWithAndWithoutTheRoundedInputs) {
+  const int h = 7, cin = 32, cout = 16;
+  const auto w = random_vec(static_cast<size_t>(cout) * cin * 9, 31, -0.2f, 0.2f);
+  const auto b = random_vec(cout, 32);
+  const auto packed = pack_upsample_conv(w, b, cout, cin);
+  std::vector<float> ibuf(static_cast<size_t>(map_floats(h, h, 1, cin)), 0.0f);
+  const FeatureMap in{ibuf.data(), h, h, 1, cin, cin};
+  const auto v = random_vec(static_cast<size_t>(h) * h * cin, 33);
+  for (int x = 0; x < h; ++x)
+    for (int y = 0; y < h; ++y)
+      for (int c = 0; c < cin; ++c) in.at(x, y)[c] = v[(static_cast<size_t>(x) * h + y) * cin + c];
+  for (const auto& [name, exec] : bf16_execs(2)) {
+    std::vector<float> plain(static_cast<size_t>(4) * h * h * cout), pre(plain.size());
+    upsample_conv(packed, in, {plain.data(), 2 * h, 2 * h, 0, cout, cout}, Act::kNone, exec);
+    std::vector<std::uint16_t> scratch(static_cast<size_t>(in.span_floats()));
+    Exec with = exec;
+    with.bf16_scratch = scratch.data();
+    with.bf16_scratch_len = static_cast<long>(scratch.size());
+    upsample_conv(packed, in, {pre.data(), 2 * h, 2 * h, 0, cout, cout}, Act::kNone, with);
+    EXPECT_EQ(pre, plain) << name;
   }
 }
 

@@ -123,9 +123,26 @@ void plan_geo(Bump& b, const GeoP& g, std::size_t voxels, GeoBufs& o) {
       g.history_path() ? b.take<float>(voxels * static_cast<std::size_t>(g.classes)) : nullptr;
 }
 
+// The largest input of a conv with more than one tap, all its frames (kernels/conv.cpp rounds
+// them to bf16 there): the tokenizer's maps, HSTA's rings, the world model's middle blocks.
+long bf16_conv_inputs(const Buffers& o, const Prepared& p, bool world, int hx, int hy) {
+  long n = 0;
+  const TokBufs& t = o.tok;
+  for (const FeatureMap* m : {&t.fx, &t.fh, &t.hx, &t.hh, &t.zq, &t.dhx, &t.dhh, &t.dfx, &t.dfh})
+    n = std::max(n, m->span_floats());
+  if (world) {
+    n = std::max(n, kernels::map_floats(hx, hy, 1, p.world.dim));
+    for (const auto* v : {&o.world.enc, &o.world.dec})
+      for (const LayerState& s : *v)
+        for (const Ring* r : {&s.l1, &s.l2, &s.s1, &s.s2})
+          n = std::max(n, r->cap * r->geom.span_floats());
+  }
+  return n;
+}
+
 }  // namespace
 
-std::size_t plan_buffers(std::byte* base, const Prepared& p, int max_rollout, bool world,
+std::size_t plan_buffers(std::byte* base, const Prepared& p, int max_rollout, bool world, bool bf16,
                          Buffers* out) {
   Bump b(base);
   Buffers& o = *out;
@@ -175,6 +192,14 @@ std::size_t plan_buffers(std::byte* base, const Prepared& p, int max_rollout, bo
   }
   o.scratch_end =
       o.scratch_begin + std::max({o.encode_bytes, o.decode_bytes, o.world_bytes, o.geo_bytes});
+  o.bf16_inputs = nullptr;
+  o.bf16_inputs_len = 0;
+  if (bf16) {
+    b.seek(o.scratch_end);
+    o.bf16_inputs_len = bf16_conv_inputs(o, p, world, t.hx, t.hy);
+    o.bf16_inputs = b.take<std::uint16_t>(static_cast<std::size_t>(o.bf16_inputs_len));
+    return b.offset();
+  }
   return o.scratch_end;
 }
 

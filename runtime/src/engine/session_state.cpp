@@ -99,8 +99,9 @@ ArenaBreakdown arena_breakdown(const Model& model, const SessionParams& params) 
   check_params(params);
   Buffers b;
   ArenaBreakdown r;
-  r.total = plan_buffers(nullptr, model.prepared(), params.max_rollout,
-                         session_world(model.prepared(), params), &b);
+  r.total =
+      plan_buffers(nullptr, model.prepared(), params.max_rollout,
+                   session_world(model.prepared(), params), resolve_bf16(params.precision), &b);
   r.state = b.state_end - b.state_begin;
   r.rollout = b.rollout_end - b.rollout_begin;
   r.scratch = b.scratch_end - b.scratch_begin;
@@ -133,7 +134,7 @@ SessionState::SessionState(std::shared_ptr<const Model> model, const SessionPara
   }
   world_ = session_world(*p_, params);
   Buffers measure;
-  arena_size_ = plan_buffers(nullptr, *p_, params.max_rollout, world_, &measure);
+  arena_size_ = plan_buffers(nullptr, *p_, params.max_rollout, world_, exec_.bf16, &measure);
   if (arena.empty()) {
     owned_ = std::unique_ptr<std::byte[], ArenaDelete>(
         static_cast<std::byte*>(
@@ -150,7 +151,9 @@ SessionState::SessionState(std::shared_ptr<const Model> model, const SessionPara
     arena_ = arena.data();
   }
   std::memset(arena_, 0, arena_size_);
-  plan_buffers(arena_, *p_, params.max_rollout, world_, &b_);
+  plan_buffers(arena_, *p_, params.max_rollout, world_, exec_.bf16, &b_);
+  exec_.bf16_scratch = b_.bf16_inputs;
+  exec_.bf16_scratch_len = b_.bf16_inputs_len;
   pool_ = std::make_unique<kernels::ThreadPool>(exec_.threads);
   cells_ = model_->token_count();
   voxels_ = model_->voxel_count();

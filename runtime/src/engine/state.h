@@ -95,12 +95,17 @@ struct Buffers {
   std::size_t rollout_begin = 0, rollout_end = 0;  // scratch rings
   std::size_t scratch_begin = 0, scratch_end = 0;  // activations (one union of the stages)
   std::size_t encode_bytes = 0, decode_bytes = 0, world_bytes = 0, geo_bytes = 0;
+  // bf16 sessions: the conv inputs rounded to bf16 once per conv (Exec::bf16_scratch), sized
+  // for the largest conv input (its kt frames)
+  std::uint16_t* bf16_inputs = nullptr;
+  long bf16_inputs_len = 0;
 };
 
 // Lays out every buffer in an arena starting at `base` (nullptr: only measure). max_rollout as
 // in SessionParams. Returns the arena bytes.
-// world: plan the world model's state and scratch (p.has_world and SessionParams::world_model).
-std::size_t plan_buffers(std::byte* base, const Prepared& p, int max_rollout, bool world,
+// world: plan the world model's state and scratch (p.has_world and SessionParams::world_model);
+// bf16: a bf16 session (plans Buffers::bf16_inputs).
+std::size_t plan_buffers(std::byte* base, const Prepared& p, int max_rollout, bool world, bool bf16,
                          Buffers* out);
 
 }  // namespace occwm::engine

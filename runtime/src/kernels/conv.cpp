@@ -24,6 +24,31 @@ PackedWeights pack_conv(std::span<const float> weight, std::span<const float> bi
   return pack_nk(nk, cout, static_cast<int>(k), bias);
 }
 
+namespace {
+
+// bf16 sessions (Exec::bf16_scratch): the kt input frames rounded to bf16 once, frame t at
+// scratch + t * span; false (nothing done) where the bf16 GEMM would not run or the scratch is
+// too small. `reads`: how many taps read each value; a 1x1 conv (also a causal one: its time
+// taps read different frames) reads each once, so it gains nothing from this.
+bool round_frames(const PackedMatrix& w, const FeatureMap* frames, int kt, int reads,
+                  const Exec& e) noexcept {
+  if (!e.bf16 || e.bf16_scratch == nullptr || w.bf16 == nullptr || reads <= 1) return false;
+  const int len = frames[0].channels;
+  if (len % 2 != 0 || len > kMaxBf16SegLen) return false;  // bf16_applies
+  const long span = frames[0].span_floats();
+  if (span * kt > e.bf16_scratch_len) return false;
+  for (int t = 0; t < kt; ++t) round_to_bf16(frames[t].data, span, e.bf16_scratch + t * span, e);
+  return true;
+}
+
+// The rounded copy's pointer for a segment of frame t (seg = frames[t].data + offset).
+const std::uint16_t* rounded(const FeatureMap* frames, int t, const float* seg,
+                             const Exec& e) noexcept {
+  return e.bf16_scratch + t * frames[0].span_floats() + (seg - frames[t].data);
+}
+
+}  // namespace
+
 void conv(const PackedMatrix& w, int kt, int kx, int ky, int stride, int pad,
           const FeatureMap* frames, const FeatureMap& out, const FeatureMap* res, Act act,
           const Exec& exec) noexcept {
@@ -34,7 +59,12 @@ void conv(const PackedMatrix& w, int kt, int kx, int ky, int stride, int pad,
   for (int t = 0; t < kt; ++t)
     for (int dx = 0; dx < kx; ++dx)
       for (int dy = 0; dy < ky; ++dy) seg[s++] = frames[t].data + (dx * pw + dy) * f0.stride;
+  const std::uint16_t* seg16[kMaxSegments];
+  const bool pre = round_frames(w, frames, kt, kx * ky, exec);
+  if (pre)
+    for (int i = 0; i < s; ++i) seg16[i] = rounded(frames, i / (kx * ky), seg[i], exec);
   GemmCall c;
+  c.seg16 = pre ? seg16 : nullptr;
   c.m = out.h * out.w;
   c.seg = seg;
   c.nseg = s;
@@ -80,6 +110,8 @@ std::array<PackedWeights, 4> pack_upsample_conv(std::span<const float> weight,
 void upsample_conv(const std::array<PackedWeights, 4>& w, const FeatureMap& in,
                    const FeatureMap& out, Act act, const Exec& exec) noexcept {
   const long ipw = in.padded_w(), opw = out.padded_w();
+  // each low-res value is read by 4 taps of 4 parities: rounded to bf16 once for all
+  const bool pre = round_frames(w[0].view(), &in, 1, 16, exec);
   for (int p = 0; p < 2; ++p)
     for (int q = 0; q < 2; ++q) {
       // tap (a, b) of parity (p, q) reads low-res pixel (x + a + p - 1, y + b + q - 1)
@@ -87,8 +119,11 @@ void upsample_conv(const std::array<PackedWeights, 4>& w, const FeatureMap& in,
       for (int a = 0; a < 2; ++a)
         for (int b = 0; b < 2; ++b)
           seg[2 * a + b] = in.data + ((a + p) * ipw + (b + q)) * in.stride;
+      const std::uint16_t* seg16[4];
+      for (int i = 0; i < 4; ++i) seg16[i] = pre ? rounded(&in, 0, seg[i], exec) : nullptr;
       const PackedMatrix m = w[static_cast<size_t>(2 * p + q)].view();
       GemmCall c;
+      c.seg16 = pre ? seg16 : nullptr;
       c.m = in.h * in.w;
       c.seg = seg;
       c.nseg = 4;

@@ -61,6 +61,9 @@ struct GemmCall {
   int m = 0;
   const float* const* seg = nullptr;  // nseg pointers
   int nseg = 0, seg_len = 0;          // K = nseg * seg_len (must equal b->k)
+  // Optional, for the bf16 GEMM: the same A already rounded to bf16, segment s at seg16[s] with
+  // the same row offsets (a.offset(m) values). The fp32 kernels ignore it.
+  const std::uint16_t* const* seg16 = nullptr;
   Rows a;
   const PackedMatrix* b = nullptr;
   float* out = nullptr;  // columns 0..n-1 of each output row are written
@@ -86,6 +89,9 @@ inline constexpr int kMaxBf16SegLen = 2048;
          c.seg_len <= kMaxBf16SegLen;
 }
 void gemm_bf16_portable(const GemmCall& call, const Exec& exec) noexcept;
+// dst[i] = bf16(src[i]) for i < n, rounded to nearest even (AVX512_BF16 where the CPU has it,
+// else bf16.h's to_bf16: the same bits); split over the team like the other kernels.
+void round_to_bf16(const float* src, long n, std::uint16_t* dst, const Exec& exec) noexcept;
 // AVX512_BF16 (vdpbf16ps); the portable bf16 kernel where the CPU lacks it.
 void gemm_avx512_bf16(const GemmCall& call, const Exec& exec) noexcept;
 bool avx512_bf16_supported() noexcept;

@@ -41,10 +41,15 @@ void bf16_tile_half(const GemmCall& c, int m0, int p, int half, int s0, int s1, 
   for (int i = 0; i < MR; ++i) aoff[i] = c.a.offset(m0 + i);
   for (int s = s0; s < s1; ++s) {
     const float* a[MR];
-    for (int i = 0; i < MR; ++i) a[i] = c.seg[s] + aoff[i];
+    const std::uint16_t* a16[MR];
+    for (int i = 0; i < MR; ++i) {
+      a[i] = c.seg[s] + aoff[i];
+      a16[i] = c.seg16 ? c.seg16[s] + aoff[i] : nullptr;
+    }
     for (int k = 0; k < len; k += 2, bp += 2 * kPanel) {
       for (int i = 0; i < MR; ++i) {
-        const float a0 = round_bf16(a[i][k]), a1 = round_bf16(a[i][k + 1]);
+        const float a0 = a16[i] ? from_bf16(a16[i][k]) : round_bf16(a[i][k]);
+        const float a1 = a16[i] ? from_bf16(a16[i][k + 1]) : round_bf16(a[i][k + 1]);
         for (int j = 0; j < kBf16Half; ++j) {
           acc[i][j] += a0 * from_bf16(bp[2 * j]);
           acc[i][j] += a1 * from_bf16(bp[2 * j + 1]);

@@ -17,6 +17,12 @@ struct Exec {
   // bf16 operands (fp32 accumulation) for the matrices packed with a bf16 copy (gemm.h): on
   // AVX512_BF16 when isa is kAvx512 and the CPU has it, otherwise the portable bf16 kernel.
   bool bf16 = false;
+  // bf16 sessions: scratch (planned in the arena) where conv() rounds its input maps to bf16
+  // once per call, so that the bf16 GEMM reads them instead of rounding each A row in every
+  // tile (a 3x3 conv reads each input value 9 times, HSTA's 3x7x7 147 times). nullptr or too
+  // small: the GEMM rounds as it reads (the same values).
+  std::uint16_t* bf16_scratch = nullptr;
+  long bf16_scratch_len = 0;  // uint16 values
 };
 
 // kSilu: x * sigmoid(x) by silu_row (activation.h) of the kernel's ISA, on each finished tile.
