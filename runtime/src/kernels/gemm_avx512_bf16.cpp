@@ -148,43 +148,34 @@ void gemm_avx512_bf16(const GemmCall& c, const Exec& e) noexcept {
   parallel_ranges(mblocks, e.threads, [&](int b0, int b1) { row_blocks(c, b0, b1); });
 }
 
-namespace {
-constexpr long kRoundChunk = 8192;
-}
-
-void round_to_bf16(const float* src, long n, std::uint16_t* dst, const Exec& e) noexcept {
-  const bool fast = e.isa == Isa::kAvx512 && avx512_bf16_supported();
-  const int chunks = static_cast<int>((n + kRoundChunk - 1) / kRoundChunk);
-  parallel_ranges(
-      chunks, e.threads,
-      [&](int c0, int c1) {
-        const long i0 = c0 * kRoundChunk, i1 = std::min(n, c1 * kRoundChunk);
-        if (fast) {
-          round_rows(src + i0, i1 - i0, dst + i0);
-        } else {
-          for (long i = i0; i < i1; ++i) dst[i] = to_bf16(src[i]);
-        }
-      },
-      n);
-}
-
 #else
 
 bool avx512_bf16_supported() noexcept { return false; }
-void round_to_bf16(const float* src, long n, std::uint16_t* dst, const Exec& e) noexcept {
-  constexpr long kChunk = 8192;
-  const int chunks = static_cast<int>((n + kChunk - 1) / kChunk);
-  parallel_ranges(
-      chunks, e.threads,
-      [&](int c0, int c1) {
-        for (long i = c0 * kChunk; i < std::min(n, c1 * kChunk); ++i) dst[i] = to_bf16(src[i]);
-      },
-      n);
-}
 void gemm_avx512_bf16(const GemmCall& call, const Exec& exec) noexcept {
   gemm_bf16_portable(call, exec);
 }
 
 #endif
+
+// One definition for every build: the AVX512_BF16 body where this file has it and the CPU runs
+// it, bf16.h's to_bf16 (the same bits) otherwise.
+void round_to_bf16(const float* src, long n, std::uint16_t* dst, const Exec& e) noexcept {
+  constexpr long kChunk = 8192;
+  [[maybe_unused]] const bool fast = e.isa == Isa::kAvx512 && avx512_bf16_supported();
+  const int chunks = static_cast<int>((n + kChunk - 1) / kChunk);
+  parallel_ranges(
+      chunks, e.threads,
+      [&](int c0, int c1) {
+        const long i0 = c0 * kChunk, i1 = std::min(n, c1 * kChunk);
+#if defined(OCCWM_HAVE_AVX512_BF16_KERNEL)
+        if (fast) {
+          round_rows(src + i0, i1 - i0, dst + i0);
+          return;
+        }
+#endif
+        for (long i = i0; i < i1; ++i) dst[i] = to_bf16(src[i]);
+      },
+      n);
+}
 
 }  // namespace occwm::kernels
