@@ -60,6 +60,30 @@ void check_frame(const Frame& f, const GridSpec& g, std::size_t i, const std::st
     throw FormatError(ctx + ": in-view mask has " + std::to_string(f.in_view.size()) +
                       " voxels, grid needs " + std::to_string(g.voxel_count()));
   }
+  if (!f.observed.empty()) {
+    if (f.observed.size() != g.voxel_count()) {
+      throw FormatError(ctx + ": observed labels have " + std::to_string(f.observed.size()) +
+                        " voxels, grid needs " + std::to_string(g.voxel_count()));
+    }
+    const auto bad_obs = std::find_if(f.observed.begin(), f.observed.end(),
+                                      [](std::uint8_t v) { return !is_valid_label(v); });
+    if (bad_obs != f.observed.end()) {
+      throw FormatError(ctx + ": observed label " + std::to_string(*bad_obs) + " at voxel " +
+                        std::to_string(bad_obs - f.observed.begin()) + " is not 0..11 or 255");
+    }
+  }
+  if (f.observed_cam_to_world.has_value() != f.observed_grid_to_world.has_value()) {
+    throw FormatError(ctx + ": an observed pose needs both observed_cam_to_world and "
+                            "observed_grid_to_world");
+  }
+  if (f.observed_cam_to_world) {
+    if (auto p = rigid_transform_problem(*f.observed_cam_to_world); !p.empty()) {
+      throw FormatError(ctx + ": observed_cam_to_world is not a rigid transform: " + p);
+    }
+    if (auto p = rigid_transform_problem(*f.observed_grid_to_world); !p.empty()) {
+      throw FormatError(ctx + ": observed_grid_to_world is not a rigid transform: " + p);
+    }
+  }
   if (auto p = rigid_transform_problem(f.cam_to_world); !p.empty()) {
     throw FormatError(ctx + ": cam_to_world is not a rigid transform: " + p);
   }
@@ -148,6 +172,8 @@ std::vector<std::uint8_t> encode_sequence(const Sequence& seq, const WriteOption
     classes.push_back(fbs::CreateClassInfo(fb, c.id, name, rgb));
   }
   std::vector<flatbuffers::Offset<fbs::Frame>> frames;
+  const bool observation = std::any_of(seq.frames.begin(), seq.frames.end(),
+                                       [](const Frame& f) { return has_observation(f); });
   for (const auto& f : seq.frames) {
     auto labels = write_blob(fb, f.labels, opts.zstd_level);
     flatbuffers::Offset<fbs::VoxelBlob> in_view;
@@ -156,7 +182,16 @@ std::vector<std::uint8_t> encode_sequence(const Sequence& seq, const WriteOption
     auto g2w = fb.CreateVector(f.grid_to_world.data(), 16);
     const auto& k = f.intrinsics;
     auto intr = fbs::CreateIntrinsics(fb, k.fx, k.fy, k.cx, k.cy, k.width, k.height);
-    frames.push_back(fbs::CreateFrame(fb, f.index, labels, in_view, c2w, g2w, intr));
+    // The observation channel (1.2) after the ground truth's objects, in this order.
+    flatbuffers::Offset<fbs::VoxelBlob> observed;
+    if (!f.observed.empty()) observed = write_blob(fb, f.observed, opts.zstd_level);
+    flatbuffers::Offset<flatbuffers::Vector<float>> oc2w, og2w;
+    if (f.observed_cam_to_world) {
+      oc2w = fb.CreateVector(f.observed_cam_to_world->data(), 16);
+      og2w = fb.CreateVector(f.observed_grid_to_world->data(), 16);
+    }
+    frames.push_back(
+        fbs::CreateFrame(fb, f.index, labels, in_view, c2w, g2w, intr, observed, oc2w, og2w));
   }
   const auto dims = fb.CreateVector(seq.grid.dims.data(), 3);
   const auto grid = fbs::CreateGridSpec(fb, dims, seq.grid.voxel_size);
@@ -165,7 +200,9 @@ std::vector<std::uint8_t> encode_sequence(const Sequence& seq, const WriteOption
   const auto source = fb.CreateString(seq.source);
   const auto split = fb.CreateString(seq.split);
   const auto scene_id = fb.CreateString(seq.scene_id);
-  const auto root = fbs::CreateSequence(fb, kSequenceVersionMajor, kSequenceVersionMinor, scene_id,
+  const std::uint16_t minor =
+      observation ? kSequenceVersionMinor : kSequenceVersionMinorNoObservation;
+  const auto root = fbs::CreateSequence(fb, kSequenceVersionMajor, minor, scene_id,
                                         split, source, grid, classes_vec, frames_vec);
   fbs::FinishSequenceBuffer(fb, root);
   std::vector<std::uint8_t> out(fb.GetBufferPointer(), fb.GetBufferPointer() + fb.GetSize());
@@ -245,6 +282,13 @@ Sequence decode_sequence(std::span<const std::uint8_t> file, const std::string& 
     }
     f.cam_to_world = read_mat4(in->cam_to_world(), ctx, "cam_to_world");
     f.grid_to_world = read_mat4(in->grid_to_world(), ctx, "grid_to_world");
+    if (in->observed() != nullptr) f.observed = read_blob(in->observed(), n, ctx + " observed labels");
+    if (in->observed_cam_to_world() != nullptr || in->observed_grid_to_world() != nullptr) {
+      f.observed_cam_to_world =
+          read_mat4(in->observed_cam_to_world(), ctx, "observed_cam_to_world");
+      f.observed_grid_to_world =
+          read_mat4(in->observed_grid_to_world(), ctx, "observed_grid_to_world");
+    }
     if (in->intrinsics() == nullptr) throw FormatError(ctx + ": missing intrinsics");
     const auto* k = in->intrinsics();
     f.intrinsics = {k->fx(), k->fy(), k->cx(), k->cy(), k->width(), k->height()};

@@ -143,7 +143,7 @@ TEST(Sequence, RejectsNewerMajorVersion) {
   } catch (const FormatError& e) {
     const std::string msg = e.what();
     EXPECT_NE(msg.find("version 9.1"), std::string::npos) << msg;
-    EXPECT_NE(msg.find("(1.1)"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("(1.2)"), std::string::npos) << msg;
   }
 }
 

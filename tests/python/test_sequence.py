@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import zstandard
 
-from conftest import make_sequence
+from conftest import make_sequence, random_rigid
 from occwm import sequence as S
 from occwm import stats as ST
 from occwm.fbs import Frame as FbFrame
@@ -30,6 +30,30 @@ def small_sequence(seed=0, frames=2, in_view="some"):
     return make_sequence(seed=seed, frames=frames, dims=SMALL, in_view=in_view)
 
 
+def with_observation(seq, seed=0):
+    """seq with the observation channel (format 1.2) on its frames, in every combination:
+    frame 0 observed labels and poses, frame 1 observed labels only, frame 2 poses only,
+    frame 3 none (the pattern repeats)."""
+    rng = np.random.default_rng(seed)
+    for t, f in enumerate(seq.frames):
+        kind = t % 4
+        if kind in (0, 1):
+            obs = f.labels.copy()
+            obs[rng.random(obs.shape) < 0.3] = 255
+            flip = rng.random(obs.shape) < 0.1
+            obs[flip] = rng.integers(0, 12, size=int(flip.sum()), dtype=np.uint8)
+            f.observed = obs
+        if kind in (0, 2):
+            f.observed_cam_to_world = random_rigid(rng)
+            f.observed_grid_to_world = random_rigid(rng)
+    return seq
+
+
+def version_of(data):
+    root = FbSequence.GetRootAs(data[: -S.TRAILER_SIZE], 0)
+    return root.VersionMajor(), root.VersionMinor()
+
+
 # ------------------------------------------------------------------------------------------
 # A hand-rolled writer for files the real writer refuses to produce.
 
@@ -43,6 +67,9 @@ def craft(
     with_grid=True,
     with_frames=True,
     c2w=None,
+    observed_blob=None,  # (compression, raw_size, data bytes): the observed labels, format 1.2
+    oc2w=None,  # observed_cam_to_world values (any count)
+    og2w=None,  # observed_grid_to_world values (any count)
 ):
     n = int(np.prod(dims))
     b = flatbuffers.Builder(1024)
@@ -66,11 +93,29 @@ def craft(
         FbIntr.AddWidth(b, 640)
         FbIntr.AddHeight(b, 480)
         intr = FbIntr.End(b)
+        ob = ocv = ogv = None
+        if observed_blob is not None:
+            od = b.CreateNumpyVector(np.frombuffer(observed_blob[2], dtype=np.uint8))
+            FbBlob.Start(b)
+            FbBlob.AddData(b, od)
+            FbBlob.AddRawSize(b, observed_blob[1])
+            FbBlob.AddCompression(b, observed_blob[0])
+            ob = FbBlob.End(b)
+        if oc2w is not None:
+            ocv = b.CreateNumpyVector(np.asarray(oc2w, "<f4").reshape(-1))
+        if og2w is not None:
+            ogv = b.CreateNumpyVector(np.asarray(og2w, "<f4").reshape(-1))
         FbFrame.Start(b)
         FbFrame.AddLabels(b, blob)
         FbFrame.AddCamToWorld(b, cv)
         FbFrame.AddGridToWorld(b, gv)
         FbFrame.AddIntrinsics(b, intr)
+        if ob is not None:
+            FbFrame.AddObserved(b, ob)
+        if ocv is not None:
+            FbFrame.AddObservedCamToWorld(b, ocv)
+        if ogv is not None:
+            FbFrame.AddObservedGridToWorld(b, ogv)
         offs.append(FbFrame.End(b))
     fv = None
     if with_frames:
@@ -96,6 +141,11 @@ def craft(
         FbSeq.AddFrames(b, fv)
     b.Finish(FbSeq.End(b), file_identifier=identifier)
     return bytes(b.Output())
+
+
+def craft12(**kw):
+    """A crafted format 1.2 file (the observation channel), with its checksum trailer."""
+    return S.append_trailer(craft(version=(1, 2), **kw))
 
 
 def expect_error(data, *fragments, name="<memory>"):
@@ -128,6 +178,91 @@ def test_round_trip_memory_and_file(tmp_path):
     assert os.listdir(tmp_path) == ["a.occseq"]  # no temporaries left
     assert S.list_sequence_files(tmp_path) == [p]
     assert S.list_sequence_files(p) == [p]
+
+
+def test_round_trip_with_observation_channel(tmp_path):
+    seq = with_observation(make_sequence(seed=2, frames=4), seed=2)
+    data = S.encode_sequence(seq)
+    assert version_of(data) == (1, 2)
+    back = S.decode_sequence(data)
+    assert back == seq
+    f0, f1, f2, f3 = back.frames
+    assert f0.observed.dtype == np.uint8 and f0.observed.shape == (60, 60, 36)
+    assert f0.observed_cam_to_world.dtype == np.float32
+    assert f0.observed_cam_to_world.shape == (4, 4) and f0.observed_grid_to_world.shape == (4, 4)
+    assert f1.observed is not None and f1.observed_cam_to_world is None
+    assert f1.observed_grid_to_world is None
+    assert f2.observed is None and f2.observed_cam_to_world is not None
+    assert f3.observed is None and f3.observed_cam_to_world is None
+    assert f3.observed_grid_to_world is None
+    assert [S.has_observation(f) for f in back.frames] == [True, True, True, False]
+    # The helpers mirror occwm::observed_labels / observed_cam_to_world / observed_grid_to_world.
+    assert S.observed_labels(f0) is f0.observed and S.observed_labels(f3) is f3.labels
+    assert S.observed_cam_to_world(f0) is f0.observed_cam_to_world
+    assert S.observed_cam_to_world(f1) is f1.cam_to_world
+    assert S.observed_grid_to_world(f2) is f2.observed_grid_to_world
+    assert S.observed_grid_to_world(f3) is f3.grid_to_world
+    p = tmp_path / "obs.occseq"
+    S.write_sequence(p, seq)
+    assert p.read_bytes() == data and S.read_sequence(p) == seq
+
+
+def test_observation_fields_take_part_in_equality():
+    a = with_observation(small_sequence(frames=3))
+    b = with_observation(small_sequence(frames=3))
+    assert a == b
+    b.frames[0].observed[0, 0, 0] ^= 1
+    assert a != b
+    b = with_observation(small_sequence(frames=3))
+    b.frames[1].observed = None
+    assert a != b
+    b = with_observation(small_sequence(frames=3))
+    b.frames[0].observed_grid_to_world = b.frames[0].grid_to_world.copy()
+    assert a != b
+    b = with_observation(small_sequence(frames=3))
+    b.frames[2].observed_cam_to_world = b.frames[2].observed_grid_to_world = None
+    assert a != b
+
+
+def test_ground_truth_only_files_keep_version_11_and_their_bytes():
+    plain = S.encode_sequence(small_sequence(frames=3))
+    assert version_of(plain) == (1, 1)
+    assert S.VERSION_MINOR == 2 and S.VERSION_MINOR_NO_OBSERVATION == 1
+    # Any one observation field on any frame makes the file 1.2.
+    for mutate in (
+        lambda f: setattr(f, "observed", f.labels.copy()),
+        lambda f: (setattr(f, "observed_cam_to_world", f.cam_to_world.copy()),
+                   setattr(f, "observed_grid_to_world", f.grid_to_world.copy())),
+    ):
+        seq = small_sequence(frames=3)
+        mutate(seq.frames[2])
+        data = S.encode_sequence(seq)
+        assert version_of(data) == (1, 2)
+        # An observation equal to the ground truth is still stored: it is not "absent".
+        back = S.decode_sequence(data)
+        assert back == seq and back != small_sequence(frames=3)
+    # Dropping the observation again gives the exact 1.1 bytes back.
+    seq = S.decode_sequence(S.encode_sequence(with_observation(small_sequence(frames=3))))
+    for f in seq.frames:
+        f.observed = f.observed_cam_to_world = f.observed_grid_to_world = None
+    assert S.encode_sequence(seq) == plain
+
+
+def test_observed_blob_layout_matches_labels():
+    dims = (3, 4, 5)
+    labels = np.zeros(dims, dtype=np.uint8)
+    obs = (np.arange(60) % 12).astype(np.uint8).reshape(dims)
+    obs[2, 3, 4] = 255
+    seq = S.Sequence("s", "val", "t", S.GridSpec(dims), [], [S.Frame(0, labels, observed=obs)])
+    fb = FbSequence.GetRootAs(S.encode_sequence(seq), 0).Frames(0)
+    assert fb.Observed().RawSize() == 60 and fb.Observed().Compression() == 1
+    raw = zstandard.ZstdDecompressor().decompress(fb.Observed().DataAsNumpy().tobytes())
+    assert raw == obs.tobytes()
+    assert fb.ObservedCamToWorldIsNone() and fb.ObservedGridToWorldIsNone()
+    uncompressed = S.decode_sequence(craft12(dims=dims,
+                                           labels_blob=(0, 60, bytes(60)),
+                                           observed_blob=(0, 60, obs.tobytes())))
+    assert np.array_equal(uncompressed.frames[0].observed, obs)
 
 
 def test_empty_class_table_is_written_as_the_standard_one():
@@ -204,6 +339,36 @@ def test_truncated_files_are_refused_at_every_offset():
     expect_error(data[: len(data) // 2], "corrupt or truncated", name="f.occseq")
 
 
+def damaged_bodies(data, rng, flips, cuts=()):
+    """Copies of a file's FlatBuffer with bit flips (1-2 each) or cut at the given lengths, each
+    given a fresh, matching trailer so that they reach the structural and semantic checks
+    rather than being refused by the checksum."""
+    body = data[: -S.TRAILER_SIZE]
+    out = [S.append_trailer(body[:c]) for c in cuts]
+    for _ in range(flips):
+        d = bytearray(body)
+        for _ in range(int(rng.integers(1, 3))):
+            d[int(rng.integers(len(d)))] ^= 1 << int(rng.integers(8))
+        out.append(S.append_trailer(bytes(d)))
+    return out
+
+
+def test_damaged_observation_files_never_escape_as_other_exceptions():
+    data = S.encode_sequence(with_observation(small_sequence(frames=4)))
+    rng = np.random.default_rng(3)
+    accepted = 0
+    cases = damaged_bodies(data, rng, 600, cuts=range(len(data) - S.TRAILER_SIZE))
+    for d in cases:
+        try:
+            seq = S.decode_sequence(d, "f.occseq")
+        except S.FormatError as e:
+            assert str(e).startswith("f.occseq: ")
+            continue
+        accepted += 1
+        S.validate_sequence(seq)  # whatever is accepted is valid
+    assert accepted < len(cases) // 2
+
+
 def test_bit_flips_never_escape_as_other_exceptions():
     data = S.encode_sequence(small_sequence(frames=2))
     rng = np.random.default_rng(0)
@@ -223,7 +388,7 @@ def test_bit_flips_never_escape_as_other_exceptions():
 
 
 def test_newer_major_version_is_refused_naming_both_versions():
-    msg = expect_error(craft(version=(2, 3)), "version 2.3 is newer than this reader (1.1)")
+    msg = expect_error(craft(version=(2, 3)), "version 2.3 is newer than this reader (1.2)")
     assert "upgrade" in msg
     expect_error(craft(version=(0, 0)), "missing format version")
     # A newer minor version of the same major is read.
@@ -283,6 +448,36 @@ def test_structural_problems_name_the_problem():
     expect_error(craft(c2w=bad), "element 7 is not finite")
 
 
+def test_observation_channel_problems_name_the_problem():
+    n = 8
+    ok_blob = (1, n, zstandard.compress(bytes(n)))
+    eye = np.eye(4, dtype=np.float32)
+    assert S.decode_sequence(craft12(observed_blob=ok_blob, oc2w=eye,
+                                                 og2w=eye)).frames[0].observed is not None
+    expect_error(craft12(observed_blob=(0, n, bytes([0, 1, 2, 255, 11, 0, 12, 0]))),
+                 "frame 0: observed label 12 at voxel 6 is not 0..11 or 255")
+    expect_error(craft12(observed_blob=(1, 7, zstandard.compress(bytes(7)))),
+                 "frame 0 observed labels: declares 7 bytes, expected 8")
+    expect_error(craft12(observed_blob=(0, n, bytes(7))),
+                 "frame 0 observed labels: holds 7 bytes")
+    expect_error(craft12(observed_blob=(1, n, b"notzstd!")),
+                 "frame 0 observed labels: not a zstd frame")
+    expect_error(craft12(observed_blob=(1, n, b"")), "frame 0 observed labels")
+    # One observed pose without the other: the reader names the missing one.
+    expect_error(craft12(oc2w=eye), "frame 0: missing observed_grid_to_world")
+    expect_error(craft12(og2w=eye), "frame 0: missing observed_cam_to_world")
+    expect_error(craft12(oc2w=eye, og2w=eye.reshape(-1)[:15]),
+                 "frame 0: observed_grid_to_world has 15 values, expected 16")
+    bad = eye.copy()
+    bad[0, 0] = 2
+    expect_error(craft12(oc2w=bad, og2w=eye),
+                 "frame 0: observed_cam_to_world is not a rigid transform", "orthonormal")
+    bad = eye.copy()
+    bad[3, 0] = 0.5
+    expect_error(craft12(oc2w=eye, og2w=bad),
+                 "frame 0: observed_grid_to_world is not a rigid transform", "last row")
+
+
 def zstd_variants(n=8):
     """(name, blob data, accepted by ZSTD_decompress into an n-byte buffer)."""
     raw = bytes(range(n))
@@ -338,6 +533,34 @@ def test_writer_refuses_invalid_sequences_and_writes_nothing(tmp_path):
     bad(lambda s: setattr(s.frames[0], "intrinsics", S.Intrinsics(width=0)), "pinhole")
     bad(lambda s: setattr(s, "grid", S.GridSpec((6, 5, 4), 0.0)), "voxel size")
     bad(lambda s: s.classes.append(S.ClassInfo(3, "dup", (0, 0, 0))), "class id 3 repeated")
+
+    # The observation channel (format 1.2).
+    def set_observed(s, v):
+        s.frames[1].observed = s.frames[1].labels.copy()
+        s.frames[1].observed[0, 1, 2] = v
+
+    bad(lambda s: set_observed(s, 12), "frame 1: observed label 12 at voxel 6 is not 0..11 or 255")
+    bad(lambda s: set_observed(s, 254), "observed label 254")
+    bad(lambda s: setattr(s.frames[0], "observed", s.frames[0].labels[:, :, :3].copy()),
+        "frame 0: observed labels have 90 voxels, grid needs 120")
+    bad(lambda s: setattr(s.frames[0], "observed", s.frames[0].labels.astype(np.int32)),
+        "observed labels must be uint8")
+    pose_msg = "an observed pose needs both observed_cam_to_world and observed_grid_to_world"
+    bad(lambda s: setattr(s.frames[0], "observed_cam_to_world", np.eye(4)), "frame 0: " + pose_msg)
+    bad(lambda s: setattr(s.frames[1], "observed_grid_to_world", np.eye(4)), "frame 1: " + pose_msg)
+
+    def set_poses(s, c2w, g2w):
+        s.frames[0].observed_cam_to_world, s.frames[0].observed_grid_to_world = c2w, g2w
+
+    skew = np.eye(4)
+    skew[0, 1] = 0.2
+    bad(lambda s: set_poses(s, skew, np.eye(4)),
+        "frame 0: observed_cam_to_world is not a rigid transform: rotation is not orthonormal")
+    nan = np.eye(4)
+    nan[2, 3] = np.nan
+    bad(lambda s: set_poses(s, np.eye(4), nan),
+        "frame 0: observed_grid_to_world is not a rigid transform: element 11 is not finite")
+    bad(lambda s: set_poses(s, np.eye(3), np.eye(4)), "observed_cam_to_world has 9 values")
 
 
 def test_rigid_transform_problem_wording():
@@ -477,6 +700,30 @@ def test_cpp_and_python_agree_on_which_corrupt_files_to_refuse(tmp_path, run_occ
         cases.append(bytes(d))
     cases += [craft(labels_blob=(1, 8, blob)) for _, blob, _ in zstd_variants()]
     cases += [craft(version=(2, 0)), craft(version=(1, 9)), craft(with_grid=False)]
+    # A file with the observation channel (format 1.2): damaged as a whole, and damaged with a
+    # fresh trailer so that the damage reaches the structural checks of its new fields.
+    obs = S.encode_sequence(with_observation(small_sequence(frames=4)))
+    cases += [obs, obs[: len(obs) // 2]]
+    for _ in range(20):
+        d = bytearray(obs)
+        d[int(rng.integers(len(d)))] ^= 1 << int(rng.integers(8))
+        cases.append(bytes(d))
+    body = len(obs) - S.TRAILER_SIZE
+    cases += damaged_bodies(obs, rng, 150, cuts=range(0, body, max(1, body // 60)))
+    eye = np.eye(4, dtype=np.float32)
+    skew = eye.copy()
+    skew[0, 1] = 0.2
+    blob = (1, 8, zstandard.compress(bytes(8)))
+    cases += [
+        craft12(observed_blob=blob, oc2w=eye, og2w=eye),
+        craft12(observed_blob=(0, 8, bytes([0, 0, 12, 0, 0, 0, 0, 0]))),
+        craft12(observed_blob=(1, 7, zstandard.compress(bytes(7)))),
+        craft12(oc2w=eye),
+        craft12(og2w=eye),
+        craft12(oc2w=eye, og2w=eye.reshape(-1)[:12]),
+        craft12(oc2w=skew, og2w=eye),
+    ]
+    cases += [craft12(observed_blob=(1, 8, blob)) for _, blob, _ in zstd_variants()]
     p = tmp_path / "case.occseq"
     disagreements = []
     for i, d in enumerate(cases):
@@ -505,6 +752,9 @@ def test_python_reads_cpp_files_identically(tmp_path, run_occwm, run_occwm_json)
         data = f.read_bytes()
         seq = S.decode_sequence(data, str(f))
         assert len(seq.frames) == 3
+        # Ground truth only: format 1.1, byte for byte as before the observation channel.
+        assert version_of(data) == (1, 1)
+        assert not any(S.has_observation(fr) for fr in seq.frames)
         assert S.encode_sequence(seq, zstd_level=level) == data, (
             f"{f}: Python re-encoding differs from the C++ bytes"
         )
@@ -516,3 +766,72 @@ def test_python_reads_cpp_files_identically(tmp_path, run_occwm, run_occwm_json)
 
 def files_in_split_order(out):
     return [f for split in ("train", "val") for f in S.list_sequence_files(out / split)]
+
+
+@pytest.mark.parametrize(
+    "observer,drift",
+    [("view", True), ("view", False), ("gt", True)],
+    ids=["view-drift", "view", "gt-drift"],
+)
+def test_python_writes_cpp_bytes_for_the_observation_channel(tmp_path, run_occwm, observer,
+                                                             drift):
+    """Files with the observation channel written by the C++ writer (occwm synth --observer /
+    --odometry-drift) are decoded by Python to content whose Python encoding is byte-identical
+    to the C++ file."""
+    out = tmp_path / "synth"
+    level = 5
+    run_occwm("synth", "--out", out, "--split", "tiny", "--frames", 3, "--seed", 5,
+              "--threads", 1, "--zstd-level", level, "--observer", observer,
+              *(["--odometry-drift"] if drift else []), "--quiet")
+    files = sorted(out.rglob("*.occseq"))
+    assert files, f"occwm synth wrote no .occseq under {out}"
+    for f in files:
+        data = f.read_bytes()
+        assert version_of(data) == (1, 2), f
+        seq = S.decode_sequence(data, str(f))
+        assert len(seq.frames) == 3 and all(S.has_observation(fr) for fr in seq.frames)
+        for fr in seq.frames:
+            assert (fr.observed is not None) == (observer != "gt")
+            assert (fr.observed_cam_to_world is not None) == drift
+            assert (fr.observed_grid_to_world is not None) == drift
+        if drift:
+            assert any(not np.array_equal(fr.observed_cam_to_world, fr.cam_to_world)
+                       for fr in seq.frames)
+        assert S.encode_sequence(seq, zstd_level=level) == data, (
+            f"{f}: Python re-encoding differs from the C++ bytes"
+        )
+        # Without its observation channel the same content is a 1.1 file again.
+        for fr in seq.frames:
+            fr.observed = fr.observed_cam_to_world = fr.observed_grid_to_world = None
+        assert version_of(S.encode_sequence(seq, zstd_level=level)) == (1, 1)
+
+
+def test_cpp_reads_python_files_with_the_observation_channel(tmp_path, run_occwm, run_occwm_json):
+    seq = with_observation(make_sequence(seed=8, frames=4), seed=8)
+    p = tmp_path / "obs.occseq"
+    S.write_sequence(p, seq)
+    cpp = _cpp_stats(run_occwm_json, p)
+    assert cpp["frames"] == 4
+    _compare_stats(cpp, ST.compute_stats(seq).to_json())  # statistics are of the ground truth
+    # The C++ reader refuses invalid observation channels with the same messages as Python's.
+    eye = np.eye(4, dtype=np.float32)
+    skew = eye.copy()
+    skew[1, 0] = 0.2
+    cases = [
+        craft12(observed_blob=(0, 8, bytes([0, 0, 0, 0, 0, 254, 0, 0]))),
+        craft12(observed_blob=(1, 9, zstandard.compress(bytes(9)))),
+        craft12(observed_blob=(0, 8, bytes(6))),
+        craft12(oc2w=eye),
+        craft12(og2w=eye),
+        craft12(oc2w=eye.reshape(-1)[:15], og2w=eye),
+        craft12(oc2w=skew, og2w=eye),
+        craft12(oc2w=eye, og2w=skew),
+    ]
+    bad = tmp_path / "bad.occseq"
+    for i, d in enumerate(cases):
+        bad.write_bytes(d)
+        r = run_occwm("stats", bad, "--json", check=False)
+        assert r.returncode != 0, i
+        with pytest.raises(S.FormatError) as ei:
+            S.read_sequence(bad)
+        assert f"occwm: error: {ei.value}" in r.stderr, (i, r.stderr)

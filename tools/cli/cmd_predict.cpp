@@ -44,7 +44,9 @@ struct PredictArgs {
   bool json = false;
 };
 
-FramePose pose_of_frame(const Frame& f) { return eval::frame_pose(eval::pose_of(f)); }
+// What the session is fed: the frame's observation channel (observed labels and believed
+// poses, the ground truth where the frame has none); forecasts are scored against the truth.
+FramePose pose_of_frame(const Frame& f) { return eval::frame_pose(eval::observed_pose_of(f)); }
 
 void check(const Status& s, const std::string& what) {
   if (!s) throw std::runtime_error(what + ": " + s.message());
@@ -130,12 +132,19 @@ void run_predict(const PredictArgs& a) {
     Frame f = gt.frames[target];
     f.labels.assign(l, l + voxels);
     f.in_view.clear();
+    // The forecast lies in the grid of the pose the robot believed.
+    f.cam_to_world = observed_cam_to_world(f);
+    f.grid_to_world = observed_grid_to_world(f);
+    f.observed.clear();
+    f.observed_cam_to_world.reset();
+    f.observed_grid_to_world.reset();
     fc.frames.push_back(std::move(f));
     gt_pos.push_back(target);
   };
   for (int t = 0; t < history; ++t) {
     const Frame& f = gt.frames[static_cast<std::size_t>(t)];
-    check(session.observe(f.labels, pose_of_frame(f)), "observe frame " + std::to_string(t));
+    check(session.observe(observed_labels(f), pose_of_frame(f)),
+          "observe frame " + std::to_string(t));
   }
   if (ar) {
     std::vector<FramePose> poses;
@@ -162,7 +171,7 @@ void run_predict(const PredictArgs& a) {
           std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
       push_forecast(target, labels.data());
       if (i + 1 < steps) {
-        check(session.observe(gt.frames[target].labels, pose_of_frame(gt.frames[target])),
+        check(session.observe(observed_labels(gt.frames[target]), pose_of_frame(gt.frames[target])),
               "observe frame " + std::to_string(target));
       }
     }

@@ -4,7 +4,9 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <stdexcept>
 #include <string>
+#include <string_view>
 
 #include "commands.h"
 #include "occwm/synth/dataset.h"
@@ -62,6 +64,26 @@ class ProgressBar {
   std::chrono::steady_clock::time_point start_ = std::chrono::steady_clock::now();
 };
 
+// A track name: <split>-<observer>[-drift], e.g. mini-view, mini-mono-drift, tiny-gt.
+void apply_track(const std::string& track, std::string& split, synth::ObserverOptions& o) {
+  std::string rest = track;
+  const auto dash = rest.find('-');
+  if (dash == std::string::npos) {
+    throw std::invalid_argument("synth: track \"" + track +
+                                "\" is not <split>-<observer>[-drift] (e.g. mini-view, "
+                                "mini-mono-drift)");
+  }
+  split = rest.substr(0, dash);
+  rest = rest.substr(dash + 1);
+  constexpr std::string_view kDrift = "-drift";
+  if (rest.size() > kDrift.size() && rest.ends_with(kDrift)) {
+    o.drift = true;
+    rest.resize(rest.size() - kDrift.size());
+  }
+  o.kind = synth::parse_observer(rest);
+  (void)synth::split_sizes(split);  // names the split choices when wrong
+}
+
 }  // namespace
 
 void register_synth(CLI::App& app) {
@@ -78,9 +100,13 @@ void register_synth(CLI::App& app) {
     double scene_voxel = synth::SynthOptions{}.scene_voxel;
     int zstd_level = WriteOptions{}.zstd_level;
     bool quiet = false;
+    std::string observer = "gt";
+    bool drift = false;
+    double mono_error_scale = 1.0;
+    std::string track;
   };
   auto args = std::make_shared<Args>();
-  cmd->add_option("--split", args->split, "tiny (4/2 scenes), mini (64/16) or full (537/137)")
+  auto* split = cmd->add_option("--split", args->split, "tiny (4/2 scenes), mini (64/16) or full (537/137)")
       ->capture_default_str();
   cmd->add_option("--seed", args->seed, "Dataset seed")->capture_default_str();
   cmd->add_option("--out", args->out, "Output directory (train/, val/, index.json)")->required();
@@ -108,8 +134,31 @@ void register_synth(CLI::App& app) {
   cmd->add_option("--zstd-level", args->zstd_level, "Compression level of the .occseq files")
       ->capture_default_str()
       ->check(CLI::Range(1, 22));
+  auto* observer =
+      cmd->add_option("--observer", args->observer,
+                      "What the robot observes beside the ground truth: gt (the ground truth "
+                      "itself), view (a depth camera: each frame's own ray cast), mono (a "
+                      "monocular occupancy network: every voxel labelled, with its errors)")
+          ->capture_default_str()
+          ->check(CLI::IsMember({"gt", "view", "mono"}));
+  auto* drift = cmd->add_flag("--odometry-drift", args->drift,
+                              "Observed poses drift from the true ones as visual odometry does");
+  cmd->add_option("--mono-error-scale", args->mono_error_scale,
+                  "mono: scale of every error (1: EmbodiedOcc's input quality, 0.9: RoboOcc's)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 4.0));
+  auto* track = cmd->add_option("--track", args->track,
+                                "A named track instead of --split/--observer/--odometry-drift: "
+                                "<split>-<observer>[-drift], e.g. mini-view, mini-mono, "
+                                "mini-mono-drift");
+  track->excludes(observer)->excludes(drift)->excludes(split);
   cmd->add_flag("--quiet", args->quiet, "No progress output");
-  cmd->callback([args] {
+  cmd->callback([args, track] {
+    synth::ObserverOptions obs;
+    obs.kind = synth::parse_observer(args->observer);
+    obs.drift = args->drift;
+    if (track->count() > 0) apply_track(args->track, args->split, obs);
+    obs.mono.error_scale = args->mono_error_scale;
     synth::DatasetOptions o;
     o.split = args->split;
     o.seed = args->seed;
@@ -119,6 +168,7 @@ void register_synth(CLI::App& app) {
     o.scene.yaw_aligned_grid = args->grid == "yaw";
     o.scene.shared_lattice = args->lattice == "shared";
     o.scene.scene_voxel = args->scene_voxel;
+    o.scene.observer = obs;
     ProgressBar bar(args->quiet);
     const auto r = synth::write_dataset(args->out, o,
                                         [&bar](int done, int total) { bar.update(done, total); });

@@ -1,4 +1,5 @@
 #include "occwm/eval/baselines.h"
+#include "occwm/eval/history_vote.h"
 #include "occwm/geometry_eigen.h"
 
 #include <cmath>
@@ -20,6 +21,10 @@ void check_size(std::size_t got, std::size_t want, const char* what) {
 }  // namespace
 
 Pose pose_of(const Frame& f) { return {f.index, f.cam_to_world, f.grid_to_world, f.intrinsics}; }
+
+Pose observed_pose_of(const Frame& f) {
+  return {f.index, observed_cam_to_world(f), observed_grid_to_world(f), f.intrinsics};
+}
 
 void copy_last(std::span<const std::uint8_t> prev, std::span<std::uint8_t> out) {
   check_size(out.size(), prev.size(), "copy-last: output");
@@ -86,15 +91,16 @@ void PoseWarpForecaster::forecast(const Pose& next, std::span<std::uint8_t> out)
 }
 
 const std::vector<std::string_view>& baseline_names() {
-  static const std::vector<std::string_view> names{"copy-last", "pose-warp"};
+  static const std::vector<std::string_view> names{"copy-last", "pose-warp", "history-vote"};
   return names;
 }
 
 ForecasterFactory baseline_factory(std::string_view name) {
   if (name == "copy-last") return [] { return std::make_unique<CopyLastForecaster>(); };
   if (name == "pose-warp") return [] { return std::make_unique<PoseWarpForecaster>(); };
+  if (name == "history-vote") return [] { return std::make_unique<HistoryVoteForecaster>(); };
   throw std::invalid_argument("unknown baseline \"" + std::string(name) +
-                              "\" (choices: copy-last, pose-warp)");
+                              "\" (choices: copy-last, pose-warp, history-vote)");
 }
 
 }  // namespace occwm::eval

@@ -1,10 +1,13 @@
 #include "occwm/eval/protocol.h"
 
+#include <algorithm>
 #include <map>
 #include <stdexcept>
 #include <string>
 
+#include "occwm/classes.h"
 #include "occwm/error.h"
+#include "occwm/eval/baselines.h"
 #include "parallel.h"
 
 namespace occwm::eval {
@@ -22,7 +25,17 @@ std::string_view task_name(Task t) {
   return "?";
 }
 
-std::string_view region_name(Region r) { return r == Region::View ? "view" : "whole"; }
+std::string_view region_name(Region r) {
+  switch (r) {
+    case Region::View:
+      return "view";
+    case Region::Unseen:
+      return "unseen";
+    case Region::Whole:
+      break;
+  }
+  return "whole";
+}
 
 Task parse_task(std::string_view s) {
   if (s == "next") return Task::Next;
@@ -34,7 +47,9 @@ Task parse_task(std::string_view s) {
 Region parse_region(std::string_view s) {
   if (s == "whole") return Region::Whole;
   if (s == "view") return Region::View;
-  throw std::invalid_argument("unknown region \"" + std::string(s) + "\" (choices: whole, view)");
+  if (s == "unseen") return Region::Unseen;
+  throw std::invalid_argument("unknown region \"" + std::string(s) +
+                              "\" (choices: whole, view, unseen)");
 }
 
 ProtocolSpec protocol_spec(Task t) {
@@ -67,12 +82,15 @@ std::string frame_label(const Frame& f, std::size_t pos) {
   return "frame " + std::to_string(f.index) + " (position " + std::to_string(pos) + ")";
 }
 
+// mask: the region's voxels (region unseen: the caller's mask; view: the frame's in-view mask).
 void add_scored(Confusion& c, const Frame& gt, std::span<const std::uint8_t> pred, Region region,
-                const std::string& name, std::size_t pos) {
+                const std::string& name, std::size_t pos,
+                std::span<const std::uint8_t> unseen = {}) {
   try {
     c.add(gt.labels, pred,
-          region == Region::View ? std::span<const std::uint8_t>(gt.in_view)
-                                 : std::span<const std::uint8_t>());
+          region == Region::View     ? std::span<const std::uint8_t>(gt.in_view)
+          : region == Region::Unseen ? unseen
+                                     : std::span<const std::uint8_t>());
   } catch (const std::invalid_argument& e) {
     throw std::runtime_error(name + ": " + frame_label(gt, pos) + ": " + e.what());
   }
@@ -149,6 +167,27 @@ void require_window(const Sequence& seq, std::size_t start, const ProtocolSpec& 
 
 }  // namespace
 
+void unseen_mask(const GridSpec& grid, std::span<const std::span<const std::uint8_t>> history,
+                 std::span<const Mat4> history_grid_to_world, const Mat4& target_grid_to_world,
+                 std::span<std::uint8_t> mask) {
+  const std::size_t n = grid.voxel_count();
+  if (mask.size() != n || history.size() != history_grid_to_world.size()) {
+    throw std::invalid_argument("eval: unseen mask sizes do not match the grid");
+  }
+  std::fill(mask.begin(), mask.end(), std::uint8_t{1});
+  std::vector<std::uint8_t> warped(n);
+  for (std::size_t h = 0; h < history.size(); ++h) {
+    // pose_warp fills unknown and outside with the fill label; warp a known/unknown map instead.
+    std::vector<std::uint8_t> known(n);
+    if (history[h].size() != n) throw std::invalid_argument("eval: unseen mask: history size");
+    for (std::size_t v = 0; v < n; ++v) known[v] = history[h][v] == kUnknown ? 0 : 1;
+    pose_warp(grid, known, history_grid_to_world[h], target_grid_to_world, warped);
+    for (std::size_t v = 0; v < n; ++v) {
+      if (warped[v] != 0) mask[v] = 0;
+    }
+  }
+}
+
 int default_stride(const ProtocolSpec& spec) {
   check_spec(spec);
   return spec.feedback ? spec.frames_needed() : spec.steps;
@@ -175,18 +214,32 @@ void evaluate_window(Forecaster& f, const Sequence& seq, std::size_t start,
   const auto steps = static_cast<std::size_t>(spec.steps);
   const std::size_t first = start + static_cast<std::size_t>(spec.history);  // first target
   f.reset(seq.grid);
+  // The observed history frames (positions), for region unseen.
+  std::vector<std::size_t> observed;
   for (std::size_t h = start; h < first; ++h) {
     const Frame& fr = seq.frames[h];
-    f.observe({pose_of(fr), fr.labels, fr.in_view, false});
+    f.observe({observed_pose_of(fr), observed_labels(fr), fr.in_view, false});
+    observed.push_back(h);
   }
   std::vector<std::uint8_t> forecast(seq.grid.voxel_count());
+  std::vector<std::uint8_t> unseen;
+  if (region == Region::Unseen) unseen.resize(seq.grid.voxel_count());
   for (std::size_t s = 0; s < steps; ++s) {
     const std::size_t pos = first + s;
     const Frame& target = seq.frames[pos];
-    const Pose next = pose_of(target);
+    const Pose next = observed_pose_of(target);
     f.forecast(next, forecast);
+    if (region == Region::Unseen) {
+      std::vector<std::span<const std::uint8_t>> hist;
+      std::vector<Mat4> poses;
+      for (std::size_t h : observed) {
+        hist.push_back(observed_labels(seq.frames[h]));
+        poses.push_back(seq.frames[h].grid_to_world);
+      }
+      unseen_mask(seq.grid, hist, poses, target.grid_to_world, unseen);
+    }
     Confusion c;
-    add_scored(c, target, forecast, region, name, pos);
+    add_scored(c, target, forecast, region, name, pos, unseen);
     into.steps[s].merge(c);
     into.pooled.merge(c);
     ++into.frames_evaluated;
@@ -194,7 +247,8 @@ void evaluate_window(Forecaster& f, const Sequence& seq, std::size_t start,
     if (spec.feedback) {
       f.observe({next, forecast, {}, true});
     } else {
-      f.observe({next, target.labels, target.in_view, false});
+      f.observe({next, observed_labels(target), target.in_view, false});
+      observed.push_back(pos);
     }
   }
   ++into.windows;
@@ -295,6 +349,11 @@ EvalResult score_prediction_files(const std::vector<fs::path>& pred,
       }
       const Frame& gf = g.frames[gp->second];
       if (region == Region::View) require_mask(gf, gp->second, gname);
+      if (region == Region::Unseen) {
+        throw std::invalid_argument(
+            "eval: region unseen needs the protocol's history (--model/--baseline), not --pred "
+            "files");
+      }
       add_scored(parts[i].pooled, gf, pf.labels, region, pname, k);
       ++parts[i].frames_evaluated;
     }

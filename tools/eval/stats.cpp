@@ -45,6 +45,17 @@ void DatasetStats::merge(const DatasetStats& o) {
   motion_pairs += o.motion_pairs;
   translation_sum_m += o.translation_sum_m;
   rotation_sum_deg += o.rotation_sum_deg;
+  observed_frames += o.observed_frames;
+  observed_voxels += o.observed_voxels;
+  observed_known += o.observed_known;
+  observed_vs_truth.merge(o.observed_vs_truth);
+  observed_vs_truth_in_view.merge(o.observed_vs_truth_in_view);
+  drift_pairs += o.drift_pairs;
+  drift_translation_sum_m += o.drift_translation_sum_m;
+  drift_rotation_sum_deg += o.drift_rotation_sum_deg;
+  drift16_pairs += o.drift16_pairs;
+  drift16_translation_sum_m += o.drift16_translation_sum_m;
+  drift16_rotation_sum_deg += o.drift16_rotation_sum_deg;
 }
 
 std::uint64_t DatasetStats::occupied() const {
@@ -77,6 +88,27 @@ std::vector<std::string> DatasetStats::classes_missing() const {
   return out;
 }
 
+namespace {
+
+double angle_deg(const Eigen::Matrix3d& r) {
+  const double cosang = std::clamp((r.trace() - 1.0) / 2.0, -1.0, 1.0);
+  return std::acos(cosang) * 180.0 / std::numbers::pi;
+}
+
+// The error of the believed motion from frame a to frame b against the true one.
+void add_drift(const Frame& a, const Frame& b, std::uint64_t& pairs, double& t_sum,
+               double& r_sum) {
+  const Eigen::Matrix4d rel_true = rigid_inverse(to_eigen(a.cam_to_world)) * to_eigen(b.cam_to_world);
+  const Eigen::Matrix4d rel_obs =
+      rigid_inverse(to_eigen(observed_cam_to_world(a))) * to_eigen(observed_cam_to_world(b));
+  const Eigen::Matrix4d err = rigid_inverse(rel_true) * rel_obs;
+  t_sum += err.topRightCorner<3, 1>().norm();
+  r_sum += angle_deg(err.topLeftCorner<3, 3>());
+  ++pairs;
+}
+
+}  // namespace
+
 DatasetStats compute_stats(const Sequence& seq) {
   DatasetStats s;
   s.sequences = 1;
@@ -95,6 +127,21 @@ DatasetStats compute_stats(const Sequence& seq) {
         if (f.in_view[i] == 0) continue;
         ++s.in_view;
         if (f.labels[i] != kUnknown) ++s.in_view_known;
+      }
+    }
+    if (!f.observed.empty()) {
+      ++s.observed_frames;
+      s.observed_voxels += f.observed.size();
+      for (const std::uint8_t v : f.observed) s.observed_known += v != kUnknown ? 1 : 0;
+      s.observed_vs_truth.add(f.labels, f.observed);
+      if (!f.in_view.empty()) s.observed_vs_truth_in_view.add(f.labels, f.observed, f.in_view);
+    }
+    if (f.observed_cam_to_world && t > 0) {
+      add_drift(seq.frames[t - 1], f, s.drift_pairs, s.drift_translation_sum_m,
+                s.drift_rotation_sum_deg);
+      if (t >= 16) {
+        add_drift(seq.frames[t - 16], f, s.drift16_pairs, s.drift16_translation_sum_m,
+                  s.drift16_rotation_sum_deg);
       }
     }
     if (t > 0) {
@@ -143,6 +190,32 @@ nlohmann::json to_json(const DatasetStats& s) {
   }
   j["mean_translation_m"] = num_or_null(s.mean_translation_m());
   j["mean_rotation_deg"] = num_or_null(s.mean_rotation_deg());
+  if (s.observed_frames > 0) {
+    const Scores whole = score(s.observed_vs_truth);
+    const Scores view = score(s.observed_vs_truth_in_view);
+    j["observation"] = {{"frames", s.observed_frames},
+                        {"known_fraction", num_or_null(ratio(s.observed_known, s.observed_voxels))},
+                        {"iou", num_or_null(whole.iou)},
+                        {"miou", num_or_null(whole.miou)},
+                        {"iou_in_view", num_or_null(view.iou)},
+                        {"miou_in_view", num_or_null(view.miou)}};
+  } else {
+    j["observation"] = nullptr;
+  }
+  if (s.drift_pairs > 0) {
+    const auto mean = [](double sum, std::uint64_t n) {
+      return n == 0 ? kNaN : sum / static_cast<double>(n);
+    };
+    j["odometry_drift"] = {
+        {"per_frame_translation_m", num_or_null(mean(s.drift_translation_sum_m, s.drift_pairs))},
+        {"per_frame_rotation_deg", num_or_null(mean(s.drift_rotation_sum_deg, s.drift_pairs))},
+        {"over_16_frames_translation_m",
+         num_or_null(mean(s.drift16_translation_sum_m, s.drift16_pairs))},
+        {"over_16_frames_rotation_deg",
+         num_or_null(mean(s.drift16_rotation_sum_deg, s.drift16_pairs))}};
+  } else {
+    j["odometry_drift"] = nullptr;
+  }
   j["units"] =
       "fractions (0..1); translation in metres, rotation in degrees, per consecutive frame pair";
   return j;
@@ -198,6 +271,57 @@ std::string to_markdown(const std::vector<std::pair<std::string, DatasetStats>>&
         return std::isnan(v) ? std::string("-") : fmt::format("{:.2f}", v);
       },
       "-");
+  bool any_obs = false, any_drift = false;
+  for (const auto& col : columns) {
+    any_obs = any_obs || col.second.observed_frames > 0;
+    any_drift = any_drift || col.second.drift_pairs > 0;
+  }
+  const auto obs_row = [&](const std::string& label, auto pick) {
+    row(
+        label,
+        [pick](const DatasetStats& s) {
+          if (s.observed_frames == 0) return std::string("-");
+          return pct(pick(s));
+        },
+        "-");
+  };
+  if (any_obs) {
+  obs_row("observation IoU vs ground truth", [](const DatasetStats& s) {
+    return score(s.observed_vs_truth).iou;
+  });
+  obs_row("observation mIoU vs ground truth", [](const DatasetStats& s) {
+    return score(s.observed_vs_truth).miou;
+  });
+  obs_row("observation IoU in view", [](const DatasetStats& s) {
+    return score(s.observed_vs_truth_in_view).iou;
+  });
+  obs_row("observation mIoU in view", [](const DatasetStats& s) {
+    return score(s.observed_vs_truth_in_view).miou;
+  });
+  obs_row("observation known % of voxels", [](const DatasetStats& s) {
+    return ratio(s.observed_known, s.observed_voxels);
+  });
+  }
+  if (any_drift) {
+  row(
+      "odometry drift per frame (m / deg)",
+      [](const DatasetStats& s) {
+        if (s.drift_pairs == 0) return std::string("-");
+        const double n = static_cast<double>(s.drift_pairs);
+        return fmt::format("{:.4f} / {:.3f}", s.drift_translation_sum_m / n,
+                           s.drift_rotation_sum_deg / n);
+      },
+      "-");
+  row(
+      "odometry drift over 16 frames (m / deg)",
+      [](const DatasetStats& s) {
+        if (s.drift16_pairs == 0) return std::string("-");
+        const double n = static_cast<double>(s.drift16_pairs);
+        return fmt::format("{:.4f} / {:.3f}", s.drift16_translation_sum_m / n,
+                           s.drift16_rotation_sum_deg / n);
+      },
+      "-");
+  }
   row(
       "classes missing",
       [](const DatasetStats& s) {

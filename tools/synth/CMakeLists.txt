@@ -8,6 +8,8 @@ add_library(occwm_synth
   layout_planner.cpp
   layout_rooms.cpp
   local_grid.cpp
+  mono_observer.cpp
+  observer.cpp
   raster.cpp
   room_builder.cpp
   trajectory.cpp

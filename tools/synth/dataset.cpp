@@ -128,6 +128,18 @@ DatasetResult write_dataset(const fs::path& out, const DatasetOptions& opts,
                        {"voxel_size_m", std::round(static_cast<double>(kVoxelSize) * 1e6) / 1e6},
                        {"grid_dims", {kGridX, kGridY, kGridZ}},
                        {"zstd_level", opts.zstd_level}};
+  if (const auto& ob = opts.scene.observer; !ob.ground_truth()) {
+    // Only for an observer: ground-truth indexes stay as they were.
+    nlohmann::ordered_json o = {{"kind", std::string(observer_name(ob.kind))},
+                                {"odometry_drift", ob.drift}};
+    if (ob.kind == ObserverKind::Mono) o["mono_error_scale"] = ob.mono.error_scale;
+    if (ob.drift) {
+      o["drift_translation_m"] = ob.drift_opts.translation_m;
+      o["drift_yaw_deg"] = ob.drift_opts.yaw_deg;
+      o["drift_tilt_deg"] = ob.drift_opts.tilt_deg;
+    }
+    index["settings"]["observer"] = o;
+  }
   for (const char* part : {"train", "val"}) {
     nlohmann::ordered_json list = nlohmann::ordered_json::array();
     for (const auto& p : plans) {

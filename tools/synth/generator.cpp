@@ -7,6 +7,7 @@
 
 #include "occwm/synth/layout.h"
 #include "occwm/synth/local_grid.h"
+#include "occwm/synth/mono_observer.h"
 #include "occwm/synth/raster.h"
 #include "occwm/synth/rng.h"
 #include "occwm/synth/room_builder.h"
@@ -51,13 +52,7 @@ SceneWorld build_world(std::uint64_t scene_seed, RoomType type, const SynthOptio
   }
   w.world = rasterise_structure(w.scene.room, scene_voxel_size(opts));
   rasterise_items(w.world, w.scene.items);
-  VisibilityOptions vo;
-  vo.rays_x = opts.rays_x;
-  vo.rays_y = opts.rays_y;
-  vo.max_range = opts.max_range;
-  vo.max_incidence_deg = opts.max_incidence_deg;
-  vo.grazing_keeps_free = opts.grazing_keeps_free;
-  w.observed = observe(w.world, w.poses, Intrinsics{}, vo);
+  w.observed = observe(w.world, w.poses, Intrinsics{}, visibility_options(opts));
   return w;
 }
 
@@ -86,6 +81,7 @@ Sequence make_sequence(const SceneWorld& w, const std::string& scene_id, const s
     fr.intrinsics = k;
     s.frames.push_back(std::move(fr));
   }
+  apply_observer(w, opts, s);
   return s;
 }
 
@@ -99,7 +95,8 @@ std::string describe(const SynthOptions& opts) {
                 opts.grazing_keeps_free ? "" : " (no free space)",
                 opts.yaw_aligned_grid ? "yaw" : "world", opts.shared_lattice ? "shared" : "frame",
                 opts.grid_ahead);
-  return buf;
+  const std::string obs = describe(opts.observer);
+  return obs.empty() ? std::string(buf) : std::string(buf) + "; " + obs;
 }
 
 Sequence generate_scene(std::uint64_t scene_seed, const std::string& scene_id,

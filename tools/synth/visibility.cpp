@@ -143,22 +143,9 @@ LabelVolume observe(const LabelVolume& world, const std::vector<CameraPose>& pos
   std::vector<std::size_t> trail;
   const double min_cos = std::cos(opts.max_incidence_deg * std::numbers::pi / 180.0);
   const bool marking = opts.grazing_keeps_free || opts.max_incidence_deg >= 90.0;
-  const double sx = static_cast<double>(k.width) / opts.rays_x;
-  const double sy = static_cast<double>(k.height) / opts.rays_y;
-  std::vector<Eigen::Vector3d> dirs(static_cast<std::size_t>(opts.rays_x) *
-                                    static_cast<std::size_t>(opts.rays_y));
+  std::vector<Eigen::Vector3d> dirs;
   for (const CameraPose& pose : poses) {
-    const Eigen::Matrix3d r = pose.rotation();
-    std::size_t q = 0;
-    for (int v = 0; v < opts.rays_y; ++v) {
-      const double py = (v + 0.5) * sy - 0.5;
-      for (int u = 0; u < opts.rays_x; ++u) {
-        const double px = (u + 0.5) * sx - 0.5;
-        const Eigen::Vector3d dc((px - static_cast<double>(k.cx)) / static_cast<double>(k.fx),
-                                 (py - static_cast<double>(k.cy)) / static_cast<double>(k.fy), 1.0);
-        dirs[q++] = (r * dc).normalized();
-      }
-    }
+    ray_directions(pose, k, opts.rays_x, opts.rays_y, dirs);
     if (marking) {
       for (const Eigen::Vector3d& d : dirs) {
         cast_marking(world, work.data(), pose.position, d, opts.max_range, min_cos);
@@ -174,6 +161,55 @@ LabelVolume observe(const LabelVolume& world, const std::vector<CameraPose>& pos
     if (work[i] & kSeenBit) out.labels[i] = static_cast<std::uint8_t>(work[i] & kLabelBits);
   }
   return out;
+}
+
+void ray_directions(const CameraPose& pose, const Intrinsics& k, int rays_x, int rays_y,
+                    std::vector<Eigen::Vector3d>& dirs) {
+  const double sx = static_cast<double>(k.width) / rays_x;
+  const double sy = static_cast<double>(k.height) / rays_y;
+  dirs.resize(static_cast<std::size_t>(rays_x) * static_cast<std::size_t>(rays_y));
+  const Eigen::Matrix3d r = pose.rotation();
+  std::size_t q = 0;
+  for (int v = 0; v < rays_y; ++v) {
+    const double py = (v + 0.5) * sy - 0.5;
+    for (int u = 0; u < rays_x; ++u) {
+      const double px = (u + 0.5) * sx - 0.5;
+      const Eigen::Vector3d dc((px - static_cast<double>(k.cx)) / static_cast<double>(k.fx),
+                               (py - static_cast<double>(k.cy)) / static_cast<double>(k.fy), 1.0);
+      dirs[q++] = (r * dc).normalized();
+    }
+  }
+}
+
+RayHit first_hit(const LabelVolume& world, const Eigen::Vector3d& o, const Eigen::Vector3d& d,
+                 double max_range) {
+  Ray r = start_ray(world, o, d, max_range);
+  double t_enter = 0.0;  // voxels
+  for (;;) {
+    if (!world.contains(r.idx[0], r.idx[1], r.idx[2])) return {};
+    const std::uint8_t v = world.labels[world.index(r.idx[0], r.idx[1], r.idx[2])];
+    if (v != kEmpty && v != kUnknown) return {true, t_enter * world.voxel, v};
+    const int a = next_axis(r.t_max);
+    if (r.t_max[a] > r.range) return {};
+    t_enter = r.t_max[a];
+    r.idx[a] += r.step[a];
+    r.t_max[a] += r.t_delta[a];
+  }
+}
+
+void mark_free(LabelVolume& out, const Eigen::Vector3d& o, const Eigen::Vector3d& d,
+               double t_stop) {
+  if (!(t_stop > 0.0)) return;
+  Ray r = start_ray(out, o, d, t_stop);
+  for (;;) {
+    if (!out.contains(r.idx[0], r.idx[1], r.idx[2])) return;
+    std::uint8_t& v = out.labels[out.index(r.idx[0], r.idx[1], r.idx[2])];
+    if (v == kUnknown) v = kEmpty;
+    const int a = next_axis(r.t_max);
+    if (r.t_max[a] > r.range) return;
+    r.idx[a] += r.step[a];
+    r.t_max[a] += r.t_delta[a];
+  }
 }
 
 }  // namespace occwm::synth

@@ -7,6 +7,7 @@
 // atomic: a temporary file in the target directory, renamed over the target when complete.
 #include <cstdint>
 #include <filesystem>
+#include <optional>
 #include <span>
 #include <string>
 #include <vector>
@@ -17,7 +18,10 @@
 namespace occwm {
 
 inline constexpr std::uint16_t kSequenceVersionMajor = 1;
-inline constexpr std::uint16_t kSequenceVersionMinor = 1;  // 1.1: the checksum trailer
+// 1.1: the checksum trailer; 1.2: the observation channel (Frame::observed*). Writers store 1.1
+// when no frame carries an observation, so ground-truth-only files keep their 1.1 bytes.
+inline constexpr std::uint16_t kSequenceVersionMinor = 2;
+inline constexpr std::uint16_t kSequenceVersionMinorNoObservation = 1;
 inline constexpr const char* kSequenceExtension = ".occseq";
 
 struct Intrinsics {
@@ -37,8 +41,30 @@ struct Frame {
   Mat4 cam_to_world = identity4();
   Mat4 grid_to_world = identity4();
   Intrinsics intrinsics;
+  // What the robot's own perception gave (format 1.2): labels and the poses it believed. Empty /
+  // nullopt = the ground truth above. Both poses are given together or not at all.
+  std::vector<std::uint8_t> observed;
+  std::optional<Mat4> observed_cam_to_world;
+  std::optional<Mat4> observed_grid_to_world;
   bool operator==(const Frame&) const = default;
 };
+
+// What a method is fed for a frame: the observed channel where the frame has one, else the
+// ground truth.
+inline std::span<const std::uint8_t> observed_labels(const Frame& f) {
+  return f.observed.empty() ? std::span<const std::uint8_t>(f.labels)
+                            : std::span<const std::uint8_t>(f.observed);
+}
+inline const Mat4& observed_cam_to_world(const Frame& f) {
+  return f.observed_cam_to_world ? *f.observed_cam_to_world : f.cam_to_world;
+}
+inline const Mat4& observed_grid_to_world(const Frame& f) {
+  return f.observed_grid_to_world ? *f.observed_grid_to_world : f.grid_to_world;
+}
+[[nodiscard]] inline bool has_observation(const Frame& f) {
+  return !f.observed.empty() || f.observed_cam_to_world.has_value() ||
+         f.observed_grid_to_world.has_value();
+}
 
 struct ClassInfo {
   std::uint8_t id = 0;

@@ -10,8 +10,9 @@ numpy:
 
 Reading applies the same checks as the C++ reader, in the same order: file identifier, a
 structural verification equivalent to the FlatBuffers verifier, supported version (a newer major
-version is refused), grid spec, per-frame sizes, label range (0..11 or 255), finite rigid
-transforms and a valid pinhole camera. Any failure raises FormatError naming the file and the
+version is refused), grid spec, per-frame sizes, label range (0..11 or 255, also for the
+observation channel of format 1.2), finite rigid transforms (observed poses in pairs) and a valid
+pinhole camera. Any failure raises FormatError naming the file and the
 problem. The encoder lays the buffer out exactly as the C++ writer does (same FlatBuffers
 layout, same zstd level and library), so both produce the same bytes for the same content.
 Writing is atomic: a temporary file in the target directory renamed over the target.
@@ -42,6 +43,7 @@ from occwm.fbs.Compression import Compression as _Compression
 __all__ = [
     "VERSION_MAJOR",
     "VERSION_MINOR",
+    "VERSION_MINOR_NO_OBSERVATION",
     "EXTENSION",
     "FILE_IDENTIFIER",
     "FormatError",
@@ -50,6 +52,10 @@ __all__ = [
     "ClassInfo",
     "Frame",
     "Sequence",
+    "observed_labels",
+    "observed_cam_to_world",
+    "observed_grid_to_world",
+    "has_observation",
     "default_classes",
     "encode_sequence",
     "decode_sequence",
@@ -67,7 +73,11 @@ __all__ = [
 ]
 
 VERSION_MAJOR = 1
-VERSION_MINOR = 1  # 1.1: the checksum trailer
+# 1.1: the checksum trailer; 1.2: the observation channel (Frame.observed*). Writers store 1.1
+# when no frame carries an observation, so ground-truth-only files keep their 1.1 bytes (as
+# kSequenceVersionMinor / kSequenceVersionMinorNoObservation in occwm/sequence.h).
+VERSION_MINOR = 2
+VERSION_MINOR_NO_OBSERVATION = 1
 TRAILER_MAGIC = b"OCSQCRC1"
 TRAILER_SIZE = 16
 EXTENSION = ".occseq"
@@ -158,7 +168,12 @@ class Frame:
     """One frame. labels: uint8 array of the grid's shape in [i, j, k] order (k = height), so
     that labels.ravel() follows the C++ flat index (i * dy + j) * dz + k. in_view: optional bool
     array of the same shape (True = inside this camera's view). Matrices: float32 (4, 4)
-    row-major; cam_to_world uses OpenCV camera axes, grid_to_world maps grid metres to world."""
+    row-major; cam_to_world uses OpenCV camera axes, grid_to_world maps grid metres to world.
+
+    The observation channel (format 1.2), all optional: observed, a uint8 array like labels with
+    what the robot's own perception gave; observed_cam_to_world / observed_grid_to_world, the
+    poses it believed (float32 (4, 4), both or neither). None = the ground truth (see
+    observed_labels() and friends)."""
 
     index: int
     labels: np.ndarray
@@ -166,6 +181,9 @@ class Frame:
     grid_to_world: np.ndarray = field(default_factory=_identity)
     intrinsics: Intrinsics = field(default_factory=Intrinsics)
     in_view: np.ndarray | None = None
+    observed: np.ndarray | None = None
+    observed_cam_to_world: np.ndarray | None = None
+    observed_grid_to_world: np.ndarray | None = None
 
     def __post_init__(self):
         self.index = int(self.index)
@@ -176,12 +194,24 @@ class Frame:
             self.in_view = np.asarray(self.in_view)
             if self.in_view.dtype != np.bool_:
                 self.in_view = self.in_view != 0
+        if self.observed is not None:
+            self.observed = np.asarray(self.observed)
+        if self.observed_cam_to_world is not None:
+            self.observed_cam_to_world = np.asarray(self.observed_cam_to_world, dtype=np.float32)
+        if self.observed_grid_to_world is not None:
+            self.observed_grid_to_world = np.asarray(self.observed_grid_to_world, dtype=np.float32)
 
     def __eq__(self, other) -> bool:
         if not isinstance(other, Frame):
             return NotImplemented
-        if (self.in_view is None) != (other.in_view is None):
-            return False
+        for a, b in (
+            (self.in_view, other.in_view),
+            (self.observed, other.observed),
+            (self.observed_cam_to_world, other.observed_cam_to_world),
+            (self.observed_grid_to_world, other.observed_grid_to_world),
+        ):
+            if (a is None) != (b is None):
+                return False
         return (
             self.index == other.index
             and self.labels.dtype == other.labels.dtype
@@ -190,7 +220,47 @@ class Frame:
             and np.array_equal(self.cam_to_world, other.cam_to_world)
             and np.array_equal(self.grid_to_world, other.grid_to_world)
             and self.intrinsics == other.intrinsics
+            and (
+                self.observed is None
+                or (
+                    self.observed.dtype == other.observed.dtype
+                    and np.array_equal(self.observed, other.observed)
+                )
+            )
+            and (
+                self.observed_cam_to_world is None
+                or np.array_equal(self.observed_cam_to_world, other.observed_cam_to_world)
+            )
+            and (
+                self.observed_grid_to_world is None
+                or np.array_equal(self.observed_grid_to_world, other.observed_grid_to_world)
+            )
         )
+
+
+def observed_labels(f: Frame) -> np.ndarray:
+    """What a method is fed for a frame: the observed labels where the frame has them, else the
+    ground truth (occwm::observed_labels)."""
+    return f.labels if f.observed is None else f.observed
+
+
+def observed_cam_to_world(f: Frame) -> np.ndarray:
+    """The camera pose the robot believed, else the true one."""
+    return f.cam_to_world if f.observed_cam_to_world is None else f.observed_cam_to_world
+
+
+def observed_grid_to_world(f: Frame) -> np.ndarray:
+    """The grid pose the robot believed, else the true one."""
+    return f.grid_to_world if f.observed_grid_to_world is None else f.observed_grid_to_world
+
+
+def has_observation(f: Frame) -> bool:
+    """True when the frame carries any field of the observation channel (format 1.2)."""
+    return (
+        f.observed is not None
+        or f.observed_cam_to_world is not None
+        or f.observed_grid_to_world is not None
+    )
 
 
 @dataclass(eq=False)
@@ -291,6 +361,36 @@ def _check_frame(f: Frame, g: GridSpec, i: int, name: str) -> None:
             raise FormatError(f"{ctx}: in-view mask has {iv.size} voxels, grid needs {n}")
         if iv.shape != tuple(g.dims) and iv.ndim != 1:
             raise FormatError(f"{ctx}: in-view mask has shape {iv.shape}, grid is {tuple(g.dims)}")
+    if f.observed is not None:
+        obs = np.asarray(f.observed)
+        if obs.size != n:
+            raise FormatError(f"{ctx}: observed labels have {obs.size} voxels, grid needs {n}")
+        if obs.dtype != np.uint8:
+            raise FormatError(f"{ctx}: observed labels must be uint8, not {obs.dtype}")
+        if obs.shape != tuple(g.dims) and obs.ndim != 1:
+            raise FormatError(
+                f"{ctx}: observed labels have shape {obs.shape}, grid is {tuple(g.dims)}"
+            )
+        oflat = obs.reshape(-1)
+        bad = _cls.first_invalid_label(oflat)
+        if bad is not None:
+            raise FormatError(
+                f"{ctx}: observed label {int(oflat[bad])} at voxel {bad} is not 0..11 or 255"
+            )
+    if (f.observed_cam_to_world is None) != (f.observed_grid_to_world is None):
+        raise FormatError(
+            f"{ctx}: an observed pose needs both observed_cam_to_world and observed_grid_to_world"
+        )
+    if f.observed_cam_to_world is not None:
+        for what, m in (
+            ("observed_cam_to_world", f.observed_cam_to_world),
+            ("observed_grid_to_world", f.observed_grid_to_world),
+        ):
+            if np.asarray(m).size != 16:
+                raise FormatError(f"{ctx}: {what} has {np.asarray(m).size} values, expected 16")
+            p = rigid_transform_problem(m)
+            if p:
+                raise FormatError(f"{ctx}: {what} is not a rigid transform: {p}")
     for what, m in (("cam_to_world", f.cam_to_world), ("grid_to_world", f.grid_to_world)):
         if np.asarray(m).size != 16:
             raise FormatError(f"{ctx}: {what} has {np.asarray(m).size} values, expected 16")
@@ -602,6 +702,9 @@ class _Verifier:
                 ("v", 10, 4),
                 ("v", 12, 4),
                 ("t", 14, self.intrinsics),
+                ("t", 16, self.blob),
+                ("v", 18, 4),
+                ("v", 20, 4),
             ),
         )
 
@@ -660,15 +763,17 @@ def _read_blob(blob, raw_size: int, what: str) -> bytes:
     raise FormatError(f"{what}: unknown compression {comp}")
 
 
+_MAT4_ACCESSORS = {
+    "cam_to_world": "CamToWorld",
+    "grid_to_world": "GridToWorld",
+    "observed_cam_to_world": "ObservedCamToWorld",
+    "observed_grid_to_world": "ObservedGridToWorld",
+}
+
+
 def _read_mat4(frame, ctx: str, field_name: str) -> np.ndarray:
-    if field_name == "cam_to_world":
-        none, length, arr = frame.CamToWorldIsNone, frame.CamToWorldLength, frame.CamToWorldAsNumpy
-    else:
-        none, length, arr = (
-            frame.GridToWorldIsNone,
-            frame.GridToWorldLength,
-            frame.GridToWorldAsNumpy,
-        )
+    acc = _MAT4_ACCESSORS[field_name]
+    none, length, arr = (getattr(frame, acc + s) for s in ("IsNone", "Length", "AsNumpy"))
     if none():
         raise FormatError(f"{ctx}: missing {field_name}")
     if length() != 16:
@@ -768,11 +873,21 @@ def decode_sequence(data, name: str = "<memory>") -> Sequence:
             in_view = unpack_bits(bits, n).reshape(dims)
         c2w = _read_mat4(fin, ctx, "cam_to_world")
         g2w = _read_mat4(fin, ctx, "grid_to_world")
+        observed = oc2w = og2w = None
+        obs_blob = fin.Observed()
+        if obs_blob is not None:
+            raw = _read_blob(obs_blob, n, f"{ctx} observed labels")
+            observed = np.frombuffer(raw, dtype=np.uint8).reshape(dims).copy()
+        if not fin.ObservedCamToWorldIsNone() or not fin.ObservedGridToWorldIsNone():
+            oc2w = _read_mat4(fin, ctx, "observed_cam_to_world")
+            og2w = _read_mat4(fin, ctx, "observed_grid_to_world")
         k = fin.Intrinsics()
         if k is None:
             raise FormatError(f"{ctx}: missing intrinsics")
         intr = Intrinsics(k.Fx(), k.Fy(), k.Cx(), k.Cy(), k.Width(), k.Height())
-        seq.frames.append(Frame(fin.Index(), labels, c2w, g2w, intr, in_view))
+        seq.frames.append(
+            Frame(fin.Index(), labels, c2w, g2w, intr, in_view, observed, oc2w, og2w)
+        )
     validate_sequence(seq, name)
     return seq
 
@@ -826,6 +941,7 @@ def encode_sequence(seq: Sequence, zstd_level: int = DEFAULT_ZSTD_LEVEL) -> byte
         _fb_class.AddId(b, c.id)
         class_offs.append(_fb_class.End(b))
     frame_offs = []
+    observation = any(has_observation(f) for f in seq.frames)
     for f in seq.frames:
         labels = _blob(b, np.ascontiguousarray(f.labels, dtype=np.uint8).tobytes(), zstd_level)
         in_view = 0
@@ -842,7 +958,18 @@ def encode_sequence(seq: Sequence, zstd_level: int = DEFAULT_ZSTD_LEVEL) -> byte
         _fb_intr.AddFy(b, k.fy)
         _fb_intr.AddFx(b, k.fx)
         intr = _fb_intr.End(b)
+        # The observation channel (1.2) after the ground truth's objects, in this order.
+        observed = oc2w = og2w = 0
+        if f.observed is not None:
+            raw = np.ascontiguousarray(f.observed, dtype=np.uint8).tobytes()
+            observed = _blob(b, raw, zstd_level)
+        if f.observed_cam_to_world is not None:
+            oc2w = _f32_vector(b, f.observed_cam_to_world)
+            og2w = _f32_vector(b, f.observed_grid_to_world)
         _fb_frame.Start(b)
+        _fb_frame.AddObservedGridToWorld(b, og2w)
+        _fb_frame.AddObservedCamToWorld(b, oc2w)
+        _fb_frame.AddObserved(b, observed)
         _fb_frame.AddIntrinsics(b, intr)
         _fb_frame.AddGridToWorld(b, g2w)
         _fb_frame.AddCamToWorld(b, c2w)
@@ -874,7 +1001,7 @@ def encode_sequence(seq: Sequence, zstd_level: int = DEFAULT_ZSTD_LEVEL) -> byte
     _fb_seq.AddSource(b, source)
     _fb_seq.AddSplit(b, split)
     _fb_seq.AddSceneId(b, scene_id)
-    _fb_seq.AddVersionMinor(b, VERSION_MINOR)
+    _fb_seq.AddVersionMinor(b, VERSION_MINOR if observation else VERSION_MINOR_NO_OBSERVATION)
     _fb_seq.AddVersionMajor(b, VERSION_MAJOR)
     root = _fb_seq.End(b)
     b.Finish(root, file_identifier=FILE_IDENTIFIER)

@@ -122,7 +122,72 @@ class Frame(object):
             return obj
         return None
 
-def FrameStart(builder): builder.StartObject(6)
+    # Frame
+    def Observed(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(16))
+        if o != 0:
+            x = self._tab.Indirect(o + self._tab.Pos)
+            from occwm.fbs.VoxelBlob import VoxelBlob
+            obj = VoxelBlob()
+            obj.Init(self._tab.Bytes, x)
+            return obj
+        return None
+
+    # Frame
+    def ObservedCamToWorld(self, j):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(18))
+        if o != 0:
+            a = self._tab.Vector(o)
+            return self._tab.Get(flatbuffers.number_types.Float32Flags, a + flatbuffers.number_types.UOffsetTFlags.py_type(j * 4))
+        return 0
+
+    # Frame
+    def ObservedCamToWorldAsNumpy(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(18))
+        if o != 0:
+            return self._tab.GetVectorAsNumpy(flatbuffers.number_types.Float32Flags, o)
+        return 0
+
+    # Frame
+    def ObservedCamToWorldLength(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(18))
+        if o != 0:
+            return self._tab.VectorLen(o)
+        return 0
+
+    # Frame
+    def ObservedCamToWorldIsNone(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(18))
+        return o == 0
+
+    # Frame
+    def ObservedGridToWorld(self, j):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(20))
+        if o != 0:
+            a = self._tab.Vector(o)
+            return self._tab.Get(flatbuffers.number_types.Float32Flags, a + flatbuffers.number_types.UOffsetTFlags.py_type(j * 4))
+        return 0
+
+    # Frame
+    def ObservedGridToWorldAsNumpy(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(20))
+        if o != 0:
+            return self._tab.GetVectorAsNumpy(flatbuffers.number_types.Float32Flags, o)
+        return 0
+
+    # Frame
+    def ObservedGridToWorldLength(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(20))
+        if o != 0:
+            return self._tab.VectorLen(o)
+        return 0
+
+    # Frame
+    def ObservedGridToWorldIsNone(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(20))
+        return o == 0
+
+def FrameStart(builder): builder.StartObject(9)
 def Start(builder):
     return FrameStart(builder)
 def FrameAddIndex(builder, index): builder.PrependUint32Slot(0, index, 0)
@@ -149,6 +214,21 @@ def StartGridToWorldVector(builder, numElems):
 def FrameAddIntrinsics(builder, intrinsics): builder.PrependUOffsetTRelativeSlot(5, flatbuffers.number_types.UOffsetTFlags.py_type(intrinsics), 0)
 def AddIntrinsics(builder, intrinsics):
     return FrameAddIntrinsics(builder, intrinsics)
+def FrameAddObserved(builder, observed): builder.PrependUOffsetTRelativeSlot(6, flatbuffers.number_types.UOffsetTFlags.py_type(observed), 0)
+def AddObserved(builder, observed):
+    return FrameAddObserved(builder, observed)
+def FrameAddObservedCamToWorld(builder, observedCamToWorld): builder.PrependUOffsetTRelativeSlot(7, flatbuffers.number_types.UOffsetTFlags.py_type(observedCamToWorld), 0)
+def AddObservedCamToWorld(builder, observedCamToWorld):
+    return FrameAddObservedCamToWorld(builder, observedCamToWorld)
+def FrameStartObservedCamToWorldVector(builder, numElems): return builder.StartVector(4, numElems, 4)
+def StartObservedCamToWorldVector(builder, numElems):
+    return FrameStartObservedCamToWorldVector(builder, numElems)
+def FrameAddObservedGridToWorld(builder, observedGridToWorld): builder.PrependUOffsetTRelativeSlot(8, flatbuffers.number_types.UOffsetTFlags.py_type(observedGridToWorld), 0)
+def AddObservedGridToWorld(builder, observedGridToWorld):
+    return FrameAddObservedGridToWorld(builder, observedGridToWorld)
+def FrameStartObservedGridToWorldVector(builder, numElems): return builder.StartVector(4, numElems, 4)
+def StartObservedGridToWorldVector(builder, numElems):
+    return FrameStartObservedGridToWorldVector(builder, numElems)
 def FrameEnd(builder): return builder.EndObject()
 def End(builder):
     return FrameEnd(builder)

@@ -25,7 +25,10 @@ struct Pose {
   Intrinsics intrinsics;
 };
 
+// The true pose of a frame, and the pose the robot believed (the observation channel's, the
+// true one where the frame has none): methods are given the observed one.
 Pose pose_of(const Frame& f);
+Pose observed_pose_of(const Frame& f);
 
 // One frame of history. The spans are valid only during the observe() call: a forecaster that
 // needs the labels later copies them.

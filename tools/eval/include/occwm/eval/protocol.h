@@ -8,13 +8,17 @@
 //   scene_id and Frame::index.
 // Confusion counts are accumulated over the whole set (per step too) and scored with
 // occwm::score(); region "view" counts only voxels inside the target frame's in_view mask.
-// Frames are taken in file order (the sequence's frames vector).
+// Frames are taken in file order (the sequence's frames vector). Methods are fed each frame's
+// observation channel (observed labels and believed poses, sequence format 1.2; the ground truth
+// where a frame has none), including the believed pose of the frame to forecast; forecasts are
+// scored against the ground-truth labels.
 // Sliding windows (EvalOptions::sliding): instead of only the first window (frames
 // 0..need-1, need = history + steps) of each scene, every window starting at 0, stride,
 // 2 stride, ... that fits in the scene, each evaluated from a freshly reset forecaster exactly as
 // if it were a sequence of its own (the reference occwm.evaluate --sliding).
 #include <cstddef>
 #include <filesystem>
+#include <span>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -26,12 +30,23 @@
 namespace occwm::eval {
 
 enum class Task { Next, Autoregressive, Files };
-enum class Region { Whole, View };
+// whole: every voxel the ground truth knows; view: inside the target frame's in-view mask;
+// unseen: target voxels that no observed history frame of the window knows (each history frame's
+// observation warped into the target grid through the true grid poses, nearest voxel): what
+// geometry alone cannot reach. Unseen needs the protocol's history (not --pred files).
+enum class Region { Whole, View, Unseen };
 
 std::string_view task_name(Task t);
 std::string_view region_name(Region r);
 Task parse_task(std::string_view s);      // "next" | "autoregressive"; throws invalid_argument
-Region parse_region(std::string_view s);  // "whole" | "view"; throws invalid_argument
+Region parse_region(std::string_view s);  // "whole" | "view" | "unseen"; throws invalid_argument
+
+// mask[v] = 1 where no history frame knows the target voxel v: each history frame's labels
+// (255 unknown) resampled into the target grid (nearest voxel, through the grid poses) are
+// unknown or outside. Sizes: every labels span and mask have grid.voxel_count() values.
+void unseen_mask(const GridSpec& grid, std::span<const std::span<const std::uint8_t>> history,
+                 std::span<const Mat4> history_grid_to_world, const Mat4& target_grid_to_world,
+                 std::span<std::uint8_t> mask);
 
 // History frames observed from ground truth before the first forecast, forecast steps, and
 // whether each forecast is fed back (autoregressive) or replaced by ground truth (teacher forcing).

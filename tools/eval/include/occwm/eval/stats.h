@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "occwm/classes.h"
+#include "occwm/metrics.h"
 #include "occwm/sequence.h"
 
 namespace occwm::eval {
@@ -30,6 +31,23 @@ struct DatasetStats {
   std::uint64_t motion_pairs = 0;
   double translation_sum_m = 0.0;
   double rotation_sum_deg = 0.0;
+  // The observation channel (format 1.2): frames with observed labels, the observation scored
+  // against the ground truth's known voxels (whole grid and inside the in-view mask), and the
+  // voxels the observation knows.
+  std::uint64_t observed_frames = 0;
+  std::uint64_t observed_voxels = 0;
+  std::uint64_t observed_known = 0;
+  Confusion observed_vs_truth;
+  Confusion observed_vs_truth_in_view;
+  // Odometry drift: frames with an observed pose, and per consecutive pair the error of the
+  // believed relative motion against the true one (translation m, rotation deg), plus the
+  // believed pose's error relative to 16 frames earlier.
+  std::uint64_t drift_pairs = 0;
+  double drift_translation_sum_m = 0.0;
+  double drift_rotation_sum_deg = 0.0;
+  std::uint64_t drift16_pairs = 0;
+  double drift16_translation_sum_m = 0.0;
+  double drift16_rotation_sum_deg = 0.0;
 
   void merge(const DatasetStats& o);
 

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "occwm/sequence.h"
+#include "occwm/synth/observer.h"
 #include "occwm/synth/scene.h"
 #include "occwm/synth/trajectory.h"
 #include "occwm/synth/volume.h"
@@ -40,6 +41,8 @@ struct SynthOptions {
   bool grazing_keeps_free = true;
   // Local grid: box centre this far ahead of the camera (horizontally).
   double grid_ahead = 2.0;
+  // What the robot observed beside the ground truth (observer.h): the ground truth by default.
+  ObserverOptions observer;
 };
 
 // Everything about one generated scene, before it is cut into frames.

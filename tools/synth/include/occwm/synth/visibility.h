@@ -24,4 +24,23 @@ struct VisibilityOptions {
 LabelVolume observe(const LabelVolume& world, const std::vector<CameraPose>& poses,
                     const Intrinsics& k, const VisibilityOptions& opts = {});
 
+// One ray's first occupied voxel (within max_range metres): its distance along the ray (metres,
+// where the ray enters it) and label; hit == false when the ray leaves the volume or its range.
+struct RayHit {
+  bool hit = false;
+  double t = 0.0;
+  std::uint8_t label = 0;
+};
+RayHit first_hit(const LabelVolume& world, const Eigen::Vector3d& o, const Eigen::Vector3d& d,
+                 double max_range);
+
+// Marks every voxel of `out` (a volume on world's lattice) that the ray passes through before
+// t_stop metres as empty where it is still 255: the free space a depth reading of t_stop implies.
+void mark_free(LabelVolume& out, const Eigen::Vector3d& o, const Eigen::Vector3d& d, double t_stop);
+
+// The unit ray directions of the rays_x * rays_y sample pixels of a camera (world axes), row by
+// row, and their pixel coordinates.
+void ray_directions(const CameraPose& pose, const Intrinsics& k, int rays_x, int rays_y,
+                    std::vector<Eigen::Vector3d>& dirs);
+
 }  // namespace occwm::synth
