@@ -14,6 +14,8 @@ target_link_libraries(test_baselines PRIVATE occwm::eval)
 
 occwm_gtest(test_eval test_eval.cpp)
 target_link_libraries(test_eval PRIVATE occwm::eval)
+target_compile_definitions(test_eval
+  PRIVATE OCCWM_GEO_MODEL="${PROJECT_SOURCE_DIR}/models/roboocc-geo-small.occwm")
 
 occwm_gtest(test_stats test_stats.cpp)
 target_link_libraries(test_stats PRIVATE occwm::eval)

@@ -8,6 +8,9 @@
 
 #include "occwm/error.h"
 #include "occwm/eval/baselines.h"
+#include "occwm/eval/history_vote.h"
+#include "occwm/eval/model_forecaster.h"
+#include "occwm/model.h"
 #include "occwm/eval/protocol.h"
 #include "occwm/eval/report.h"
 #include "test_eval_helpers.h"
@@ -29,7 +32,9 @@ class RecordingForecaster final : public eval::Forecaster {
     std::uint32_t index;
     bool predicted;
     std::vector<std::uint8_t> labels;
+    Mat4 grid_to_world;
   };
+  std::vector<Mat4> forecast_grid;
   std::vector<Obs> observed;
   std::vector<std::uint32_t> forecast_for;
   std::vector<std::vector<std::uint8_t>> outputs;
@@ -41,10 +46,12 @@ class RecordingForecaster final : public eval::Forecaster {
     observed.clear();
   }
   void observe(const eval::Observation& o) override {
-    observed.push_back({o.pose.index, o.predicted, {o.labels.begin(), o.labels.end()}});
+    observed.push_back(
+        {o.pose.index, o.predicted, {o.labels.begin(), o.labels.end()}, o.pose.grid_to_world});
   }
   void forecast(const eval::Pose& next, std::span<std::uint8_t> out) override {
     forecast_for.push_back(next.index);
+    forecast_grid.push_back(next.grid_to_world);
     const auto v = static_cast<std::uint8_t>(1 + forecast_for.size() % 11);
     std::fill(out.begin(), out.end(), v);
     outputs.emplace_back(out.begin(), out.end());
@@ -74,6 +81,118 @@ TEST(EvalProtocol, NextStateIsSixteenTeacherForcedForecasts) {
     for (auto v : seq.frames[t].labels) known += v != kUnknown;
   }
   EXPECT_EQ(r.pooled.total(), known);
+}
+
+// Sequence format 1.2: a method is fed what the robot observed (labels and believed poses, also
+// the believed pose of the frame it forecasts); the forecast is scored against the ground truth.
+Sequence with_observation_channel(Sequence seq) {
+  for (Frame& f : seq.frames) {
+    f.observed = f.labels;
+    for (std::size_t i = 0; i < f.observed.size(); i += 7) f.observed[i] = kUnknown;
+    Mat4 g = f.grid_to_world;
+    g[3] += 0.02f;
+    Mat4 c = f.cam_to_world;
+    c[3] += 0.02f;
+    f.observed_grid_to_world = g;
+    f.observed_cam_to_world = c;
+  }
+  return seq;
+}
+
+TEST(EvalProtocol, MethodsAreFedTheObservationChannelAndScoredOnTheTruth) {
+  const Sequence seq = with_observation_channel(testing::make_room_sequence(20));
+  RecordingForecaster f;
+  EvalResult r;
+  eval::evaluate_sequence(f, seq, eval::protocol_spec(Task::Next), Region::Whole, "room", r);
+  ASSERT_EQ(f.observed.size(), 16u);
+  for (std::uint32_t t = 0; t < 16; ++t) {
+    EXPECT_EQ(f.observed[t].labels, seq.frames[t].observed);
+    EXPECT_EQ(f.observed[t].grid_to_world, *seq.frames[t].observed_grid_to_world);
+    EXPECT_EQ(f.forecast_grid[t], *seq.frames[t + 1].observed_grid_to_world);
+  }
+  // Scored against the ground truth: the same counts as without the channel.
+  RecordingForecaster g;
+  EvalResult plain;
+  eval::evaluate_sequence(g, testing::make_room_sequence(20), eval::protocol_spec(Task::Next),
+                          Region::Whole, "room", plain);
+  EXPECT_EQ(r.pooled, plain.pooled);
+}
+
+TEST(EvalProtocol, UnseenRegionCountsOnlyWhatNoHistoryFrameKnows) {
+  Sequence seq = testing::make_room_sequence(20);
+  eval::ProtocolSpec spec = eval::protocol_spec(Task::Next);
+  RecordingForecaster f;
+  EvalResult whole, unseen;
+  eval::evaluate_sequence(f, seq, spec, Region::Whole, "room", whole);
+  eval::evaluate_sequence(f, seq, spec, Region::Unseen, "room", unseen);
+  EXPECT_EQ(unseen.region, "unseen");
+  EXPECT_GT(unseen.pooled.total(), 0u);
+  EXPECT_LT(unseen.pooled.total(), whole.pooled.total() / 2);
+  // A history that observed nothing leaves every target voxel unseen.
+  for (Frame& fr : seq.frames) fr.observed.assign(fr.labels.size(), kUnknown);
+  EvalResult blind;
+  eval::evaluate_sequence(f, seq, spec, Region::Unseen, "room", blind);
+  EXPECT_EQ(blind.pooled.total(), whole.pooled.total());
+  // The mask itself: a frame warped onto itself leaves exactly its unknown voxels unseen.
+  const Frame& a = seq.frames[3];
+  const std::vector<std::uint8_t> truth = testing::make_room_sequence(20).frames[3].labels;
+  std::vector<std::uint8_t> mask(truth.size());
+  const std::span<const std::uint8_t> hist[] = {truth};
+  const Mat4 poses[] = {a.grid_to_world};
+  eval::unseen_mask(seq.grid, hist, poses, a.grid_to_world, mask);
+  for (std::size_t v = 0; v < mask.size(); ++v) ASSERT_EQ(mask[v], truth[v] == kUnknown ? 1 : 0);
+}
+
+TEST(EvalProtocol, PredRegionUnseenIsRefused) {
+  EXPECT_EQ(eval::parse_region("unseen"), Region::Unseen);
+  EXPECT_THROW((void)eval::parse_region("dynamic"), std::invalid_argument);
+}
+
+// The history-vote baseline is the rule of roboocc-geo-small: the same labels, next-state and
+// in a rollout (where neither feeds forecasts back into the vote).
+TEST(HistoryVote, EqualsTheGeometryModelsForecasts) {
+  const auto model = Model::load(OCCWM_GEO_MODEL);
+  for (const Task task : {Task::Next, Task::Autoregressive}) {
+    for (const bool observed : {false, true}) {
+      Sequence seq = testing::make_room_sequence(20);
+      if (observed) seq = with_observation_channel(seq);
+      const eval::ProtocolSpec spec = eval::protocol_spec(task);
+      eval::HistoryVoteForecaster vote;
+      eval::ModelForecaster geo(model, "geo", 1);
+      EvalResult a, b;
+      eval::evaluate_sequence(vote, seq, spec, Region::Whole, "room", a);
+      eval::evaluate_sequence(geo, seq, spec, Region::Whole, "room", b);
+      EXPECT_EQ(a.pooled, b.pooled) << eval::task_name(task) << " observed " << observed;
+      EXPECT_GT(score(a.pooled).iou, 0.5);
+    }
+  }
+}
+
+TEST(HistoryVote, KeepsTheLastSixteenObservationsAndIgnoresItsOwnForecasts) {
+  const Sequence seq = testing::make_room_sequence(20);
+  eval::HistoryVoteForecaster vote;
+  vote.reset(seq.grid);
+  std::vector<std::uint8_t> out(seq.grid.voxel_count());
+  EXPECT_THROW(vote.forecast(eval::pose_of(seq.frames[1]), out), std::logic_error);
+  // Only unknown frames: every voxel forecast empty.
+  const std::vector<std::uint8_t> blind(seq.grid.voxel_count(), kUnknown);
+  vote.observe({eval::pose_of(seq.frames[0]), blind, {}, false});
+  vote.forecast(eval::pose_of(seq.frames[1]), out);
+  EXPECT_TRUE(std::all_of(out.begin(), out.end(), [](std::uint8_t v) { return v == kEmpty; }));
+  // A fed-back forecast is not a vote.
+  std::vector<std::uint8_t> chairs(seq.grid.voxel_count(), to_u8(Label::Chair));
+  vote.observe({eval::pose_of(seq.frames[1]), chairs, {}, true});
+  vote.forecast(eval::pose_of(seq.frames[1]), out);
+  EXPECT_TRUE(std::all_of(out.begin(), out.end(), [](std::uint8_t v) { return v == kEmpty; }));
+  // An observed frame warped onto itself is its own forecast where known (empty elsewhere).
+  eval::HistoryVoteForecaster one;
+  one.reset(seq.grid);
+  one.observe({eval::pose_of(seq.frames[2]), seq.frames[2].labels, {}, false});
+  one.forecast(eval::pose_of(seq.frames[2]), out);
+  for (std::size_t v = 0; v < out.size(); ++v) {
+    const std::uint8_t want = seq.frames[2].labels[v] == kUnknown ? kEmpty : seq.frames[2].labels[v];
+    ASSERT_EQ(out[v], want) << v;
+  }
 }
 
 TEST(EvalProtocol, AutoregressiveFeedsItsOwnForecastsBack) {

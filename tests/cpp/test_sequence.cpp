@@ -204,6 +204,55 @@ TEST(Sequence, LegacyFormat10WithoutChecksumStillReads) {
   EXPECT_THROW(decode_sequence(bytes, "old.occseq"), FormatError);
 }
 
+// Format 1.2: the observation channel round-trips; files without it are still written as 1.1.
+TEST(Sequence, ObservationChannelRoundTripsAndOnlyItBumpsTheMinorVersion) {
+  Sequence s = make_sequence(3, 4);
+  const auto plain = body_of(encode_sequence(s));
+  const std::size_t minor_plain = root_field(plain, 1);
+  ASSERT_NE(minor_plain, 0u);
+  EXPECT_EQ(plain[minor_plain], kSequenceVersionMinorNoObservation);
+  s.frames[1].observed = s.frames[1].labels;
+  s.frames[1].observed[5] = 3;
+  Mat4 drifted = s.frames[2].cam_to_world;
+  drifted[3] += 0.01f;
+  s.frames[2].observed_cam_to_world = drifted;
+  s.frames[2].observed_grid_to_world = s.frames[2].grid_to_world;
+  const auto bytes = encode_sequence(s);
+  const Sequence back = decode_sequence(bytes);
+  EXPECT_EQ(back, s);
+  EXPECT_FALSE(has_observation(back.frames[0]));
+  EXPECT_EQ(observed_labels(back.frames[0]).data(), back.frames[0].labels.data());
+  EXPECT_EQ(observed_labels(back.frames[1])[5], 3);
+  EXPECT_EQ(observed_cam_to_world(back.frames[2])[3], drifted[3]);
+  EXPECT_EQ(observed_cam_to_world(back.frames[1]), back.frames[1].cam_to_world);
+  const auto body = body_of(bytes);
+  EXPECT_EQ(body[root_field(body, 1)], kSequenceVersionMinor);
+}
+
+TEST(Sequence, RejectsBadObservationChannel) {
+  const auto refused = [](const Sequence& s, const std::string& what) {
+    try {
+      (void)encode_sequence(s);
+      ADD_FAILURE() << "accepted: " << what;
+    } catch (const FormatError& e) {
+      EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
+    }
+  };
+  Sequence s = make_sequence(1);
+  s.frames[0].observed.assign(10, 0);
+  refused(s, "observed labels have 10 voxels");
+  s = make_sequence(1);
+  s.frames[0].observed = s.frames[0].labels;
+  s.frames[0].observed[7] = 200;
+  refused(s, "observed label 200 at voxel 7");
+  s = make_sequence(1);
+  s.frames[0].observed_cam_to_world = s.frames[0].cam_to_world;
+  refused(s, "needs both observed_cam_to_world and observed_grid_to_world");
+  s.frames[0].observed_grid_to_world = s.frames[0].grid_to_world;
+  (*s.frames[0].observed_grid_to_world)[0] = 3.0f;
+  refused(s, "observed_grid_to_world is not a rigid transform");
+}
+
 TEST(Sequence, RejectsBadLabelsOnWriteAndRead) {
   auto s = make_sequence(1);
   s.frames[0].labels[17] = 42;

@@ -124,15 +124,20 @@ std::vector<std::uint8_t> mono_observation(const SceneWorld& w, const CameraPose
     const std::uint8_t c = truth[spec.index(i, j, kk)];
     return c == kUnknown ? kEmpty : c;
   };
+  enum : std::uint64_t { kShiftX = 1, kShiftY, kMiss, kSmear, kSmall, kConfuse, kPick, kThick,
+                         kErode, kSpurious, kTags };
+  // Stream seeds per field, derived once per frame.
+  std::array<PatchField, kTags> sel_field{}, frame_field{}, scene_field{};
+  for (std::uint64_t tag = 1; tag < kTags; ++tag) {
+    sel_field[tag] = PatchField(derive_seed(seeds.select, "sel", tag), m.patch_m);
+    frame_field[tag] = PatchField(derive_seed(seeds.frame_seed, "patch", tag), m.patch_m);
+    scene_field[tag] = PatchField(derive_seed(seeds.scene_seed, "patch", tag), m.patch_m);
+  }
   // A patch value: the world-fixed field, or in a frame_share of patches the frame's own.
   const auto patch = [&](const Eigen::Vector3d& x, std::uint64_t tag) {
-    const bool per_frame = patch_uniform(derive_seed(seeds.select, "sel", tag), m.patch_m, x.x(),
-                                         x.y(), x.z()) < m.frame_share;
-    const std::uint64_t base = per_frame ? seeds.frame_seed : seeds.scene_seed;
-    return patch_uniform(derive_seed(base, "patch", tag), m.patch_m, x.x(), x.y(), x.z());
+    const bool per_frame = sel_field[tag].at(x.x(), x.y(), x.z()) < m.frame_share;
+    return (per_frame ? frame_field[tag] : scene_field[tag]).at(x.x(), x.y(), x.z());
   };
-  enum : std::uint64_t { kShiftX = 1, kShiftY, kMiss, kSmear, kSmall, kConfuse, kPick, kThick,
-                         kErode, kSpurious };
   std::vector<std::uint8_t> out(spec.voxel_count(), kEmpty);
   std::vector<double> far(spec.voxel_count(), 1.0);
   const Eigen::Vector2d cam(pose.position.x(), pose.position.y());

@@ -4,7 +4,11 @@
 
 Fractions are 0..1 (None where the denominator is zero); camera motion is measured between
 consecutive frames (file order) within each sequence. The JSON keys are those of
-`occwm stats --json`.
+`occwm stats --json`, with the same meaning: "observation" (frames with observed labels, their
+known fraction, and the observation scored against the ground truth with occwm.metrics, whole
+and inside the in-view mask, fractions) and "odometry_drift" (the mean error of the believed
+camera motion against the true one, between consecutive frames and over 16 frames, for pairs
+ending at a frame with an observed pose) are null for files without an observation channel.
 """
 from __future__ import annotations
 
@@ -16,8 +20,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from occwm import metrics
 from occwm.classes import NUM_CLASSES, SEMANTIC_NAMES, UNKNOWN
-from occwm.sequence import FormatError, Sequence, list_sequence_files, read_sequence
+from occwm.sequence import (
+    FormatError,
+    Frame,
+    Sequence,
+    list_sequence_files,
+    observed_cam_to_world,
+    read_sequence,
+)
 
 # The real Occ-ScanNet statistics (docs/real-data-facts.md), fractions.
 REAL_UNKNOWN_FRACTION = 0.599
@@ -52,6 +64,21 @@ class DatasetStats:
     motion_pairs: int = 0
     translation_sum_m: float = 0.0
     rotation_sum_deg: float = 0.0
+    # The observation channel (format 1.2): frames with observed labels, their voxels and known
+    # voxels, the observation scored against the ground truth (whole / inside the in-view mask).
+    observed_frames: int = 0
+    observed_voxels: int = 0
+    observed_known: int = 0
+    observed_vs_truth: metrics.Confusion = field(default_factory=metrics.Confusion)
+    observed_vs_truth_in_view: metrics.Confusion = field(default_factory=metrics.Confusion)
+    # Odometry drift: the error of the believed motion against the true one, between consecutive
+    # frames and over 16 frames (pairs ending at a frame with an observed pose).
+    drift_pairs: int = 0
+    drift_translation_sum_m: float = 0.0
+    drift_rotation_sum_deg: float = 0.0
+    drift16_pairs: int = 0
+    drift16_translation_sum_m: float = 0.0
+    drift16_rotation_sum_deg: float = 0.0
 
     def merge(self, o: "DatasetStats") -> "DatasetStats":
         self.sequences += o.sequences
@@ -66,6 +93,17 @@ class DatasetStats:
         self.motion_pairs += o.motion_pairs
         self.translation_sum_m += o.translation_sum_m
         self.rotation_sum_deg += o.rotation_sum_deg
+        self.observed_frames += o.observed_frames
+        self.observed_voxels += o.observed_voxels
+        self.observed_known += o.observed_known
+        self.observed_vs_truth.merge(o.observed_vs_truth)
+        self.observed_vs_truth_in_view.merge(o.observed_vs_truth_in_view)
+        self.drift_pairs += o.drift_pairs
+        self.drift_translation_sum_m += o.drift_translation_sum_m
+        self.drift_rotation_sum_deg += o.drift_rotation_sum_deg
+        self.drift16_pairs += o.drift16_pairs
+        self.drift16_translation_sum_m += o.drift16_translation_sum_m
+        self.drift16_rotation_sum_deg += o.drift16_rotation_sum_deg
         return self
 
     @property
@@ -118,15 +156,68 @@ class DatasetStats:
             "mean_rotation_deg": _none_if_nan(
                 math.nan if self.motion_pairs == 0 else self.rotation_sum_deg / self.motion_pairs
             ),
+            "observation": self._observation_json(),
+            "odometry_drift": self._drift_json(),
             "units": "fractions (0..1); translation in metres, rotation in degrees, "
             "per consecutive frame pair",
         }
+
+    def _observation_json(self):
+        if self.observed_frames == 0:
+            return None
+        whole = metrics.score(self.observed_vs_truth)
+        view = metrics.score(self.observed_vs_truth_in_view)
+        return {
+            "frames": self.observed_frames,
+            "known_fraction": _none_if_nan(_ratio(self.observed_known, self.observed_voxels)),
+            "iou": _none_if_nan(whole.iou),
+            "miou": _none_if_nan(whole.miou),
+            "iou_in_view": _none_if_nan(view.iou),
+            "miou_in_view": _none_if_nan(view.miou),
+        }
+
+    def _drift_json(self):
+        if self.drift_pairs == 0:
+            return None
+
+        def mean(total: float, n: int):
+            return None if n == 0 else total / n
+
+        return {
+            "per_frame_translation_m": mean(self.drift_translation_sum_m, self.drift_pairs),
+            "per_frame_rotation_deg": mean(self.drift_rotation_sum_deg, self.drift_pairs),
+            "over_16_frames_translation_m": mean(self.drift16_translation_sum_m, self.drift16_pairs),
+            "over_16_frames_rotation_deg": mean(self.drift16_rotation_sum_deg, self.drift16_pairs),
+        }
+
+
+def _angle_deg(r: np.ndarray) -> float:
+    cosang = min(max((float(np.trace(r)) - 1.0) / 2.0, -1.0), 1.0)
+    return math.acos(cosang) * 180.0 / math.pi
+
+
+def _rigid_inverse(m: np.ndarray) -> np.ndarray:
+    out = np.eye(4)
+    rt = m[:3, :3].T
+    out[:3, :3] = rt
+    out[:3, 3] = -rt @ m[:3, 3]
+    return out
+
+
+def _drift(a: Frame, b: Frame) -> tuple[float, float]:
+    """The error of the believed motion from frame a to frame b against the true one:
+    (translation in metres, rotation in degrees), as stats.cpp add_drift."""
+    f64 = lambda m: np.asarray(m, dtype=np.float64)  # noqa: E731
+    rel_true = _rigid_inverse(f64(a.cam_to_world)) @ f64(b.cam_to_world)
+    rel_obs = _rigid_inverse(f64(observed_cam_to_world(a))) @ f64(observed_cam_to_world(b))
+    err = _rigid_inverse(rel_true) @ rel_obs
+    return float(np.linalg.norm(err[:3, 3])), _angle_deg(err[:3, :3])
 
 
 def compute_stats(seq: Sequence) -> DatasetStats:
     s = DatasetStats(sequences=1)
     prev = None
-    for f in seq.frames:
+    for t, f in enumerate(seq.frames):
         s.frames += 1
         s.voxels += int(f.labels.size)
         hist = np.bincount(f.labels.reshape(-1), minlength=256)
@@ -139,6 +230,23 @@ def compute_stats(seq: Sequence) -> DatasetStats:
             iv = f.in_view.reshape(-1)
             s.in_view += int(iv.sum())
             s.in_view_known += int((iv & (f.labels.reshape(-1) != UNKNOWN)).sum())
+        if f.observed is not None:
+            s.observed_frames += 1
+            s.observed_voxels += int(f.observed.size)
+            s.observed_known += int((f.observed.reshape(-1) != UNKNOWN).sum())
+            s.observed_vs_truth.add(f.labels, f.observed)
+            if f.in_view is not None:
+                s.observed_vs_truth_in_view.add(f.labels, f.observed, f.in_view)
+        if f.observed_cam_to_world is not None and t > 0:
+            dt, dr = _drift(seq.frames[t - 1], f)
+            s.drift_translation_sum_m += dt
+            s.drift_rotation_sum_deg += dr
+            s.drift_pairs += 1
+            if t >= 16:
+                dt, dr = _drift(seq.frames[t - 16], f)
+                s.drift16_translation_sum_m += dt
+                s.drift16_rotation_sum_deg += dr
+                s.drift16_pairs += 1
         if prev is not None:
             a = prev.cam_to_world.astype(np.float64)
             b = f.cam_to_world.astype(np.float64)

@@ -19,13 +19,19 @@ inline double cell_uniform(std::uint64_t seed, long x, long y, long z) {
   return static_cast<double>(splitmix64(s) >> 11) * 0x1.0p-53;
 }
 
-// Uniform value of the patch (cell of `size` metres, the lattice offset by the seed) holding p.
-inline double patch_uniform(std::uint64_t seed, double size, double x, double y, double z) {
-  const double off = cell_uniform(seed, 7, 7, 7) * size;
-  return cell_uniform(seed, static_cast<long>(std::floor((x + off) / size)),
-                      static_cast<long>(std::floor((y + off) / size)),
-                      static_cast<long>(std::floor((z + off) / size)));
-}
+// Uniform values per patch: cells of `size` metres, the lattice offset by the seed.
+struct PatchField {
+  std::uint64_t seed = 0;
+  double size = 1.0;
+  double off = 0.0;
+  PatchField() = default;
+  PatchField(std::uint64_t s, double sz) : seed(s), size(sz), off(cell_uniform(s, 7, 7, 7) * sz) {}
+  [[nodiscard]] double at(double x, double y, double z) const {
+    return cell_uniform(seed, static_cast<long>(std::floor((x + off) / size)),
+                        static_cast<long>(std::floor((y + off) / size)),
+                        static_cast<long>(std::floor((z + off) / size)));
+  }
+};
 
 // A standard normal per 2D lattice node (Box-Muller over two hashes).
 inline double node_normal(std::uint64_t seed, long x, long y) {
