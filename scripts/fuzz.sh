@@ -20,8 +20,14 @@ trap 'rm -rf "$work"' EXIT
 
 # Seeds: a few short synthetic sequences written by the real writer.
 "$cli" synth --split tiny --seed 7 --frames 2 --out "$work/synth" --quiet
+# and files with the observation channel (format 1.2: observed labels and believed poses).
+"$cli" synth --split tiny --seed 7 --frames 2 --observer mono --odometry-drift \
+  --out "$work/synth_observed" --quiet
 mkdir -p "$work/corpus_sequence"
 cp "$work"/synth/*/*.occseq "$work/corpus_sequence/"
+for f in "$work"/synth_observed/*/*.occseq; do
+  cp "$f" "$work/corpus_sequence/observed-$(basename "$f")"
+done
 
 # Seeds for the model file: tiny models of every block kind (a 4 x 4 x 2 grid, widths of a
 # few channels, golden weights), exported by the reference and converted by the real

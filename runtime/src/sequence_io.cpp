@@ -44,17 +44,19 @@ void check_grid(const GridSpec& g, const std::string& name) {
   }
 }
 
-void check_frame(const Frame& f, const GridSpec& g, std::size_t i, const std::string& name) {
+void check_frame(const Frame& f, const GridSpec& g, int classes, std::size_t i,
+                 const std::string& name) {
   const std::string ctx = frame_ctx(name, i);
   if (f.labels.size() != g.voxel_count()) {
     throw FormatError(ctx + ": labels have " + std::to_string(f.labels.size()) +
                       " voxels, grid needs " + std::to_string(g.voxel_count()));
   }
-  const auto bad = std::find_if(f.labels.begin(), f.labels.end(),
-                                [](std::uint8_t v) { return !is_valid_label(v); });
+  const std::string range = " is not 0.." + std::to_string(classes - 1) + " or 255";
+  const auto invalid = [classes](std::uint8_t v) { return !is_valid_label(v, classes); };
+  const auto bad = std::find_if(f.labels.begin(), f.labels.end(), invalid);
   if (bad != f.labels.end()) {
     throw FormatError(ctx + ": label " + std::to_string(*bad) + " at voxel " +
-                      std::to_string(bad - f.labels.begin()) + " is not 0..11 or 255");
+                      std::to_string(bad - f.labels.begin()) + range);
   }
   if (!f.in_view.empty() && f.in_view.size() != g.voxel_count()) {
     throw FormatError(ctx + ": in-view mask has " + std::to_string(f.in_view.size()) +
@@ -65,11 +67,10 @@ void check_frame(const Frame& f, const GridSpec& g, std::size_t i, const std::st
       throw FormatError(ctx + ": observed labels have " + std::to_string(f.observed.size()) +
                         " voxels, grid needs " + std::to_string(g.voxel_count()));
     }
-    const auto bad_obs = std::find_if(f.observed.begin(), f.observed.end(),
-                                      [](std::uint8_t v) { return !is_valid_label(v); });
+    const auto bad_obs = std::find_if(f.observed.begin(), f.observed.end(), invalid);
     if (bad_obs != f.observed.end()) {
       throw FormatError(ctx + ": observed label " + std::to_string(*bad_obs) + " at voxel " +
-                        std::to_string(bad_obs - f.observed.begin()) + " is not 0..11 or 255");
+                        std::to_string(bad_obs - f.observed.begin()) + range);
     }
   }
   if (f.observed_cam_to_world.has_value() != f.observed_grid_to_world.has_value()) {
@@ -148,14 +149,36 @@ std::vector<ClassInfo> default_classes() {
   return out;
 }
 
+std::vector<ClassInfo> classes_with_person() {
+  auto out = default_classes();
+  out.push_back({kPersonClass.id, std::string(kPersonClass.name), kPersonClass.rgb});
+  return out;
+}
+
+int class_count(const std::vector<ClassInfo>& classes) {
+  if (classes.empty()) return kNumClasses;
+  int n = 0;
+  for (const auto& c : classes) n = std::max(n, static_cast<int>(c.id) + 1);
+  return n;
+}
+
+int class_count(const Sequence& seq) { return class_count(seq.classes); }
+
 void validate_sequence(const Sequence& seq, const std::string& name) {
   check_grid(seq.grid, name);
   if (seq.frames.size() > kMaxFrames) fail(name, "too many frames");
   std::set<int> ids;
   for (const auto& c : seq.classes) {
     if (!ids.insert(c.id).second) fail(name, "class id " + std::to_string(c.id) + " repeated");
+    if (c.id >= kMaxClasses) {
+      fail(name, "class id " + std::to_string(c.id) + " beyond the " +
+                     std::to_string(kMaxClasses) + " classes readers support");
+    }
   }
-  for (std::size_t i = 0; i < seq.frames.size(); ++i) check_frame(seq.frames[i], seq.grid, i, name);
+  const int classes = class_count(seq);
+  for (std::size_t i = 0; i < seq.frames.size(); ++i) {
+    check_frame(seq.frames[i], seq.grid, classes, i, name);
+  }
 }
 
 std::vector<std::uint8_t> encode_sequence(const Sequence& seq, const WriteOptions& opts) {

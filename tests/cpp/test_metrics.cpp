@@ -52,7 +52,7 @@ TEST(Metrics, MaskRestrictsRegionAndPredictedUnknownCountsAsEmpty) {
   Confusion c;
   c.add(gt, pred, mask);
   EXPECT_EQ(c.total(), 1u);
-  EXPECT_EQ(c.counts[3 * kNumClasses + 0], 1u);
+  EXPECT_EQ(c.counts[3 * kMaxClasses + 0], 1u);
 }
 
 TEST(Metrics, RejectsInvalidInput) {

@@ -217,3 +217,39 @@ def test_evaluate_backend_runtime_equals_cli_eval(repo_root, scene, run_occwm_js
         if task == "autoregressive":
             for a, b in zip(py["steps"], cpp["steps"]):
                 assert a["iou"] == pytest.approx(b["iou"], abs=1e-9)
+
+
+@pytest.fixture(scope="module")
+def obs_scene(tmp_path_factory, run_occwm):
+    """Files with the observation channel: observed labels, drifting believed poses."""
+    out = tmp_path_factory.mktemp("binding-obs")
+    run_occwm("synth", "--split", "tiny", "--seed", "6", "--frames", "17", "--observer", "view",
+              "--odometry-drift", "--threads", "1", "--out", str(out), "--quiet")
+    return out
+
+
+@pytest.mark.parametrize("task,region", [("next", "unseen"), ("autoregressive", "whole"),
+                                         ("autoregressive", "unseen")])
+def test_evaluate_backend_runtime_equals_cli_eval_with_observation(repo_root, obs_scene, run_occwm_json,
+                                                                   tmp_path, task, region):
+    """On files with the observation channel the binding's sessions are fed what
+    `occwm eval --model` feeds its runtime and scored on the same voxels (region unseen from the
+    same masks): the same counts."""
+    from occwm import evaluate
+
+    data = obs_scene
+    model = repo_root / "models" / "roboocc-geo-small.occwm"
+    out = tmp_path / "out.json"
+    evaluate.main(["--backend", "runtime", "--model", str(model), "--task", task, "--data", str(data),
+                   "--region", region, "--no-baselines", "--json", str(out)])
+    py = json.loads(out.read_text())
+    cpp = run_occwm_json("eval", "--model", str(model), "--task", task, "--data", str(data), "--region", region,
+                         "--json", "--threads", "1")
+    assert py["region"] == cpp["region"] == region
+    assert py["voxels"] == cpp["voxels"]
+    assert py["iou"] == pytest.approx(cpp["iou"], abs=1e-9)
+    assert py["miou"] == pytest.approx(cpp["miou"], abs=1e-9)
+    if task == "autoregressive":
+        for a, b in zip(py["steps"], cpp["steps"]):
+            assert a["voxels"] == b["voxels"]
+            assert a["iou"] == pytest.approx(b["iou"], abs=1e-9)

@@ -46,6 +46,7 @@ def reference(setup, task, stride) -> dict:
     out = d / f"ref-{task}.json"
     ev.main(["--data", str(d / "data"), "--tokenizer", str(d / "tokenizer.pt"), "--world", f"m={d / 'world.pt'}",
              "--task", task, "--sliding", "--stride", str(stride), "--occwm-bin", str(binary),
+             "--baselines", ",".join(BASELINES),
              "--threads", "1", "--json", str(out)])
     return json.loads(out.read_text())
 

@@ -83,6 +83,27 @@ def test_reference_warp_scores_like_the_cpp_pose_warp(data, occwm_bin):
         assert cpp["miou"] == pytest.approx(v[key + "_miou"], abs=1e-9)
 
 
+def test_validation_is_fed_the_observation_channel(tmp_path, occwm_bin):
+    """On files with observed labels and drifting believed poses, validation feeds what
+    `occwm eval` feeds (the observation at the believed poses) and scores against the ground
+    truth: the reference pose-warp scores as the C++ baseline does."""
+    data = tmp_path / "obs"
+    subprocess.run([str(occwm_bin), "synth", "--split", "tiny", "--seed", "12", "--frames", "17",
+                    "--observer", "view", "--odometry-drift", "--out", str(data), "--quiet",
+                    "--threads", "1"], check=True)
+    frames = Frames(data, "val", 0, NEXT_FRAMES)
+    assert frames.observed is not frames.labels and frames.obs_g2w is not frames.g2w
+    v = validate(GeoHead(GeoHeadConfig(hidden=8, dilations=(1,))).eval(), frames)
+    for task, key in [("next", "val_next_pw"), ("autoregressive", "val_ar_pw")]:
+        r = subprocess.run([str(occwm_bin), "eval", "--baseline", "pose-warp", "--task", task,
+                            "--data", str(data), "--json"], check=True, capture_output=True, text=True)
+        cpp = json.loads(r.stdout)
+        assert cpp["iou"] == pytest.approx(v[key + "_iou"], abs=1e-9), task
+        assert cpp["miou"] == pytest.approx(v[key + "_miou"], abs=1e-9), task
+    # An untrained head is pose-warp: fed the same, it scores the same.
+    assert v["val_next_iou"] == pytest.approx(v["val_next_pw_iou"], abs=1e-9)
+
+
 @pytest.mark.parametrize("kind", ["1.1", *HISTORY_HEADS])
 def test_runtime_agrees_with_the_reference(data, tmp_path, occwm_bin, kind):
     head = random_head(**HISTORY_HEADS.get(kind, {}))

@@ -675,6 +675,20 @@ def _compare_stats(cpp: dict, py: dict):
             assert cpp[key] is None
         else:
             assert cpp[key] == pytest.approx(py[key], rel=1e-9, abs=1e-9), key
+    # The observation channel's statistics (format 1.2): null in both without one.
+    for group in ("observation", "odometry_drift"):
+        if py[group] is None:
+            assert cpp[group] is None, group
+            continue
+        assert cpp[group] is not None and cpp[group].keys() == py[group].keys(), group
+        for key, v in py[group].items():
+            w = cpp[group][key]
+            if v is None or w is None:
+                assert v is None and w is None, (group, key)
+            elif key == "frames":
+                assert w == v, (group, key)
+            else:  # the metrics are exact counts; drift angles go through acos (rel 1e-9)
+                assert w == pytest.approx(v, rel=1e-9, abs=1e-12), (group, key)
 
 
 def test_cpp_reads_python_files_with_identical_content(tmp_path, run_occwm_json):
@@ -804,6 +818,39 @@ def test_python_writes_cpp_bytes_for_the_observation_channel(tmp_path, run_occwm
         for fr in seq.frames:
             fr.observed = fr.observed_cam_to_world = fr.observed_grid_to_world = None
         assert version_of(S.encode_sequence(seq, zstd_level=level)) == (1, 1)
+
+
+@pytest.mark.parametrize(
+    "observer,drift",
+    [("view", True), ("gt", True), ("gt", False)],
+    ids=["view-drift", "gt-drift", "gt"],
+)
+def test_observation_and_drift_statistics_match_cpp(tmp_path, run_occwm, run_occwm_json,
+                                                     observer, drift):
+    """`occwm stats --json` and occwm.stats agree on "observation" and "odometry_drift" for
+    files written by occwm synth --observer (17 frames: the 16-frame drift is measured once per
+    scene); both are null where the files carry no observed labels / no observed poses."""
+    out = tmp_path / "synth"
+    run_occwm("synth", "--out", out, "--split", "tiny", "--frames", 17, "--seed", 3,
+              "--threads", 1, "--observer", observer, *(["--odometry-drift"] if drift else []),
+              "--quiet", timeout=300)
+    files = S.list_sequence_files(out / "val")
+    py = ST.compute_stats_files(files).to_json()
+    cpp = run_occwm_json("stats", out / "val", "--json")
+    _compare_stats(cpp, py)
+    if observer == "view":
+        assert py["observation"]["frames"] == 17 * len(files)
+        assert 0.0 < py["observation"]["known_fraction"] < 1.0
+        assert py["observation"]["iou"] < py["observation"]["iou_in_view"]
+    else:
+        assert py["observation"] is None and cpp["observation"] is None
+    if drift:
+        d = py["odometry_drift"]
+        assert d["per_frame_translation_m"] > 0 and d["over_16_frames_translation_m"] is not None
+        assert d["over_16_frames_translation_m"] > d["per_frame_translation_m"]
+    else:
+        assert py["odometry_drift"] is None and cpp["odometry_drift"] is None
+    _compare_stats(_cpp_stats(run_occwm_json, files[0]), ST.compute_stats(S.read_sequence(files[0])).to_json())
 
 
 def test_cpp_reads_python_files_with_the_observation_channel(tmp_path, run_occwm, run_occwm_json):

@@ -79,19 +79,11 @@ render::Image compare_image(const Sequence& gt, const std::vector<std::size_t>& 
   }
   render::RenderOptions opts;
   opts.size = size;
-  const render::Image top = render::render_frames(gt, pick_gt, opts, "ground truth");
+  std::vector<render::TitledImage> rows;
+  rows.push_back({"ground truth", render::render_frames(gt, pick_gt, opts, "ground truth")});
   opts.legend = false;
-  const render::Image bottom = render::render_frames(fc, pick_fc, opts, "forecast");
-  const int title = 16;
-  render::Image img(top.width, top.height + bottom.height + 2 * title);
-  auto blit = [&img](const render::Image& src, int y0) {
-    for (int y = 0; y < src.height; ++y)
-      for (int x = 0; x < src.width; ++x) img.set(x, y0 + y, src.pixel(x, y));
-  };
-  render::draw_text(img, 4, 4, "ground truth", {0, 0, 0}, 1);
-  blit(top, title);
-  render::draw_text(img, 4, title + top.height + 4, "forecast", {0, 0, 0}, 1);
-  blit(bottom, 2 * title + top.height);
+  rows.push_back({"forecast", render::render_frames(fc, pick_fc, opts, "forecast")});
+  const render::Image img = render::stack_titled(rows);
   return img;
 }
 

@@ -26,11 +26,13 @@ struct RenderArgs {
   double azimuth = render::RenderOptions{}.azimuth_deg;
   double elevation = render::RenderOptions{}.elevation_deg;
   std::vector<std::string> hide;
+  bool observed = false;
 };
 
 std::uint8_t class_by_name(const std::string& name) {
-  for (const auto& c : kClassTable) {
-    if (c.id != kEmpty && (c.name == name || std::to_string(c.id) == name)) return c.id;
+  for (int id = 1; id <= kPerson; ++id) {
+    const ClassEntry c = class_entry(id);
+    if (c.name == name || std::to_string(c.id) == name) return c.id;
   }
   throw std::runtime_error("render: --hide: unknown class \"" + name + "\"");
 }
@@ -55,7 +57,26 @@ void run_render(const RenderArgs& a, bool frame_given, bool frames_given) {
   opts.azimuth_deg = a.azimuth;
   opts.elevation_deg = a.elevation;
   for (const auto& h : a.hide) opts.hidden[class_by_name(h)] = true;
-  const render::Image img = render::render_frames(seq, positions, opts, a.sequence);
+  render::Image img = render::render_frames(seq, positions, opts, a.sequence);
+  if (a.observed) {
+    // The observation channel below the ground truth, the same frames from the same viewpoint.
+    Sequence obs = seq;
+    bool any = false;
+    for (Frame& f : obs.frames) {
+      any = any || !f.observed.empty();
+      if (!f.observed.empty()) f.labels = f.observed;
+    }
+    if (!any) {
+      throw std::runtime_error(a.sequence +
+                               ": --observed: the sequence has no observation channel (generate "
+                               "it with occwm synth --observer view|mono)");
+    }
+    opts.legend = false;
+    const std::vector<render::TitledImage> rows = {
+        {"ground truth", std::move(img)},
+        {"observed", render::render_frames(obs, positions, opts, a.sequence)}};
+    img = render::stack_titled(rows);
+  }
   render::write_png(a.out, img);
   const double ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -82,6 +103,8 @@ void register_render(CLI::App& app) {
       ->capture_default_str()
       ->check(CLI::Range(16, 8192));
   cmd->add_flag("--no-legend", a->no_legend, "Leave out the class legend");
+  cmd->add_flag("--observed", a->observed,
+                "Below the ground truth, what the robot observed (the observation channel)");
   cmd->add_flag("--no-labels", a->no_labels, "Leave out the frame labels");
   cmd->add_option("--azimuth", a->azimuth, "Viewer azimuth around the height axis (degrees)")
       ->capture_default_str();

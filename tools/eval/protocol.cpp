@@ -238,7 +238,7 @@ void evaluate_window(Forecaster& f, const Sequence& seq, std::size_t start,
       }
       unseen_mask(seq.grid, hist, poses, target.grid_to_world, unseen);
     }
-    Confusion c;
+    Confusion c(class_count(seq));
     add_scored(c, target, forecast, region, name, pos, unseen);
     into.steps[s].merge(c);
     into.pooled.merge(c);
@@ -329,6 +329,12 @@ EvalResult score_prediction_files(const std::vector<fs::path>& pred,
     if (!(g.grid == p.grid)) {
       throw FormatError(pname + ": grid differs from the ground truth in " + gname);
     }
+    if (class_count(g) != class_count(p)) {
+      throw FormatError(pname + ": its class table has " + std::to_string(class_count(p)) +
+                        " classes, the ground truth's in " + gname + " " +
+                        std::to_string(class_count(g)));
+    }
+    parts[i].pooled = Confusion(class_count(g));
     std::map<std::uint32_t, std::size_t> gt_pos;
     for (std::size_t k = 0; k < g.frames.size(); ++k) {
       if (!gt_pos.emplace(g.frames[k].index, k).second) {

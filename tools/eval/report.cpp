@@ -16,11 +16,19 @@ std::string cell(double fraction) {
   return std::isnan(fraction) ? std::string("-") : fmt::format("{:.2f}", fraction * 100.0);
 }
 
-std::string_view class_name(int c) { return kClassTable[static_cast<std::size_t>(c)].name; }
+std::string_view class_name(int c) { return class_entry(c).name; }
+
+// The per-class cells of classes 1..classes-1.
+template <class PerClass>
+std::string class_cells(const PerClass& v, int classes) {
+  std::string out;
+  for (int c = 1; c < classes; ++c) out += fmt::format(" {} |", cell(v[static_cast<std::size_t>(c - 1)]));
+  return out;
+}
 
 nlohmann::json absent_list(const Scores& s) {
   auto out = nlohmann::json::array();
-  for (int c = 1; c < kNumClasses; ++c) {
+  for (int c = 1; c < s.classes; ++c) {
     if (!s.present[static_cast<std::size_t>(c - 1)]) out.push_back(class_name(c));
   }
   return out;
@@ -35,7 +43,7 @@ nlohmann::json percent_or_null(double fraction) {
 
 nlohmann::json per_class_json(const Scores& s) {
   auto out = nlohmann::json::object();
-  for (int c = 1; c < kNumClasses; ++c) {
+  for (int c = 1; c < s.classes; ++c) {
     out[std::string(class_name(c))] = percent_or_null(s.per_class[static_cast<std::size_t>(c - 1)]);
   }
   return out;
@@ -48,13 +56,18 @@ StepAverage average_over_steps(const std::vector<Confusion>& steps) {
     a.per_class.fill(kNaN);
     return a;
   }
-  std::array<int, kNumSemantic> n{};
+  a.classes = steps.front().classes;
+  for (const auto& c : steps) {
+    if (c.total() > 0) a.classes = c.classes;
+  }
+  const auto semantic = static_cast<std::size_t>(a.classes - 1);
+  std::array<int, kMaxClasses - 1> n{};
   double iou = 0.0, miou = 0.0;
   for (const auto& c : steps) {
     const Scores s = score(c);
     iou += s.iou;
     miou += s.miou;
-    for (std::size_t k = 0; k < kNumSemantic; ++k) {
+    for (std::size_t k = 0; k < semantic; ++k) {
       if (s.present[k]) {
         a.per_class[k] += s.per_class[k];
         ++n[k];
@@ -64,8 +77,8 @@ StepAverage average_over_steps(const std::vector<Confusion>& steps) {
   const auto ns = static_cast<double>(steps.size());
   a.iou = iou / ns;  // NaN if any step is NaN: reported as null, never hidden
   a.miou = miou / ns;
-  for (std::size_t k = 0; k < kNumSemantic; ++k) {
-    a.per_class[k] = n[k] == 0 ? kNaN : a.per_class[k] / n[k];
+  for (std::size_t k = 0; k < a.per_class.size(); ++k) {
+    a.per_class[k] = k >= semantic || n[k] == 0 ? kNaN : a.per_class[k] / n[k];
   }
   return a;
 }
@@ -91,7 +104,7 @@ nlohmann::json to_json(const EvalResult& r) {
     j["iou"] = percent_or_null(avg.iou);
     j["miou"] = percent_or_null(avg.miou);
     auto pc = nlohmann::json::object();
-    for (int c = 1; c < kNumClasses; ++c) {
+    for (int c = 1; c < avg.classes; ++c) {
       pc[std::string(class_name(c))] =
           percent_or_null(avg.per_class[static_cast<std::size_t>(c - 1)]);
     }
@@ -130,10 +143,11 @@ std::string to_markdown(const EvalResult& r) {
       "in total. Scores in percent; \"-\" = class absent from ground truth and "
       "forecast (left out of mIoU).\n\n",
       r.task, r.region, r.method, what, r.frames_evaluated, pooled.voxels);
+  const int classes = pooled.classes;
   auto class_header = [&] {
     std::string h = "|";
     std::string sep = "|";
-    for (int c = 1; c < kNumClasses; ++c) {
+    for (int c = 1; c < classes; ++c) {
       h += fmt::format(" {} |", class_name(c));
       sep += "---:|";
     }
@@ -161,20 +175,20 @@ std::string to_markdown(const EvalResult& r) {
     for (std::size_t s = 0; s < r.steps.size(); ++s) {
       const Scores sc = score(r.steps[s]);
       std::string line = fmt::format("| {} |", s + 1);
-      for (double v : sc.per_class) line += fmt::format(" {} |", cell(v));
+      line += class_cells(sc.per_class, classes);
       out += line + fmt::format(" {} | {} |\n", cell(sc.iou), cell(sc.miou));
     }
     std::string line = "| avg |";
-    for (double v : avg.per_class) line += fmt::format(" {} |", cell(v));
+    line += class_cells(avg.per_class, classes);
     out += line + fmt::format(" {} | {} |\n", cell(avg.iou), cell(avg.miou));
     line = "| pooled |";
-    for (double v : pooled.per_class) line += fmt::format(" {} |", cell(v));
+    line += class_cells(pooled.per_class, classes);
     out += line + fmt::format(" {} | {} |\n", cell(pooled.iou), cell(pooled.miou));
   } else {
     auto [ch, cs] = class_header();
     out += "| Method " + ch + " IoU | mIoU |\n|---" + cs + "---:|---:|\n";
     std::string line = fmt::format("| {} |", r.method);
-    for (double v : pooled.per_class) line += fmt::format(" {} |", cell(v));
+    line += class_cells(pooled.per_class, classes);
     out += line + fmt::format(" {} | {} |\n", cell(pooled.iou), cell(pooled.miou));
   }
   return out;

@@ -3,6 +3,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <numbers>
@@ -33,10 +34,16 @@ nlohmann::json num_or_null(double v) {
 }  // namespace
 
 void DatasetStats::merge(const DatasetStats& o) {
+  classes = std::max(classes, o.classes);
   sequences += o.sequences;
   frames += o.frames;
   voxels += o.voxels;
   for (std::size_t c = 0; c < class_voxels.size(); ++c) class_voxels[c] += o.class_voxels[c];
+  if (observed_vs_truth.classes != o.observed_vs_truth.classes && observed_vs_truth.total() == 0 &&
+      o.observed_vs_truth.total() == 0) {
+    observed_vs_truth.classes = observed_vs_truth_in_view.classes =
+        std::max(observed_vs_truth.classes, o.observed_vs_truth.classes);
+  }
   unknown += o.unknown;
   masked_frames += o.masked_frames;
   masked_voxels += o.masked_voxels;
@@ -80,10 +87,8 @@ double DatasetStats::mean_rotation_deg() const {
 
 std::vector<std::string> DatasetStats::classes_missing() const {
   std::vector<std::string> out;
-  for (int c = 1; c < kNumClasses; ++c) {
-    if (class_voxels[static_cast<std::size_t>(c)] == 0) {
-      out.emplace_back(kClassTable[static_cast<std::size_t>(c)].name);
-    }
+  for (int c = 1; c < classes; ++c) {
+    if (class_voxels[static_cast<std::size_t>(c)] == 0) out.emplace_back(class_entry(c).name);
   }
   return out;
 }
@@ -112,13 +117,16 @@ void add_drift(const Frame& a, const Frame& b, std::uint64_t& pairs, double& t_s
 DatasetStats compute_stats(const Sequence& seq) {
   DatasetStats s;
   s.sequences = 1;
+  s.classes = class_count(seq);
+  s.observed_vs_truth = Confusion(s.classes);
+  s.observed_vs_truth_in_view = Confusion(s.classes);
   for (std::size_t t = 0; t < seq.frames.size(); ++t) {
     const Frame& f = seq.frames[t];
     ++s.frames;
     s.voxels += f.labels.size();
     std::array<std::uint64_t, 256> hist{};
     for (const std::uint8_t v : f.labels) ++hist[v];
-    for (std::size_t c = 0; c < kNumClasses; ++c) s.class_voxels[c] += hist[c];
+    for (std::size_t c = 0; c < s.class_voxels.size(); ++c) s.class_voxels[c] += hist[c];
     s.unknown += hist[kUnknown];
     if (!f.in_view.empty()) {
       ++s.masked_frames;
@@ -175,9 +183,8 @@ nlohmann::json to_json(const DatasetStats& s) {
   j["empty_fraction_of_known"] = num_or_null(s.empty_fraction_of_known());
   j["occupied_fraction_of_known"] = num_or_null(ratio(s.occupied(), s.known()));
   auto share = nlohmann::json::object();
-  for (int c = 1; c < kNumClasses; ++c) {
-    share[std::string(kClassTable[static_cast<std::size_t>(c)].name)] =
-        num_or_null(s.class_share_of_occupied(c));
+  for (int c = 1; c < s.classes; ++c) {
+    share[std::string(class_entry(c).name)] = num_or_null(s.class_share_of_occupied(c));
   }
   j["class_share_of_occupied"] = share;
   j["classes_missing"] = s.classes_missing();
@@ -245,11 +252,16 @@ std::string to_markdown(const std::vector<std::pair<std::string, DatasetStats>>&
   row(
       "empty % of known", [](const DatasetStats& s) { return pct(s.empty_fraction_of_known()); },
       pct(RealStats::empty_fraction_of_known));
-  for (int c = 1; c < kNumClasses; ++c) {
+  int classes = kNumClasses;
+  for (const auto& col : columns) classes = std::max(classes, col.second.classes);
+  for (int c = 1; c < classes; ++c) {
     row(
-        fmt::format("{} % of occupied", kClassTable[static_cast<std::size_t>(c)].name),
-        [c](const DatasetStats& s) { return pct(s.class_share_of_occupied(c)); },
-        pct(RealStats::class_share[static_cast<std::size_t>(c - 1)]));
+        fmt::format("{} % of occupied", class_entry(c).name),
+        [c](const DatasetStats& s) {
+          return c < s.classes ? pct(s.class_share_of_occupied(c)) : std::string("-");
+        },
+        c <= kNumSemantic ? pct(RealStats::class_share[static_cast<std::size_t>(c - 1)])
+                          : std::string("-"));
   }
   row(
       "in view % of voxels (masked frames)",

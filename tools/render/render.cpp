@@ -145,7 +145,7 @@ struct FaceDir {
 };
 
 void draw_voxels(Canvas& cv, const GridSpec& grid, std::span<const std::uint8_t> labels,
-                 const View& view, bool outlines, const std::array<bool, kNumClasses>& hidden) {
+                 const View& view, bool outlines, const std::array<bool, kMaxClasses>& hidden) {
   const int nx = grid.dims[0], ny = grid.dims[1], nz = grid.dims[2];
   const double s = static_cast<double>(grid.voxel_size);
   std::array<FaceDir, 6> faces{};
@@ -184,10 +184,10 @@ void draw_voxels(Canvas& cv, const GridSpec& grid, std::span<const std::uint8_t>
   }
 
   // Colours per class, face and outline.
-  std::array<std::array<std::array<Rgb, 2>, 6>, kNumClasses> colours{};
-  for (int l = 1; l < kNumClasses; ++l) {
+  std::array<std::array<std::array<Rgb, 2>, 6>, kMaxClasses> colours{};
+  for (int l = 1; l < kMaxClasses; ++l) {
     for (std::size_t f = 0; f < 6; ++f) {
-      const Rgb base = scaled(kClassTable[static_cast<std::size_t>(l)].rgb, faces[f].shade);
+      const Rgb base = scaled(class_entry(l).rgb, faces[f].shade);
       colours[static_cast<std::size_t>(l)][f] = {base, scaled(base, kOutlineFactor)};
     }
   }
@@ -196,14 +196,14 @@ void draw_voxels(Canvas& cv, const GridSpec& grid, std::span<const std::uint8_t>
   auto occupied = [&](int i, int j, int k) {
     if (i < 0 || j < 0 || k < 0 || i >= nx || j >= ny || k >= nz) return false;
     const std::uint8_t v = labels[grid.index(i, j, k)];
-    return v != kEmpty && v < kNumClasses && !hidden[v];
+    return v != kEmpty && v < kMaxClasses && !hidden[v];
   };
   constexpr double kEps = 1e-6;
   for (int i = 0; i < nx; ++i) {
     for (int j = 0; j < ny; ++j) {
       for (int k = 0; k < nz; ++k) {
         const std::uint8_t label = labels[grid.index(i, j, k)];
-        if (label == kEmpty || label >= kNumClasses || hidden[label]) continue;
+        if (label == kEmpty || label >= kMaxClasses || hidden[label]) continue;
         const std::array<int, 3> ijk{i, j, k};
         for (std::size_t f = 0; f < 6; ++f) {
           const FaceDir& fd = faces[f];
@@ -267,24 +267,22 @@ std::array<Vec3, 5> frustum_points(const Frame& f, double depth) {
   return out;
 }
 
-void draw_legend(Image& img, int size) {
+void draw_legend(Image& img, int size, int classes) {
   const int sc = text_scale(size);
   const int row = 9 * sc, pad = 3 * sc;
   const int width = pad * 2 + 9 * sc + 6 * sc * 9;
-  const int height = pad * 2 + row * kNumSemantic;
+  const int height = pad * 2 + row * (classes - 1);
   for (int y = 0; y < height && y < img.height; ++y) {
     for (int x = 0; x < width && x < img.width; ++x) {
       img.set(x, y, blend(img.pixel(x, y), kBackground, 0.75));
     }
   }
-  for (int c = 1; c < kNumClasses; ++c) {
+  for (int c = 1; c < classes; ++c) {
     const int y = pad + (c - 1) * row;
     for (int dy = 0; dy < 7 * sc; ++dy) {
-      for (int dx = 0; dx < 7 * sc; ++dx) {
-        img.set(pad + dx, y + dy, kClassTable[static_cast<std::size_t>(c)].rgb);
-      }
+      for (int dx = 0; dx < 7 * sc; ++dx) img.set(pad + dx, y + dy, class_entry(c).rgb);
     }
-    draw_text(img, pad + 9 * sc, y, kClassTable[static_cast<std::size_t>(c)].name, kTextColour, sc);
+    draw_text(img, pad + 9 * sc, y, class_entry(c).name, kTextColour, sc);
   }
 }
 
@@ -375,7 +373,7 @@ Image render_frame(const GridSpec& grid, const Frame& frame, const RenderOptions
     draw_text(cv.img, 4 * sc, opts.size - 11 * sc, "frame " + std::to_string(frame.index),
               kTextColour, sc);
   }
-  if (opts.legend) draw_legend(cv.img, opts.size);
+  if (opts.legend) draw_legend(cv.img, opts.size, std::clamp(opts.classes, 2, kMaxClasses));
   return std::move(cv.img);
 }
 
@@ -398,6 +396,7 @@ Image render_frames(const Sequence& seq, std::span<const std::size_t> positions,
   Image out(n * opts.size, opts.size);
   for (int f = 0; f < n; ++f) {
     RenderOptions o = opts;
+    o.classes = std::max(opts.classes, class_count(seq));
     o.legend = opts.legend && f == 0;
     const Image panel =
         render_frame(seq.grid, seq.frames[positions[static_cast<std::size_t>(f)]], o);

@@ -8,8 +8,13 @@ namespace occwm {
 
 inline constexpr std::uint8_t kEmpty = 0;
 inline constexpr std::uint8_t kUnknown = 255;
-inline constexpr int kNumClasses = 12;   // 0 empty + 11 semantic classes
-inline constexpr int kNumSemantic = 11;  // classes 1..11, the ones mIoU averages over
+// The standard table: 0 empty + 11 semantic classes. A data set's own table (Sequence::classes,
+// a model's class table) may extend it: the `people` track appends `person` (12). Label values
+// run 0..classes-1 of the table in use, at most kMaxClasses.
+inline constexpr int kNumClasses = 12;
+inline constexpr int kNumSemantic = 11;  // classes 1..11 of the standard table
+inline constexpr int kMaxClasses = 32;   // capacity of the metrics and readers
+inline constexpr std::uint8_t kPerson = 12;
 
 enum class Label : std::uint8_t {
   Empty = 0,
@@ -48,7 +53,21 @@ inline constexpr std::array<ClassEntry, kNumClasses> kClassTable{{
     {11, "objects", {196, 175, 214}},
 }};
 
+// The person class appended by the people track (id kPerson).
+inline constexpr ClassEntry kPersonClass{kPerson, "person", {255, 30, 150}};
+
 constexpr bool is_valid_label(std::uint8_t v) { return v < kNumClasses || v == kUnknown; }
+// Valid for a table of `classes` classes (labels 0..classes-1) or unknown.
+constexpr bool is_valid_label(std::uint8_t v, int classes) {
+  return static_cast<int>(v) < classes || v == kUnknown;
+}
+
+// Name and colour of class c: the standard table, person, or "class N" (grey) beyond them.
+inline ClassEntry class_entry(int c) {
+  if (c >= 0 && c < kNumClasses) return kClassTable[static_cast<std::size_t>(c)];
+  if (c == kPerson) return kPersonClass;
+  return {static_cast<std::uint8_t>(c), "class", {128, 128, 128}};
+}
 
 constexpr std::uint8_t to_u8(Label l) { return static_cast<std::uint8_t>(l); }
 

@@ -84,6 +84,13 @@ struct Sequence {
 };
 
 std::vector<ClassInfo> default_classes();
+// The standard table + person (the people track's table, 13 classes).
+std::vector<ClassInfo> classes_with_person();
+
+// Label values of a sequence run 0..class_count(seq)-1 (or 255): its table's largest id + 1,
+// 12 for a sequence without a table of its own (the standard one).
+int class_count(const Sequence& seq);
+int class_count(const std::vector<ClassInfo>& classes);
 
 struct WriteOptions {
   // 9: measured on a synthetic scene, 50x faster to write than 19 for ~25% larger files

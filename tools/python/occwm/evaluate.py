@@ -11,14 +11,24 @@ numbers equal `occwm eval --model` (tests/python/test_binding.py checks it).
 
 Protocols (docs/metrics.md, identical to `occwm eval`):
 - next: the first 17 frames of each val scene; 16 teacher-forced forecasts (frame t+1 from
-  ground-truth frames <= t and the pose of t+1), in one forward pass over the 16 input frames.
-- autoregressive: the first 6 ground-truth frames, then 6 steps; each step's predicted tokens
+  the observed frames <= t and the pose of t+1), in one forward pass over the 16 input frames.
+- autoregressive: the first 6 observed frames, then 6 steps; each step's predicted tokens
   (argmax codes) are fed back directly as the next input frame, as OccWorld does (no
-  decode-then-re-encode), with the ground-truth pose of the frame it forecasts. Runs through
-  the streaming path (RoboOccWorld.step), the runtime's blueprint.
+  decode-then-re-encode), with the pose of the frame it forecasts. Runs through the streaming
+  path (RoboOccWorld.step), the runtime's blueprint.
 - recon: tokenizer encode -> nearest code -> decode on every frame of every val scene.
+What a method is fed is each frame's observation channel (sequence format 1.2: the observed
+labels and the believed poses, the pose of the frame to forecast included; the ground truth where
+a frame has none, so files without one are evaluated as before); forecasts are scored against the
+ground-truth labels, as `occwm eval` does (occwm.protocol).
 Forecast tokens are decoded by the tokenizer and argmax'd to classes 0..11 (never 255: the
-fill rule of docs/metrics.md). Ground-truth tokens come from the same tokenizer.
+fill rule of docs/metrics.md). Input tokens come from the same tokenizer; 'recon' reconstructs
+the ground truth of the target frames.
+
+--region: whole (every voxel the ground truth knows), view (inside the target frame's in-view
+mask), unseen (the target voxels no observed history frame of the window knows, each history
+frame's observation warped into the target grid through the true grid poses; in autoregressive
+rollouts the fed-back forecasts are not history; next and autoregressive only).
 
 --sliding: instead of only the first window of each scene, every window on a stride over all
 frames (next: 17-frame windows every 16 frames, so each frame after the first is forecast once;
@@ -32,10 +42,12 @@ tool). Autoregressive: per-step scores from each step's pooled counts, the avera
 6 per-step values (per class: over the steps where it is present), plus `pooled`.
 
 Tables (markdown on stdout): Table 1 (per-class IoU, IoU, mIoU; rows: the tokenizer's
-reconstruction of the same target frames, copy-last, pose-warp, every --world), Table 2
+reconstruction of the same target frames, the baselines, every --world), Table 2
 (IoU / mIoU of steps 1-6 and the average), Table 4 (the variants' CCSA / HSTA grid, when
-several --world are given). Copy-last and pose-warp come from the C++ `occwm eval --baseline
-... --json` (--occwm-bin, env OCCWM_BIN, default build/tools/cli/occwm).
+several --world are given). The baselines (--baselines, default copy-last, pose-warp,
+history-vote) come from the C++ `occwm eval --baseline ... --json` (--occwm-bin, env OCCWM_BIN,
+default build/tools/cli/occwm), or with --baseline-impl python from their Python twins in
+occwm.protocol (the same labels, so the same scores).
 
 JSON (--json FILE): the first world model's result at the top level with the C++ tool's keys
 (task, region, method, units, scenes, frames_evaluated, voxels, iou, miou, per_class_iou,
@@ -62,6 +74,7 @@ import numpy as np
 import torch
 
 from occwm import metrics
+from occwm import protocol
 from occwm import sequence as occseq
 from occwm.classes import SEMANTIC_NAMES
 from occwm.model.tokenizer import OccTokenizer
@@ -71,6 +84,7 @@ from occwm.train.data import Scene, read_scene, split_files
 
 NEXT_FRAMES = 17  # 1 + 16 forecasts
 AR_CONTEXT, AR_STEPS = 6, 6
+BASELINES = ("copy-last", "pose-warp", "history-vote")
 REPO_ROOT = Path(__file__).resolve().parents[3]
 
 
@@ -137,12 +151,13 @@ def make_units(scenes: List[Scene], need: int, sliding: bool, stride: int) -> Li
     return units
 
 
-def region_mask(unit: Unit, frame: int, region: str):
-    if region == "whole":
-        return None
-    if unit.scene.in_view is None:
-        raise SystemExit(f"{unit.scene.path}: --region view needs in-view masks on every frame")
-    return unit.scene.in_view[frame]
+def region_mask(unit: Unit, frame: int, region: str, history_end: Optional[int] = None,
+                cache: Optional[dict] = None):
+    """The voxels frame `frame` (a scene position) is scored on (occwm.protocol.region_mask). For
+    region unseen the observed history is the unit's frames before history_end (default: every
+    frame before `frame`, teacher forcing; autoregressive: the end of the context)."""
+    end = frame if history_end is None else history_end
+    return protocol.region_mask(unit.scene, frame, region, range(unit.start, end), cache)
 
 
 def write_units(units: List[Unit], out_dir: Path) -> None:
@@ -173,12 +188,15 @@ def eval_next(tok, worlds: Dict[str, RoboOccWorld], units: List[Unit], region: s
     t0 = time.perf_counter()
     for n, u in enumerate(units):
         sl = slice(u.start, u.start + u.length)
-        labels = u.scene.labels[sl]
-        tokens = tokenize(tok, labels, device)  # (17, 30, 30)
-        poses = u.scene.poses()[u.start:u.start + u.length - 1].to(device)  # (16, 18): t -> t+1
+        labels = u.scene.labels[sl]  # ground truth: scored against, and 'recon'
+        observed = u.scene.observed[sl]  # what the models are fed
+        tokens = tokenize(tok, observed, device)  # (17, 30, 30)
+        # (16, 18): t -> t+1, the believed poses (the target's included)
+        poses = u.scene.observed_poses()[u.start:u.start + u.length - 1].to(device)
         gt = labels[1:]
         masks = [region_mask(u, u.start + 1 + t, region) for t in range(len(gt))]
-        outputs = {"recon": decode_classes(tok, tokens[1:])}
+        gt_tokens = tokens[1:] if u.scene.observed is u.scene.labels else tokenize(tok, gt, device)
+        outputs = {"recon": decode_classes(tok, gt_tokens)}
         for name, w in worlds.items():
             logits = w(tokens[None, :-1], poses[None])  # (1, 512, 16, 30, 30)
             outputs[name] = decode_classes(tok, logits.argmax(1)[0])
@@ -213,8 +231,11 @@ def eval_autoregressive(tok, worlds: Dict[str, RoboOccWorld], units: List[Unit],
     t0 = time.perf_counter()
     for n, u in enumerate(units):
         labels = u.scene.labels[u.start:u.start + u.length]
-        ctx_tokens = tokenize(tok, labels[:AR_CONTEXT], device)
-        poses = u.scene.poses()[u.start:u.start + u.length - 1].to(device)  # row f: frame f -> f+1
+        ctx_tokens = tokenize(tok, u.scene.observed[u.start:u.start + AR_CONTEXT], device)
+        # row f: frame f -> f+1, the believed poses
+        poses = u.scene.observed_poses()[u.start:u.start + u.length - 1].to(device)
+        masks = [region_mask(u, u.start + AR_CONTEXT + s, region, u.start + AR_CONTEXT)
+                 for s in range(AR_STEPS)]
         for name, w in worlds.items():
             state = w.init_state(1, tuple(ctx_tokens.shape[-2:]), device=device)
             for t in range(AR_CONTEXT):
@@ -227,8 +248,7 @@ def eval_autoregressive(tok, worlds: Dict[str, RoboOccWorld], units: List[Unit],
                     logits = w.step(state, pred, poses[AR_CONTEXT + s][None])
             classes = decode_classes(tok, torch.stack(preds))
             for s in range(AR_STEPS):
-                f = AR_CONTEXT + s
-                conf[name][s].add(labels[f], classes[s], region_mask(u, u.start + f, region))
+                conf[name][s].add(labels[AR_CONTEXT + s], classes[s], masks[s])
         log(f"eval autoregressive: {n + 1}/{len(units)} ({time.perf_counter() - t0:.0f} s)")
     return conf
 
@@ -291,6 +311,28 @@ def occwm_bin(arg: str) -> Path:
     if os.environ.get("OCCWM_BIN"):
         return Path(os.environ["OCCWM_BIN"])
     return REPO_ROOT / "build" / "tools" / "cli" / "occwm"
+
+
+def python_baselines(names: List[str], task: str, units: List[Unit], region: str) -> Dict[str, dict]:
+    """The baselines' rows from their Python twins (occwm.protocol) on the same units."""
+    spec = protocol.SPECS[task]
+    cache: dict = {}  # the unseen masks, shared by the baselines
+    rows = {}
+    for name in names:
+        steps = [metrics.Confusion() for _ in range(spec.steps)]
+        for u in units:
+            res = protocol.evaluate_window(protocol.baseline(name), u.scene, u.start, spec, (region,), cache)
+            for c, d in zip(steps, res[region]):
+                c.merge(d)
+        if task == "next":
+            pooled = metrics.Confusion()
+            for c in steps:
+                pooled.merge(c)
+            rows[name] = next_result(pooled, task, name, region, len(units), len(units) * spec.steps)
+        else:
+            rows[name] = ar_result(steps, name, region, len(units))
+        log(f"baseline {name} (python): {len(units)} units")
+    return rows
 
 
 def run_baseline(binary: Path, name: str, task: str, gt_dir: Path, region: str, threads: int) -> dict:
@@ -393,16 +435,27 @@ def main(argv=None) -> dict:
     p.add_argument("--task", choices=["next", "autoregressive", "recon"], default="next")
     p.add_argument("--sliding", action="store_true", help="every window on a stride, not only the first")
     p.add_argument("--stride", type=int, default=0, help="window stride with --sliding (0: 16 next, 12 autoregressive)")
-    p.add_argument("--region", choices=["whole", "view"], default="whole")
+    p.add_argument("--region", choices=list(protocol.REGIONS), default="whole",
+                   help="unseen: voxels no observed history frame knows (next / autoregressive)")
     p.add_argument("--max-scenes", type=int, default=0, help="only the first N scenes (0 = all)")
     p.add_argument("--json", default="", help="write the results as JSON to this file ('-' = stdout)")
     p.add_argument("--markdown", default="", help="also write the tables to this file")
     p.add_argument("--occwm-bin", default="", help="C++ CLI for the baselines (default $OCCWM_BIN or build/tools/cli/occwm)")
-    p.add_argument("--no-baselines", action="store_true", help="skip copy-last / pose-warp")
+    p.add_argument("--no-baselines", action="store_true", help="skip the baselines")
+    p.add_argument("--baselines", default=",".join(BASELINES),
+                   help="comma-separated baselines to score beside the models")
+    p.add_argument("--baseline-impl", choices=["cpp", "python"], default="cpp",
+                   help="cpp: `occwm eval --baseline` on the evaluated frames; python: occwm.protocol")
     p.add_argument("--save-pred", default="", help="write next-state forecasts + ground truth here (see above)")
     p.add_argument("--device", default="auto")
     p.add_argument("--threads", type=int, default=1, help="torch threads (and C++ threads for the baselines)")
     a = p.parse_args(argv)
+    baselines = [b for b in a.baselines.split(",") if b] if not a.no_baselines else []
+    for b in baselines:
+        if b not in BASELINES:
+            p.error(f"--baselines: unknown baseline {b!r} (choices: {', '.join(BASELINES)})")
+    if a.task == "recon" and a.region == "unseen":
+        p.error("--region unseen needs a forecasting protocol's history (--task next or autoregressive)")
 
     torch.set_num_threads(max(1, a.threads))
     device = torch.device("cuda" if a.device == "auto" and torch.cuda.is_available() else
@@ -460,7 +513,7 @@ def main(argv=None) -> dict:
             gt_dir = (pred_dir / "gt") if pred_dir else (tmp / "gt")
             if pred_dir and gt_dir.exists():
                 shutil.rmtree(gt_dir)
-            need_gt_files = pred_dir is not None or not a.no_baselines
+            need_gt_files = pred_dir is not None or (baselines and a.baseline_impl == "cpp")
             if need_gt_files:
                 write_units(units, gt_dir)
             rows: Dict[str, dict] = {}
@@ -479,17 +532,19 @@ def main(argv=None) -> dict:
                          if runtime_models else eval_autoregressive(tok, worlds, units, a.region, device))
                 for name, cs in confs.items():
                     rows[name] = ar_result(cs, name, a.region, len(units))
-            if not a.no_baselines:
+            if baselines and a.baseline_impl == "python":
+                rows.update(python_baselines(baselines, a.task, units, a.region))
+            elif baselines:
                 binary = occwm_bin(a.occwm_bin)
                 if not binary.is_file():
                     raise SystemExit(f"C++ CLI not found at {binary}: build it, set OCCWM_BIN or pass --no-baselines")
-                for b in ("copy-last", "pose-warp"):
+                for b in baselines:
                     rows[b] = run_baseline(binary, b, a.task, gt_dir, a.region, a.threads)
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
         methods = list(runtime_models or worlds)
         first = methods[0]
-        order = (["recon"] if "recon" in rows else []) + [b for b in ("copy-last", "pose-warp") if b in rows] + methods
+        order = (["recon"] if "recon" in rows else []) + [b for b in BASELINES if b in rows] + methods
         rows = {k: rows[k] for k in order}
         out = {**rows[first], "methods": rows, "sliding": a.sliding,
                "windows": len(units), "window_stride": stride if a.sliding else None}

@@ -8,6 +8,10 @@ as the PyTorch protocols in occwm.evaluate and as `occwm eval --model` in C++.
 - autoregressive: observe the first 6 frames, then one 6-step rollout at the recorded poses
   (each forecast fed back by the runtime, as `occwm eval` does with predict + observe_forecast).
 - recon: encode -> decode every frame of every scene.
+The sessions are fed each frame's observation channel (observed labels and believed poses, the
+target's pose included; the ground truth where a frame has none: Scene.observed*), forecasts are
+scored against the ground-truth labels, as `occwm eval --model` does; region unseen counts the
+target voxels no observed history frame knows (occwm.protocol; rollouts: the 6 context frames).
 """
 from __future__ import annotations
 
@@ -21,7 +25,8 @@ AR_CONTEXT, AR_STEPS = 6, 6
 
 
 def _pose(scene, f: int):
-    return (scene.cam_to_world[f], scene.grid_to_world[f])
+    """The pose a session is given for frame f: the believed one (the observation channel's)."""
+    return (scene.observed_cam_to_world[f], scene.observed_grid_to_world[f])
 
 
 def _check_grid(name: str, model, scene) -> None:
@@ -45,7 +50,7 @@ def eval_next(runtime, models: Dict[str, object], units, region_mask, region: st
             _check_grid(name, m, s)
             session = runtime.Session(m, threads=threads, max_rollout=1)
             for t in range(NEXT_STEPS):
-                session.observe(s.labels[u.start + t], _pose(s, u.start + t))
+                session.observe(s.observed[u.start + t], _pose(s, u.start + t))
                 pred = session.predict(_pose(s, u.start + t + 1))
                 conf[name].add(s.labels[u.start + t + 1], pred, masks[t])
         log(f"eval next (runtime): {n + 1}/{len(units)} ({time.perf_counter() - t0:.0f} s)")
@@ -58,16 +63,19 @@ def eval_autoregressive(runtime, models: Dict[str, object], units, region_mask, 
     t0 = time.perf_counter()
     for n, u in enumerate(units):
         s = u.scene
+        # The rollout's history is its context: the forecasts fed back are not observations.
+        masks = [region_mask(u, u.start + AR_CONTEXT + k, region, u.start + AR_CONTEXT)
+                 for k in range(AR_STEPS)]
         for name, m in models.items():
             _check_grid(name, m, s)
             session = runtime.Session(m, threads=threads, max_rollout=AR_STEPS)
             for t in range(AR_CONTEXT):
-                session.observe(s.labels[u.start + t], _pose(s, u.start + t))
+                session.observe(s.observed[u.start + t], _pose(s, u.start + t))
             future = [_pose(s, u.start + AR_CONTEXT + k) for k in range(AR_STEPS)]
             preds = session.rollout(future)
             for k in range(AR_STEPS):
                 f = u.start + AR_CONTEXT + k
-                conf[name][k].add(s.labels[f], preds[k], region_mask(u, f, region))
+                conf[name][k].add(s.labels[f], preds[k], masks[k])
         log(f"eval autoregressive (runtime): {n + 1}/{len(units)} ({time.perf_counter() - t0:.0f} s)")
     return conf
 

@@ -293,6 +293,21 @@ def main(argv=None) -> int:
     )
     for name, v in j["class_share_of_occupied"].items():
         print(f"  {name:10s} % of occupied: {pct(v):>5s} (real {pct(REAL_CLASS_SHARE[name])})")
+    obs = j["observation"]
+    if obs is not None:
+        print(f"observation ({obs['frames']} frames): known % {pct(obs['known_fraction'])}, IoU / mIoU "
+              f"vs ground truth {pct(obs['iou'])} / {pct(obs['miou'])}, in view "
+              f"{pct(obs['iou_in_view'])} / {pct(obs['miou_in_view'])}")
+    drift = j["odometry_drift"]
+    if drift is not None:
+
+        def num(v, f):
+            return "-" if v is None else format(v, f)
+
+        print(f"odometry drift per frame: {num(drift['per_frame_translation_m'], '.4f')} m / "
+              f"{num(drift['per_frame_rotation_deg'], '.3f')} deg; over 16 frames: "
+              f"{num(drift['over_16_frames_translation_m'], '.4f')} m / "
+              f"{num(drift['over_16_frames_rotation_deg'], '.3f')} deg")
     return 0
 
 

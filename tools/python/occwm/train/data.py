@@ -59,6 +59,11 @@ def has_split(data, split: str) -> bool:
 
 @dataclass
 class Scene:
+    """One scene in memory. labels / cam_to_world / grid_to_world are the ground truth (what is
+    trained on and scored against); observed / observed_cam_to_world / observed_grid_to_world are
+    what a method is fed at evaluation (the observation channel of sequence format 1.2, per frame
+    the ground truth where the frame has none: occwm.sequence.observed_labels and friends)."""
+
     scene_id: str
     path: Path
     labels: np.ndarray  # (T, X, Y, Z) uint8
@@ -66,27 +71,64 @@ class Scene:
     grid_to_world: np.ndarray  # (T, 4, 4) float64
     in_view: Optional[np.ndarray]  # (T, X, Y, Z) bool, or None when any frame lacks a mask
     frame_index: np.ndarray  # (T,) the frames' Frame::index
+    observed: Optional[np.ndarray] = None  # (T, X, Y, Z) uint8; None: labels
+    observed_cam_to_world: Optional[np.ndarray] = None  # (T, 4, 4) float64; None: cam_to_world
+    observed_grid_to_world: Optional[np.ndarray] = None  # (T, 4, 4) float64; None: grid_to_world
+    voxel_size: float = 0.08  # the grid's (float32 value, as a double)
+
+    def __post_init__(self):
+        if self.observed is None:
+            self.observed = self.labels
+        if self.observed_cam_to_world is None:
+            self.observed_cam_to_world = self.cam_to_world
+        if self.observed_grid_to_world is None:
+            self.observed_grid_to_world = self.grid_to_world
 
     def __len__(self) -> int:
         return self.labels.shape[0]
 
+    @property
+    def has_observation(self) -> bool:
+        """True when any frame's fed input differs in source from its ground truth."""
+        return (self.observed is not self.labels or self.observed_cam_to_world is not self.cam_to_world
+                or self.observed_grid_to_world is not self.grid_to_world)
+
     def poses(self) -> torch.Tensor:
-        """(T-1, 18) float32 pose conditions: row t encodes frame t+1 relative to frame t."""
+        """(T-1, 18) float32 pose conditions: row t encodes frame t+1 relative to frame t (true poses)."""
         return sequence_poses(torch.from_numpy(self.cam_to_world), torch.from_numpy(self.grid_to_world)).float()
+
+    def observed_poses(self) -> torch.Tensor:
+        """poses() of the believed (observed) poses: what a method is conditioned on at evaluation."""
+        return sequence_poses(torch.from_numpy(self.observed_cam_to_world),
+                              torch.from_numpy(self.observed_grid_to_world)).float()
 
 
 def read_scene(path, frames: int = 0) -> Scene:
     seq = occseq.read_sequence(path)
     fr = seq.frames[:frames] if frames > 0 else seq.frames
     masks = [f.in_view for f in fr]
+    labels = np.stack([f.labels for f in fr])
+    c2w = np.stack([f.cam_to_world for f in fr]).astype(np.float64)
+    g2w = np.stack([f.grid_to_world for f in fr]).astype(np.float64)
+    # The observation channel: arrays of their own only where some frame has one (else the
+    # ground-truth arrays themselves, so a 1.1 file costs nothing extra).
+    obs = (np.stack([occseq.observed_labels(f) for f in fr])
+           if any(f.observed is not None for f in fr) else None)
+    has_pose = any(f.observed_cam_to_world is not None for f in fr)
+    oc2w = np.stack([occseq.observed_cam_to_world(f) for f in fr]).astype(np.float64) if has_pose else None
+    og2w = np.stack([occseq.observed_grid_to_world(f) for f in fr]).astype(np.float64) if has_pose else None
     return Scene(
         scene_id=seq.scene_id or Path(path).stem,
         path=Path(path),
-        labels=np.stack([f.labels for f in fr]),
-        cam_to_world=np.stack([f.cam_to_world for f in fr]).astype(np.float64),
-        grid_to_world=np.stack([f.grid_to_world for f in fr]).astype(np.float64),
+        labels=labels,
+        cam_to_world=c2w,
+        grid_to_world=g2w,
         in_view=np.stack(masks) if all(m is not None for m in masks) else None,
         frame_index=np.array([f.index for f in fr], dtype=np.int64),
+        observed=obs,
+        observed_cam_to_world=oc2w,
+        observed_grid_to_world=og2w,
+        voxel_size=float(np.float32(seq.grid.voxel_size)),
     )
 
 

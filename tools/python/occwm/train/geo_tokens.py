@@ -11,7 +11,9 @@ of history as in the next-state protocol), decoded by the tokenizer and argmax'd
 OUT/val.npy holds the same for the first 17 frames of every val scene (the next-state protocol)
 and OUT/val_ar.npy (S, 6, X, Y, Z) the world model's own 6-step rollout after 6 ground-truth
 frames (the autoregressive protocol: argmax tokens fed back), so that a head validated on the
-autoregressive task sees only what the token model forecasts itself.
+autoregressive task sees only what the token model forecasts itself. The val forecasts are fed
+what `occwm eval` feeds (each frame's observation channel: observed labels, believed poses; the
+ground truth where the files have none), the train ones the ground truth.
 """
 from __future__ import annotations
 
@@ -32,10 +34,10 @@ AR_CONTEXT, AR_STEPS = 6, 6
 
 
 @torch.no_grad()
-def teacher_forced(tok, world, scene, frames: int) -> np.ndarray:
-    labels = scene.labels[:frames]
+def teacher_forced(tok, world, scene, frames: int, observed: bool = False) -> np.ndarray:
+    labels = (scene.observed if observed else scene.labels)[:frames]
     tokens = tokenize(tok, labels, "cpu")
-    poses = scene.poses()[:frames - 1]
+    poses = (scene.observed_poses() if observed else scene.poses())[:frames - 1]
     out = np.zeros_like(labels)
     for s in range(0, frames - 1, WINDOW):
         e = min(s + WINDOW, frames - 1)
@@ -46,9 +48,9 @@ def teacher_forced(tok, world, scene, frames: int) -> np.ndarray:
 
 @torch.no_grad()
 def rollout(tok, world, scene) -> np.ndarray:
-    labels = scene.labels[:AR_CONTEXT + AR_STEPS]
-    ctx = tokenize(tok, labels[:AR_CONTEXT], "cpu")
-    poses = scene.poses()
+    """The autoregressive protocol's rollout, fed the observed context at the believed poses."""
+    ctx = tokenize(tok, scene.observed[:AR_CONTEXT], "cpu")
+    poses = scene.observed_poses()
     state = world.init_state(1, tuple(ctx.shape[-2:]))
     for t in range(AR_CONTEXT):
         logits = world.step(state, ctx[t][None], poses[t][None])
@@ -79,7 +81,7 @@ def main(argv=None) -> None:
         frames = 0 if split == "train" else AR_CONTEXT + 1 + 10  # val: the first 17 frames
         scenes = [read_scene(f, frames) for f in files]
         n = min(len(s) for s in scenes)
-        tf = np.stack([teacher_forced(tok, world, s, n) for s in scenes])
+        tf = np.stack([teacher_forced(tok, world, s, n, observed=split != "train") for s in scenes])
         np.save(out / f"{split}.npy.tmp.npy", tf)
         (out / f"{split}.npy.tmp.npy").rename(out / f"{split}.npy")
         if split != "train":

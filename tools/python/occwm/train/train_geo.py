@@ -16,9 +16,12 @@ t+1 (occwm.train.geo_tokens precomputes them).
 
 Validation (every --eval-every steps and at the end), on the val split with the protocols of
 docs/metrics.md: next-state (first 17 frames, 16 teacher-forced forecasts) and autoregressive
-(6 ground-truth frames, 6 steps, the head warping its own forecasts, or with a history head
+(6 observed frames, 6 steps, the head warping its own forecasts, or with a history head
 fusing the observed frames at every pose), IoU / mIoU in percent,
-beside pose-warp on the same frames (the head before training).
+beside pose-warp on the same frames (the head before training). As in `occwm eval`, what is fed
+is each frame's observation channel (observed labels at the believed poses; the ground truth
+where the files have none) and the forecasts are scored against the ground truth; training
+samples use the ground truth.
 
 Writes RUN_DIR/geo.pt (the head's model file), ckpt.pt (resume with --resume), config.json,
 log.jsonl (train loss every --log-every steps, val records with "val_" keys).
@@ -64,7 +67,10 @@ class GeoTrainConfig(TrainConfig):
 
 
 class Frames:
-    """Every frame of a split in memory: labels (S, T, X, Y, Z) uint8, grid_to_world (S, T, 4, 4)."""
+    """Every frame of a split in memory: labels (S, T, X, Y, Z) uint8, grid_to_world (S, T, 4, 4),
+    the ground truth; observed / obs_g2w, what the robot's perception gave (the observation
+    channel of sequence format 1.2, the ground truth itself where the files have none), which
+    validation feeds the head as `occwm eval` does. Training uses the ground truth."""
 
     def __init__(self, data, split: str, max_scenes: int = 0, frames: int = 0):
         files = split_files(data, split, max_scenes)
@@ -73,17 +79,24 @@ class Frames:
         self.ids = [s.scene_id for s in scenes]
         self.labels = np.stack([s.labels[:n] for s in scenes])
         self.g2w = np.stack([s.grid_to_world[:n] for s in scenes])
+        obs_labels = any(s.observed is not s.labels for s in scenes)
+        obs_poses = any(s.observed_grid_to_world is not s.grid_to_world for s in scenes)
+        self.observed = np.stack([s.observed[:n] for s in scenes]) if obs_labels else self.labels
+        self.obs_g2w = np.stack([s.observed_grid_to_world[:n] for s in scenes]) if obs_poses else self.g2w
         self.dims = tuple(self.labels.shape[2:])
         self.voxel = float(occseq.read_sequence(files[0]).grid.voxel_size)
 
-    def warp(self, last_labels, s: int, t_last: int, t_next: int):
-        q = source_coords(self.g2w[s, t_last], self.g2w[s, t_next], self.dims, self.voxel)
+    def warp(self, last_labels, s: int, t_last: int, t_next: int, observed: bool = False):
+        """Warp features of last_labels (frame t_last) into frame t_next's grid, through the true
+        grid poses or (observed) the believed ones."""
+        g = self.obs_g2w if observed else self.g2w
+        q = source_coords(g[s, t_last], g[s, t_next], self.dims, self.voxel)
         return warp_features(last_labels, q)
 
-    def fused(self, sources, s: int, t_next: int):
+    def fused(self, sources, s: int, t_next: int, observed: bool = False):
         """The head's input for frame t_next of scene s from `sources`, (labels, frame index)
         pairs newest first (the history), through fuse_history."""
-        return fuse_history([self.warp(lab, s, t, t_next) for lab, t in sources])
+        return fuse_history([self.warp(lab, s, t, t_next, observed) for lab, t in sources])
 
 
 def batch_features(items):
@@ -114,9 +127,10 @@ def history_of(labels, t: int, n: int):
 
 @torch.no_grad()
 def forecast(head: GeoHead, frames: Frames, s: int, sources, t_next: int,
-             token_class=None) -> np.ndarray:
-    """The head's forecast of frame t_next of scene s from `sources` (history_of)."""
-    code, soft, off = frames.fused(sources, s, t_next)
+             token_class=None, observed: bool = False) -> np.ndarray:
+    """The head's forecast of frame t_next of scene s from `sources` (history_of), warped through
+    the true or (observed) the believed grid poses."""
+    code, soft, off = frames.fused(sources, s, t_next, observed)
     tok = None if token_class is None else torch.from_numpy(np.asarray(token_class)).long()[None]
     logits = head(code[None], soft[None], off[None], tok)
     return logits.argmax(1)[0].to(torch.uint8).numpy()
@@ -126,7 +140,9 @@ def forecast(head: GeoHead, frames: Frames, s: int, sources, t_next: int,
 def validate(head: GeoHead, frames: Frames, tokens=None, tokens_ar=None) -> dict:
     """Next-state and autoregressive scores of the head, pose-warp and (with the token model's
     forecasts: `tokens` teacher-forced for next-state, `tokens_ar` its own rollout) the fusion
-    floor of design (a): pose-warp where the warp has a known source, the token model elsewhere."""
+    floor of design (a): pose-warp where the warp has a known source, the token model elsewhere.
+    The head and pose-warp are fed the observed frames at the believed poses (Frames.observed,
+    Frames.obs_g2w) and scored against the ground truth, as `occwm eval` does."""
     head.eval()
     k_hist = head.cfg.history
     nxt, nxt_pw, nxt_fu = metrics.Confusion(), metrics.Confusion(), metrics.Confusion()
@@ -134,29 +150,30 @@ def validate(head: GeoHead, frames: Frames, tokens=None, tokens_ar=None) -> dict
     ar_pw = [metrics.Confusion() for _ in range(AR_STEPS)]
     ar_fu = [metrics.Confusion() for _ in range(AR_STEPS)]
     for s in range(frames.labels.shape[0]):
-        lab = frames.labels[s]
+        lab = frames.labels[s]  # scored against
+        obs = frames.observed[s]  # fed
         for t in range(NEXT_FRAMES - 1):
             tok = None if tokens is None else tokens[s, t + 1]
-            nxt.add(lab[t + 1], forecast(head, frames, s, history_of(lab, t, k_hist), t + 1, tok))
-            code, _, _ = frames.warp(lab[t], s, t, t + 1)
+            nxt.add(lab[t + 1], forecast(head, frames, s, history_of(obs, t, k_hist), t + 1, tok, True))
+            code, _, _ = frames.warp(obs[t], s, t, t + 1, True)
             pw = pose_warp_classes(code).to(torch.uint8).numpy()
             nxt_pw.add(lab[t + 1], pw)
             if tokens is not None:
                 nxt_fu.add(lab[t + 1], np.where(code.numpy() < NUM_CLASSES, pw, tokens[s, t + 1]))
-        last_pw = last_fu = lab[AR_CONTEXT - 1]
-        hist = history_of(lab, AR_CONTEXT - 1, k_hist)
+        last_pw = last_fu = obs[AR_CONTEXT - 1]
+        hist = history_of(obs, AR_CONTEXT - 1, k_hist)
         for k in range(AR_STEPS):
             f = AR_CONTEXT + k
             tok = None if tokens_ar is None else tokens_ar[s, k]  # the token model's own rollout
-            last = forecast(head, frames, s, hist, f, tok)
+            last = forecast(head, frames, s, hist, f, tok, True)
             if head.cfg.rollout_feedback:  # else every step fuses the observed frames only
                 hist = ([(last, f)] + hist)[:k_hist]
-            code, _, _ = frames.warp(last_pw, s, f - 1, f)
+            code, _, _ = frames.warp(last_pw, s, f - 1, f, True)
             last_pw = pose_warp_classes(code).to(torch.uint8).numpy()
             ar[k].add(lab[f], last)
             ar_pw[k].add(lab[f], last_pw)
             if tokens_ar is not None:
-                code, _, _ = frames.warp(last_fu, s, f - 1, f)
+                code, _, _ = frames.warp(last_fu, s, f - 1, f, True)
                 c = code.numpy()
                 last_fu = np.where(c < NUM_CLASSES, c, tokens_ar[s, k]).astype(np.uint8)
                 ar_fu[k].add(lab[f], last_fu)

@@ -17,7 +17,7 @@ namespace occwm::eval {
 
 // Percent value, or null when NaN.
 nlohmann::json percent_or_null(double fraction);
-// {class name: percent or null} for the 11 semantic classes.
+// {class name: percent or null} for the semantic classes 1..s.classes-1.
 nlohmann::json per_class_json(const Scores& s);
 
 nlohmann::json to_json(const EvalResult& r);
@@ -25,9 +25,10 @@ std::string to_markdown(const EvalResult& r);
 
 // The average over steps the report uses (mean of the per-step scores).
 struct StepAverage {
+  int classes = kNumClasses;
   double iou = 0.0;
   double miou = 0.0;
-  std::array<double, kNumSemantic> per_class{};  // NaN where absent in every step
+  std::array<double, kMaxClasses - 1> per_class{};  // NaN where absent in every step
 };
 StepAverage average_over_steps(const std::vector<Confusion>& steps);
 

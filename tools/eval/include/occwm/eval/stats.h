@@ -20,7 +20,8 @@ struct DatasetStats {
   std::uint64_t sequences = 0;
   std::uint64_t frames = 0;
   std::uint64_t voxels = 0;
-  std::array<std::uint64_t, kNumClasses> class_voxels{};  // label 0..11
+  int classes = kNumClasses;                              // the largest class table seen
+  std::array<std::uint64_t, kMaxClasses> class_voxels{};  // label 0..classes-1
   std::uint64_t unknown = 0;                              // label 255
   // Frames with an in-view mask, their voxels, the voxels in view and the known voxels in view.
   std::uint64_t masked_frames = 0;
@@ -56,12 +57,12 @@ struct DatasetStats {
   [[nodiscard]] std::uint64_t occupied() const;
   [[nodiscard]] double unknown_fraction() const;              // of all voxels
   [[nodiscard]] double empty_fraction_of_known() const;       // empty / known
-  [[nodiscard]] double class_share_of_occupied(int c) const;  // c in 1..11
+  [[nodiscard]] double class_share_of_occupied(int c) const;  // c in 1..classes-1
   [[nodiscard]] double in_view_fraction() const;              // in view / voxels of masked frames
   [[nodiscard]] double known_fraction_in_view() const;        // known / in view
   [[nodiscard]] double mean_translation_m() const;
   [[nodiscard]] double mean_rotation_deg() const;
-  [[nodiscard]] std::vector<std::string> classes_missing() const;  // classes 1..11 never seen
+  [[nodiscard]] std::vector<std::string> classes_missing() const;  // classes never seen
 };
 
 DatasetStats compute_stats(const Sequence& seq);

@@ -50,7 +50,8 @@ struct RenderOptions {
   bool outlines = true;         // darker voxel edges
   double azimuth_deg = -120.0;  // direction of the viewer around the height axis, from +x
   double elevation_deg = 40.0;  // angle of the viewer above the horizontal
-  std::array<bool, kNumClasses> hidden{};  // classes not drawn (e.g. ceiling, to look inside)
+  std::array<bool, kMaxClasses> hidden{};  // classes not drawn (e.g. ceiling, to look inside)
+  int classes = kNumClasses;  // the legend's classes (render_frames: the sequence's table)
 };
 
 // Renders one frame into a size x size panel. Throws std::invalid_argument when the frame's
@@ -62,6 +63,13 @@ Image render_frame(const GridSpec& grid, const Frame& frame, const RenderOptions
 // sequence when a position is not a frame of it.
 Image render_frames(const Sequence& seq, std::span<const std::size_t> positions,
                     const RenderOptions& opts = {}, const std::string& name = "<sequence>");
+
+// Images stacked top to bottom, each under a title line (the widest sets the width).
+struct TitledImage {
+  std::string title;
+  Image image;
+};
+Image stack_titled(std::span<const TitledImage> rows);
 
 // PNG encoding (libpng, in memory) and atomic writing (temporary file + rename).
 std::vector<std::uint8_t> encode_png(const Image& img);
