@@ -85,6 +85,10 @@ void check_frame(const Frame& f, const GridSpec& g, int classes, std::size_t i,
       throw FormatError(ctx + ": observed_grid_to_world is not a rigid transform: " + p);
     }
   }
+  if (!(f.time_s == -1.0 || (std::isfinite(f.time_s) && f.time_s >= 0.0))) {
+    throw FormatError(ctx + ": time " + std::to_string(f.time_s) +
+                      " s is neither -1 (not recorded) nor a finite time >= 0");
+  }
   if (auto p = rigid_transform_problem(f.cam_to_world); !p.empty()) {
     throw FormatError(ctx + ": cam_to_world is not a rigid transform: " + p);
   }
@@ -196,7 +200,7 @@ std::vector<std::uint8_t> encode_sequence(const Sequence& seq, const WriteOption
   }
   std::vector<flatbuffers::Offset<fbs::Frame>> frames;
   const bool observation = std::any_of(seq.frames.begin(), seq.frames.end(),
-                                       [](const Frame& f) { return has_observation(f); });
+                                       [](const Frame& f) { return uses_format_1_2(f); });
   for (const auto& f : seq.frames) {
     auto labels = write_blob(fb, f.labels, opts.zstd_level);
     flatbuffers::Offset<fbs::VoxelBlob> in_view;
@@ -214,7 +218,8 @@ std::vector<std::uint8_t> encode_sequence(const Sequence& seq, const WriteOption
       og2w = fb.CreateVector(f.observed_grid_to_world->data(), 16);
     }
     frames.push_back(
-        fbs::CreateFrame(fb, f.index, labels, in_view, c2w, g2w, intr, observed, oc2w, og2w));
+        fbs::CreateFrame(fb, f.index, labels, in_view, c2w, g2w, intr, observed, oc2w, og2w,
+                         f.time_s));
   }
   const auto dims = fb.CreateVector(seq.grid.dims.data(), 3);
   const auto grid = fbs::CreateGridSpec(fb, dims, seq.grid.voxel_size);
@@ -312,6 +317,7 @@ Sequence decode_sequence(std::span<const std::uint8_t> file, const std::string& 
       f.observed_grid_to_world =
           read_mat4(in->observed_grid_to_world(), ctx, "observed_grid_to_world");
     }
+    f.time_s = in->time();
     if (in->intrinsics() == nullptr) throw FormatError(ctx + ": missing intrinsics");
     const auto* k = in->intrinsics();
     f.intrinsics = {k->fx(), k->fy(), k->cx(), k->cy(), k->width(), k->height()};

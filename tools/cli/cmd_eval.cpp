@@ -113,8 +113,8 @@ void register_eval(CLI::App& app) {
   auto* model = cmd->add_option("--model", a->model, "A .occwm model file run by the C++ runtime")
                     ->check(CLI::ExistingFile);
   auto* baseline = cmd->add_option("--baseline", a->baselines,
-                                   "copy-last | pose-warp | history-vote (repeatable; beside --model)")
-                       ->check(CLI::IsMember({"copy-last", "pose-warp", "history-vote"}));
+                                   "copy-last | pose-warp | history-vote | motion (repeatable; beside --model)")
+                       ->check(CLI::IsMember({"copy-last", "pose-warp", "history-vote", "motion"}));
   auto* pred = cmd->add_option("--pred", a->pred,
                                "Forecast sequence file(s) (a file or directory) to score");
   baseline->excludes(pred);
@@ -127,8 +127,9 @@ void register_eval(CLI::App& app) {
                    ->check(CLI::IsMember({"next", "autoregressive"}));
   cmd->add_option("--region", a->region,
                   "whole | view (in the target frame's in-view mask) | unseen (known to no "
-                  "observed history frame, after the warp)")
-      ->check(CLI::IsMember({"whole", "view", "unseen"}))
+                  "observed history frame, after the warp) | dynamic (a person there in the "
+                  "target or in a history frame)")
+      ->check(CLI::IsMember({"whole", "view", "unseen", "dynamic"}))
       ->capture_default_str();
   auto* split =
       cmd->add_option("--split", a->split, "Split directory under --data")->capture_default_str();
@@ -144,7 +145,8 @@ void register_eval(CLI::App& app) {
   cmd->callback([a, model, baseline, pred, split, task, stride] {
     if (model->count() == 0 && baseline->count() == 0 && pred->count() == 0) {
       throw std::invalid_argument(
-          "eval: give --model FILE, --baseline copy-last|pose-warp|history-vote or --pred FILES");
+          "eval: give --model FILE, --baseline copy-last|pose-warp|history-vote|motion or --pred "
+          "FILES");
     }
     check_window_args(*a, stride->count() > 0);
     run_eval(*a, split->count() > 0, task->count() > 0);

@@ -7,6 +7,7 @@
 #include <stdexcept>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "commands.h"
 #include "occwm/synth/dataset.h"
@@ -64,24 +65,40 @@ class ProgressBar {
   std::chrono::steady_clock::time_point start_ = std::chrono::steady_clock::now();
 };
 
-// A track name: <split>-<observer>[-drift], e.g. mini-view, mini-mono-drift, tiny-gt.
-void apply_track(const std::string& track, std::string& split, synth::ObserverOptions& o) {
-  std::string rest = track;
-  const auto dash = rest.find('-');
-  if (dash == std::string::npos) {
-    throw std::invalid_argument("synth: track \"" + track +
-                                "\" is not <split>-<observer>[-drift] (e.g. mini-view, "
-                                "mini-mono-drift)");
+// A track name: <split>[-<observer>][-drift][-people], e.g. mini-view, mini-mono-drift,
+// mini-people (observer gt when none is named).
+void apply_track(const std::string& track, std::string& split, synth::ObserverOptions& o,
+                 bool& people) {
+  std::vector<std::string> parts;
+  std::size_t start = 0;
+  for (;;) {
+    const auto dash = track.find('-', start);
+    parts.push_back(track.substr(start, dash == std::string::npos ? std::string::npos : dash - start));
+    if (dash == std::string::npos) break;
+    start = dash + 1;
   }
-  split = rest.substr(0, dash);
-  rest = rest.substr(dash + 1);
-  constexpr std::string_view kDrift = "-drift";
-  if (rest.size() > kDrift.size() && rest.ends_with(kDrift)) {
-    o.drift = true;
-    rest.resize(rest.size() - kDrift.size());
-  }
-  o.kind = synth::parse_observer(rest);
+  const auto bad = [&track] {
+    return std::invalid_argument("synth: track \"" + track +
+                                 "\" is not <split>[-<observer>][-drift][-people] (e.g. "
+                                 "mini-view, mini-mono-drift, mini-people)");
+  };
+  if (parts.size() < 2) throw bad();
+  split = parts[0];
   (void)synth::split_sizes(split);  // names the split choices when wrong
+  o.kind = synth::ObserverKind::Gt;
+  std::size_t i = 1;
+  if (parts[i] == "gt" || parts[i] == "view" || parts[i] == "mono") o.kind = synth::parse_observer(parts[i++]);
+  if (i < parts.size() && parts[i] == "drift") {
+    o.drift = true;
+    ++i;
+  }
+  if (i < parts.size() && parts[i] == "people") {
+    people = true;
+    ++i;
+  }
+  if (i != parts.size() || (o.kind == synth::ObserverKind::Gt && !o.drift && !people && parts[1] != "gt")) {
+    throw bad();
+  }
 }
 
 }  // namespace
@@ -104,6 +121,8 @@ void register_synth(CLI::App& app) {
     bool drift = false;
     double mono_error_scale = 1.0;
     std::string track;
+    std::string only;
+    bool people = false;
   };
   auto args = std::make_shared<Args>();
   auto* split = cmd->add_option("--split", args->split, "tiny (4/2 scenes), mini (64/16) or full (537/137)")
@@ -147,17 +166,24 @@ void register_synth(CLI::App& app) {
                   "mono: scale of every error (1: EmbodiedOcc's input quality, 0.9: RoboOcc's)")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 4.0));
+  auto* people = cmd->add_flag("--people", args->people,
+                               "0-3 people walking in every room (class person appended to the "
+                               "class table; frames record their time)");
   auto* track = cmd->add_option("--track", args->track,
-                                "A named track instead of --split/--observer/--odometry-drift: "
-                                "<split>-<observer>[-drift], e.g. mini-view, mini-mono, "
-                                "mini-mono-drift");
-  track->excludes(observer)->excludes(drift)->excludes(split);
+                                "A named track instead of --split/--observer/--odometry-drift/"
+                                "--people: <split>[-<observer>][-drift][-people], e.g. "
+                                "mini-view, mini-mono, mini-mono-drift, mini-people");
+  track->excludes(observer)->excludes(drift)->excludes(split)->excludes(people);
+  cmd->add_option("--only", args->only,
+                  "Write only this part of the split (the same scenes as in the whole split)")
+      ->check(CLI::IsMember({"train", "val"}));
   cmd->add_flag("--quiet", args->quiet, "No progress output");
   cmd->callback([args, track] {
     synth::ObserverOptions obs;
     obs.kind = synth::parse_observer(args->observer);
     obs.drift = args->drift;
-    if (track->count() > 0) apply_track(args->track, args->split, obs);
+    bool with_people = args->people;
+    if (track->count() > 0) apply_track(args->track, args->split, obs, with_people);
     obs.mono.error_scale = args->mono_error_scale;
     synth::DatasetOptions o;
     o.split = args->split;
@@ -169,6 +195,8 @@ void register_synth(CLI::App& app) {
     o.scene.shared_lattice = args->lattice == "shared";
     o.scene.scene_voxel = args->scene_voxel;
     o.scene.observer = obs;
+    o.scene.people = with_people;
+    o.only_part = args->only;
     ProgressBar bar(args->quiet);
     const auto r = synth::write_dataset(args->out, o,
                                         [&bar](int done, int total) { bar.update(done, total); });

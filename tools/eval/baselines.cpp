@@ -1,5 +1,6 @@
 #include "occwm/eval/baselines.h"
 #include "occwm/eval/history_vote.h"
+#include "occwm/eval/motion.h"
 #include "occwm/geometry_eigen.h"
 
 #include <cmath>
@@ -91,7 +92,8 @@ void PoseWarpForecaster::forecast(const Pose& next, std::span<std::uint8_t> out)
 }
 
 const std::vector<std::string_view>& baseline_names() {
-  static const std::vector<std::string_view> names{"copy-last", "pose-warp", "history-vote"};
+  static const std::vector<std::string_view> names{"copy-last", "pose-warp", "history-vote",
+                                                   "motion"};
   return names;
 }
 
@@ -99,8 +101,9 @@ ForecasterFactory baseline_factory(std::string_view name) {
   if (name == "copy-last") return [] { return std::make_unique<CopyLastForecaster>(); };
   if (name == "pose-warp") return [] { return std::make_unique<PoseWarpForecaster>(); };
   if (name == "history-vote") return [] { return std::make_unique<HistoryVoteForecaster>(); };
+  if (name == "motion") return [] { return std::make_unique<MotionForecaster>(); };
   throw std::invalid_argument("unknown baseline \"" + std::string(name) +
-                              "\" (choices: copy-last, pose-warp, history-vote)");
+                              "\" (choices: copy-last, pose-warp, history-vote, motion)");
 }
 
 }  // namespace occwm::eval

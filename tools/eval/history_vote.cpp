@@ -10,9 +10,8 @@
 namespace occwm::eval {
 namespace {
 
-constexpr int kCodes = kNumClasses + 2;  // the classes, unknown, outside
-constexpr int kUnknownCode = kNumClasses;
-constexpr int kOutsideCode = kNumClasses + 1;
+// Codes: the classes 0..classes-1, then unknown and outside (the runtime's 12, 13 for 12 classes).
+constexpr int kCodes = kMaxClasses + 2;
 
 // inv(a) b for rigid a, in double, in the runtime's order (engine/pose.cpp).
 void relative(const Mat4& af, const Mat4& bf, double out[16]) {
@@ -40,14 +39,14 @@ long clamp_index(double v, int n) {
   return static_cast<long>(v > lo ? (v < hi ? v : hi) : lo);
 }
 
-int code_at(const std::uint8_t* labels, const int n[3], long x, long y, long z) {
-  if (x < 0 || y < 0 || z < 0 || x >= n[0] || y >= n[1] || z >= n[2]) return kOutsideCode;
+int code_at(const std::uint8_t* labels, const int n[3], int classes, long x, long y, long z) {
+  if (x < 0 || y < 0 || z < 0 || x >= n[0] || y >= n[1] || z >= n[2]) return classes + 1;
   const std::uint8_t v = labels[(x * n[1] + y) * n[2] + z];
-  return v == kUnknown ? kUnknownCode : v;
+  return v == kUnknown ? classes : v;
 }
 
 // acc[k] += float(the trilinear code histogram of one source at q)[k].
-void add_histogram(const std::uint8_t* labels, const int n[3], const double q[3],
+void add_histogram(const std::uint8_t* labels, const int n[3], int classes, const double q[3],
                    double acc[kCodes]) {
   long u0[3];
   double w1[3];
@@ -65,7 +64,7 @@ void add_histogram(const std::uint8_t* labels, const int n[3], const double q[3]
       for (int dz = 0; dz < 2; ++dz, ++c) {
         const double wt =
             ((dx ? w1[0] : 1.0 - w1[0]) * (dy ? w1[1] : 1.0 - w1[1])) * (dz ? w1[2] : 1.0 - w1[2]);
-        const int k = code_at(labels, n, u0[0] + dx, u0[1] + dy, u0[2] + dz);
+        const int k = code_at(labels, n, classes, u0[0] + dx, u0[1] + dy, u0[2] + dz);
         bool seen = false;
         for (int i = 0; i < c; ++i) seen = seen || codes[i] == k;
         hist[k] = seen ? hist[k] + wt : wt;
@@ -83,6 +82,10 @@ void add_histogram(const std::uint8_t* labels, const int n[3], const double q[3]
 
 HistoryVoteForecaster::HistoryVoteForecaster(HistoryVoteOptions opts) : opts_(opts) {
   if (opts_.history < 1) throw std::invalid_argument("history-vote: history must be >= 1");
+}
+
+void HistoryVoteForecaster::use_classes(const std::vector<ClassInfo>& classes) {
+  classes_ = class_count(classes);
 }
 
 void HistoryVoteForecaster::reset(const GridSpec& grid) {
@@ -139,17 +142,17 @@ void HistoryVoteForecaster::forecast(const Pose& next, std::span<std::uint8_t> o
           double q[3];
           for (int a = 0; a < 3; ++a)
             q[a] = ((w.r[a][0] * cx + w.r[a][1] * cy) + w.t[a]) + w.r[a][2] * cz;
-          add_histogram(sources_[static_cast<std::size_t>(s)].labels.data(), n, q, acc);
+          add_histogram(sources_[static_cast<std::size_t>(s)].labels.data(), n, classes_, q, acc);
         }
-        float p[kNumClasses];
+        float p[kMaxClasses];
         bool known = false;
-        for (int c = 0; c < kNumClasses; ++c) {
+        for (int c = 0; c < classes_; ++c) {
           p[c] = static_cast<float>(count == 1 ? acc[c] : acc[c] / count);
           known = known || p[c] > 0.0f;
         }
         p[0] = p[0] * opts_.empty_scale;
         int best = 0;
-        for (int c = 1; c < kNumClasses; ++c)
+        for (int c = 1; c < classes_; ++c)
           if (p[c] > p[best]) best = c;
         out[grid_.index(x, y, z)] = known ? static_cast<std::uint8_t>(best) : kEmpty;
       }

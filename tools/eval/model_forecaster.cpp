@@ -34,6 +34,27 @@ ModelForecaster::ModelForecaster(std::shared_ptr<const Model> model, std::string
     throw std::invalid_argument(name_ + ": the model has no world model to forecast with");
 }
 
+namespace {
+std::string table_text(const std::vector<ClassInfo>& classes) {
+  std::string out = std::to_string(classes.size()) + " classes:";
+  for (const auto& c : classes) out += " " + c.name;
+  return out;
+}
+}  // namespace
+
+void ModelForecaster::use_classes(const std::vector<ClassInfo>& classes) {
+  const auto& mine = model_->info().classes;
+  bool same = mine.size() == classes.size();
+  for (std::size_t i = 0; same && i < mine.size(); ++i) {
+    same = mine[i].id == classes[i].id && mine[i].name == classes[i].name;
+  }
+  if (!same) {
+    throw std::invalid_argument(name_ + ": the data's class table (" + table_text(classes) +
+                                ") is not the model's (" + table_text(mine) +
+                                "); use a model trained on this table");
+  }
+}
+
 void ModelForecaster::reset(const GridSpec& grid) {
   const auto& g = model_->info().grid;
   if (grid.dims[0] != g[0] || grid.dims[1] != g[1] || grid.dims[2] != g[2]) {

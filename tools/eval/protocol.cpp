@@ -31,6 +31,8 @@ std::string_view region_name(Region r) {
       return "view";
     case Region::Unseen:
       return "unseen";
+    case Region::Dynamic:
+      return "dynamic";
     case Region::Whole:
       break;
   }
@@ -48,8 +50,9 @@ Region parse_region(std::string_view s) {
   if (s == "whole") return Region::Whole;
   if (s == "view") return Region::View;
   if (s == "unseen") return Region::Unseen;
+  if (s == "dynamic") return Region::Dynamic;
   throw std::invalid_argument("unknown region \"" + std::string(s) +
-                              "\" (choices: whole, view, unseen)");
+                              "\" (choices: whole, view, unseen, dynamic)");
 }
 
 ProtocolSpec protocol_spec(Task t) {
@@ -89,8 +92,8 @@ void add_scored(Confusion& c, const Frame& gt, std::span<const std::uint8_t> pre
   try {
     c.add(gt.labels, pred,
           region == Region::View     ? std::span<const std::uint8_t>(gt.in_view)
-          : region == Region::Unseen ? unseen
-                                     : std::span<const std::uint8_t>());
+          : region == Region::Unseen || region == Region::Dynamic ? unseen
+                                                                  : std::span<const std::uint8_t>());
   } catch (const std::invalid_argument& e) {
     throw std::runtime_error(name + ": " + frame_label(gt, pos) + ": " + e.what());
   }
@@ -188,6 +191,28 @@ void unseen_mask(const GridSpec& grid, std::span<const std::span<const std::uint
   }
 }
 
+void dynamic_mask(const GridSpec& grid, std::span<const std::span<const std::uint8_t>> history,
+                  std::span<const Mat4> history_grid_to_world, std::span<const std::uint8_t> target,
+                  const Mat4& target_grid_to_world, std::span<std::uint8_t> mask) {
+  const std::size_t n = grid.voxel_count();
+  if (mask.size() != n || target.size() != n || history.size() != history_grid_to_world.size()) {
+    throw std::invalid_argument("eval: dynamic mask sizes do not match the grid");
+  }
+  for (std::size_t v = 0; v < n; ++v) mask[v] = target[v] == kPerson ? 1 : 0;
+  std::vector<std::uint8_t> person(n), warped(n);
+  for (std::size_t h = 0; h < history.size(); ++h) {
+    if (history[h].size() != n) throw std::invalid_argument("eval: dynamic mask: history size");
+    bool any = false;
+    for (std::size_t v = 0; v < n; ++v) {
+      person[v] = history[h][v] == kPerson ? 1 : 0;
+      any = any || person[v] != 0;
+    }
+    if (!any) continue;
+    pose_warp(grid, person, history_grid_to_world[h], target_grid_to_world, warped);
+    for (std::size_t v = 0; v < n; ++v) mask[v] = mask[v] | warped[v];
+  }
+}
+
 int default_stride(const ProtocolSpec& spec) {
   check_spec(spec);
   return spec.feedback ? spec.frames_needed() : spec.steps;
@@ -213,8 +238,9 @@ void evaluate_window(Forecaster& f, const Sequence& seq, std::size_t start,
   require_window(seq, start, spec, region, name);
   const auto steps = static_cast<std::size_t>(spec.steps);
   const std::size_t first = start + static_cast<std::size_t>(spec.history);  // first target
+  f.use_classes(seq.classes.empty() ? default_classes() : seq.classes);
   f.reset(seq.grid);
-  // The observed history frames (positions), for region unseen.
+  // The observed history frames (positions), for regions unseen and dynamic.
   std::vector<std::size_t> observed;
   for (std::size_t h = start; h < first; ++h) {
     const Frame& fr = seq.frames[h];
@@ -222,8 +248,8 @@ void evaluate_window(Forecaster& f, const Sequence& seq, std::size_t start,
     observed.push_back(h);
   }
   std::vector<std::uint8_t> forecast(seq.grid.voxel_count());
-  std::vector<std::uint8_t> unseen;
-  if (region == Region::Unseen) unseen.resize(seq.grid.voxel_count());
+  std::vector<std::uint8_t> unseen;  // the region's mask (unseen or dynamic)
+  if (region == Region::Unseen || region == Region::Dynamic) unseen.resize(seq.grid.voxel_count());
   for (std::size_t s = 0; s < steps; ++s) {
     const std::size_t pos = first + s;
     const Frame& target = seq.frames[pos];
@@ -237,6 +263,14 @@ void evaluate_window(Forecaster& f, const Sequence& seq, std::size_t start,
         poses.push_back(seq.frames[h].grid_to_world);
       }
       unseen_mask(seq.grid, hist, poses, target.grid_to_world, unseen);
+    } else if (region == Region::Dynamic) {
+      std::vector<std::span<const std::uint8_t>> hist;
+      std::vector<Mat4> poses;
+      for (std::size_t h : observed) {
+        hist.push_back(seq.frames[h].labels);
+        poses.push_back(seq.frames[h].grid_to_world);
+      }
+      dynamic_mask(seq.grid, hist, poses, target.labels, target.grid_to_world, unseen);
     }
     Confusion c(class_count(seq));
     add_scored(c, target, forecast, region, name, pos, unseen);
@@ -355,10 +389,10 @@ EvalResult score_prediction_files(const std::vector<fs::path>& pred,
       }
       const Frame& gf = g.frames[gp->second];
       if (region == Region::View) require_mask(gf, gp->second, gname);
-      if (region == Region::Unseen) {
-        throw std::invalid_argument(
-            "eval: region unseen needs the protocol's history (--model/--baseline), not --pred "
-            "files");
+      if (region == Region::Unseen || region == Region::Dynamic) {
+        throw std::invalid_argument("eval: region " + std::string(region_name(region)) +
+                                    " needs the protocol's history (--model/--baseline), not "
+                                    "--pred files");
       }
       add_scored(parts[i].pooled, gf, pf.labels, region, pname, k);
       ++parts[i].frames_evaluated;

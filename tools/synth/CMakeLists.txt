@@ -10,6 +10,7 @@ add_library(occwm_synth
   local_grid.cpp
   mono_observer.cpp
   observer.cpp
+  people.cpp
   raster.cpp
   room_builder.cpp
   trajectory.cpp

@@ -60,7 +60,13 @@ std::vector<ScenePlan> plan_split(const std::string& split, std::uint64_t seed) 
 DatasetResult write_dataset(const fs::path& out, const DatasetOptions& opts,
                             const ProgressFn& progress) {
   const auto t0 = std::chrono::steady_clock::now();
-  const std::vector<ScenePlan> plans = plan_split(opts.split, opts.seed);
+  std::vector<ScenePlan> plans = plan_split(opts.split, opts.seed);
+  if (!opts.only_part.empty()) {
+    if (opts.only_part != "train" && opts.only_part != "val") {
+      throw std::runtime_error("synth: unknown part \"" + opts.only_part + "\" (train or val)");
+    }
+    std::erase_if(plans, [&](const ScenePlan& p) { return p.part != opts.only_part; });
+  }
   if (opts.scene.frames < 1) throw std::runtime_error("synth: --frames must be at least 1");
   scene_voxel_size(opts.scene);  // throws on a scene voxel that does not divide 0.08 m
   // Fail early, before any work, when the output directory cannot be written.
@@ -139,6 +145,10 @@ DatasetResult write_dataset(const fs::path& out, const DatasetOptions& opts,
       o["drift_tilt_deg"] = ob.drift_opts.tilt_deg;
     }
     index["settings"]["observer"] = o;
+  }
+  if (opts.scene.people) {
+    index["settings"]["people"] = {{"max_people", opts.scene.people_opts.max_people},
+                                   {"nominal_gap_s", TrajectoryOptions{}.nominal_gap_s}};
   }
   for (const char* part : {"train", "val"}) {
     nlohmann::ordered_json list = nlohmann::ordered_json::array();

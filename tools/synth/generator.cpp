@@ -53,7 +53,20 @@ SceneWorld build_world(std::uint64_t scene_seed, RoomType type, const SynthOptio
   w.world = rasterise_structure(w.scene.room, scene_voxel_size(opts));
   rasterise_items(w.world, w.scene.items);
   w.observed = observe(w.world, w.poses, Intrinsics{}, visibility_options(opts));
+  if (opts.people) {
+    // Their own stream: the room, layout and trajectory draws stay as without people.
+    Rng people_rng(derive_seed(scene_seed, "people", 0));
+    w.people = plan_people(w.scene, w.poses.back().time_s + 1.0, people_rng, opts.people_opts);
+  }
   return w;
+}
+
+const LabelVolume& volume_at(const SceneWorld& w, const LabelVolume& base, std::size_t f,
+                             LabelVolume& scratch) {
+  if (w.people.empty()) return base;
+  scratch = base;
+  rasterise_people(scratch, w.people, w.poses[f].time_s);
+  return scratch;
 }
 
 Sequence make_sequence(const SceneWorld& w, const std::string& scene_id, const std::string& split,
@@ -63,15 +76,18 @@ Sequence make_sequence(const SceneWorld& w, const std::string& scene_id, const s
   s.split = split;
   s.source = describe(opts) + "; room " + std::string(room_type_name(w.scene.room.type)) +
              "; scene seed " + std::to_string(w.seed);
-  s.classes = default_classes();
+  s.classes = opts.people ? classes_with_person() : default_classes();
   GridPlacement gp;
   gp.ahead = opts.grid_ahead;
   gp.yaw_aligned = opts.yaw_aligned_grid;
   gp.shared_lattice = opts.shared_lattice;
   gp.view_max_depth = opts.max_range;
   const Intrinsics k{};
+  LabelVolume scratch;
   for (std::size_t f = 0; f < w.poses.size(); ++f) {
-    LocalGrid g = cut_local_grid(w.observed, w.poses[f], k, gp, s.grid);
+    // The static part as observed over the scan; the people where they are at this frame.
+    const LabelVolume& vol = volume_at(w, w.observed, f, scratch);
+    LocalGrid g = cut_local_grid(vol, w.poses[f], k, gp, s.grid);
     Frame fr;
     fr.index = static_cast<std::uint32_t>(f);
     fr.labels = std::move(g.labels);
@@ -79,6 +95,7 @@ Sequence make_sequence(const SceneWorld& w, const std::string& scene_id, const s
     fr.cam_to_world = from_eigen(w.poses[f].cam_to_world());
     fr.grid_to_world = from_eigen(g.grid_to_world);
     fr.intrinsics = k;
+    if (opts.people) fr.time_s = w.poses[f].time_s;
     s.frames.push_back(std::move(fr));
   }
   apply_observer(w, opts, s);
@@ -95,8 +112,11 @@ std::string describe(const SynthOptions& opts) {
                 opts.grazing_keeps_free ? "" : " (no free space)",
                 opts.yaw_aligned_grid ? "yaw" : "world", opts.shared_lattice ? "shared" : "frame",
                 opts.grid_ahead);
+  std::string out = buf;
   const std::string obs = describe(opts.observer);
-  return obs.empty() ? std::string(buf) : std::string(buf) + "; " + obs;
+  if (!obs.empty()) out += "; " + obs;
+  if (opts.people) out += "; people (0-" + std::to_string(opts.people_opts.max_people) + ")";
+  return out;
 }
 
 Sequence generate_scene(std::uint64_t scene_seed, const std::string& scene_id,

@@ -30,10 +30,10 @@ std::uint8_t vote_label(std::span<const std::uint8_t> fine) {
   const std::uint8_t first = fine[0];
   bool same = true;
   for (std::uint8_t v : fine) same = same && v == first;
-  if (same) return is_valid_label(first) ? first : kUnknown;
-  int count[kNumClasses] = {};
+  if (same) return is_valid_label(first, kPerson + 1) ? first : kUnknown;
+  int count[kPerson + 1] = {};
   for (std::uint8_t v : fine) {
-    if (v < kNumClasses) ++count[v];
+    if (v <= kPerson) ++count[v];
   }
   std::uint8_t best = kEmpty;
   int best_count = 0;
@@ -124,7 +124,8 @@ void voxelise_aligned(const LabelVolume& fine, const Eigen::Vector3d& origin, co
           }
         }
         // Most output voxels own fine voxels of one label (all empty, all unknown).
-        out[spec.index(i, j, k)] = same && is_valid_label(buf[0]) ? buf[0] : vote_label(buf);
+        out[spec.index(i, j, k)] =
+            same && is_valid_label(buf[0], kPerson + 1) ? buf[0] : vote_label(buf);
       }
     }
   }

@@ -70,16 +70,17 @@ struct Seeds {
 
 }  // namespace
 
-std::vector<std::uint8_t> mono_observation(const SceneWorld& w, const CameraPose& pose,
+std::vector<std::uint8_t> mono_observation(std::uint64_t scene_seed, const LabelVolume& world,
+                                           const CameraPose& pose,
                                            const Intrinsics& k,
                                            const Eigen::Matrix4d& grid_to_world,
                                            const GridSpec& spec, const VisibilityOptions& vo,
                                            const MonoOptions& m, std::uint64_t frame) {
-  const Seeds seeds(w.seed, frame);
+  const Seeds seeds(scene_seed, frame);
   const double s = m.error_scale;
   // 1. In view: the frame's own rays with a noisy depth. Free space up to the noisy depth, the
   //    surface's label where the noisy depth puts it.
-  LabelVolume seen(w.world.dims, w.world.base, kUnknown, w.world.voxel);
+  LabelVolume seen(world.dims, world.base, kUnknown, world.voxel);
   std::vector<Eigen::Vector3d> dirs;
   ray_directions(pose, k, vo.rays_x, vo.rays_y, dirs);
   const std::uint64_t depth_seed = derive_seed(seeds.frame_seed, "depth", 0);
@@ -96,8 +97,8 @@ std::vector<std::uint8_t> mono_observation(const SceneWorld& w, const CameraPose
   for (int v = 0; v < vo.rays_y; ++v) {
     for (int u = 0; u < vo.rays_x; ++u) {
       const Eigen::Vector3d& d = dirs[static_cast<std::size_t>(v) * vo.rays_x + u];
-      const RayHit h = first_hit(w.world, pose.position, d, vo.max_range);
-      const double t = h.hit ? h.t + 0.5 * w.world.voxel : vo.max_range;
+      const RayHit h = first_hit(world, pose.position, d, vo.max_range);
+      const double t = h.hit ? h.t + 0.5 * world.voxel : vo.max_range;
       const double z = std::sqrt(1.0 - share * share) *
                            smooth_normal2(depth_seed, m.depth_cell_px, (u + 0.5) * px_x,
                                           (v + 0.5) * px_y) +
@@ -114,7 +115,7 @@ std::vector<std::uint8_t> mono_observation(const SceneWorld& w, const CameraPose
   const std::vector<std::uint8_t> in_view = cut(seen, grid_to_world, spec);
   // 2. Out of view and behind surfaces: a completion of the true room, displaced, with pieces
   //    missing and smeared.
-  const std::vector<std::uint8_t> truth = cut(w.world, grid_to_world, spec);
+  const std::vector<std::uint8_t> truth = cut(world, grid_to_world, spec);
   const int nx = spec.dims[0], ny = spec.dims[1], nz = spec.dims[2];
   const double vs = static_cast<double>(spec.voxel_size);
   const Eigen::Matrix3d rg = grid_to_world.topLeftCorner<3, 3>();

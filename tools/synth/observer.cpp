@@ -112,16 +112,19 @@ void apply_observer(const SceneWorld& w, const SynthOptions& opts, Sequence& seq
   gp.shared_lattice = opts.shared_lattice;
   gp.view_max_depth = opts.max_range;
   const VisibilityOptions vo = visibility_options(opts);
+  LabelVolume scratch;
   for (std::size_t f = 0; f < seq.frames.size(); ++f) {
     Frame& fr = seq.frames[f];
     const CameraPose& pose = w.poses[f];
+    // The room as it is at this frame: people where they are (they occlude, and are seen).
+    const LabelVolume& world = o.kind == ObserverKind::Gt ? w.world : volume_at(w, w.world, f, scratch);
     if (o.kind == ObserverKind::View) {
       // The frame's own rays only: the union over one pose.
-      const LabelVolume own = observe(w.world, {pose}, fr.intrinsics, vo);
+      const LabelVolume own = observe(world, {pose}, fr.intrinsics, vo);
       fr.observed = cut_local_grid(own, pose, fr.intrinsics, gp, seq.grid).labels;
     } else if (o.kind == ObserverKind::Mono) {
-      fr.observed = mono_observation(w, pose, fr.intrinsics, to_eigen(fr.grid_to_world), seq.grid,
-                                     vo, o.mono, static_cast<std::uint64_t>(f));
+      fr.observed = mono_observation(w.seed, world, pose, fr.intrinsics, to_eigen(fr.grid_to_world),
+                                     seq.grid, vo, o.mono, static_cast<std::uint64_t>(f));
     }
   }
   if (o.drift) {

@@ -254,9 +254,14 @@ class Walker {
     init();
     std::vector<CameraPose> out;
     out.reserve(static_cast<std::size_t>(frames));
+    double time = 0.0;
     for (int f = 0; f < frames; ++f) {
-      if (f > 0) step();
+      if (f > 0) {
+        step();
+        time += last_dt_ * o_.nominal_gap_s;
+      }
       CameraPose p;
+      p.time_s = time;
       p.position = {pos_.x(), pos_.y(), height_};
       p.yaw = yaw_;
       p.pitch = pitch_;
@@ -460,6 +465,7 @@ class Walker {
   void step() {
     // This frame's time gap (nominal gaps): every motion below scales with it.
     const double dt = rng_.uniform(o_.min_gap, o_.max_gap);
+    last_dt_ = dt;
     // Slow drifts shared by all modes: pitch, height, roll.
     if (--pitch_timer_ <= 0) {
       pitch_target_ = random_pitch();
@@ -549,6 +555,7 @@ class Walker {
   double speed_ = 0.05, speed_target_ = 0.2;
   double turn_left_ = 0, turn_rate_ = 0.2;
   int look_frames_ = 0;
+  double last_dt_ = 1.0;  // the last step's gap (nominal gaps)
   double look_t_ = 0;
   double look_amp_ = 0, look_centre_ = 0, look_period_ = 10;
   std::vector<Eigen::Vector2d> path_;

@@ -18,8 +18,8 @@
 namespace occwm {
 
 inline constexpr std::uint16_t kSequenceVersionMajor = 1;
-// 1.1: the checksum trailer; 1.2: the observation channel (Frame::observed*). Writers store 1.1
-// when no frame carries an observation, so ground-truth-only files keep their 1.1 bytes.
+// 1.1: the checksum trailer; 1.2: the observation channel (Frame::observed*) and frame times.
+// Writers store 1.1 when no frame uses either, so ground-truth-only files keep their 1.1 bytes.
 inline constexpr std::uint16_t kSequenceVersionMinor = 2;
 inline constexpr std::uint16_t kSequenceVersionMinorNoObservation = 1;
 inline constexpr const char* kSequenceExtension = ".occseq";
@@ -46,6 +46,8 @@ struct Frame {
   std::vector<std::uint8_t> observed;
   std::optional<Mat4> observed_cam_to_world;
   std::optional<Mat4> observed_grid_to_world;
+  // Seconds since the scene's first frame (format 1.2); -1 = not recorded.
+  double time_s = -1.0;
   bool operator==(const Frame&) const = default;
 };
 
@@ -64,6 +66,10 @@ inline const Mat4& observed_grid_to_world(const Frame& f) {
 [[nodiscard]] inline bool has_observation(const Frame& f) {
   return !f.observed.empty() || f.observed_cam_to_world.has_value() ||
          f.observed_grid_to_world.has_value();
+}
+// True when a frame uses a field of format 1.2 (the observation channel or its time).
+[[nodiscard]] inline bool uses_format_1_2(const Frame& f) {
+  return has_observation(f) || f.time_s != -1.0;
 }
 
 struct ClassInfo {

@@ -187,7 +187,14 @@ class Frame(object):
         o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(20))
         return o == 0
 
-def FrameStart(builder): builder.StartObject(9)
+    # Frame
+    def Time(self):
+        o = flatbuffers.number_types.UOffsetTFlags.py_type(self._tab.Offset(22))
+        if o != 0:
+            return self._tab.Get(flatbuffers.number_types.Float64Flags, o + self._tab.Pos)
+        return -1.0
+
+def FrameStart(builder): builder.StartObject(10)
 def Start(builder):
     return FrameStart(builder)
 def FrameAddIndex(builder, index): builder.PrependUint32Slot(0, index, 0)
@@ -229,6 +236,9 @@ def AddObservedGridToWorld(builder, observedGridToWorld):
 def FrameStartObservedGridToWorldVector(builder, numElems): return builder.StartVector(4, numElems, 4)
 def StartObservedGridToWorldVector(builder, numElems):
     return FrameStartObservedGridToWorldVector(builder, numElems)
+def FrameAddTime(builder, time): builder.PrependFloat64Slot(9, time, -1.0)
+def AddTime(builder, time):
+    return FrameAddTime(builder, time)
 def FrameEnd(builder): return builder.EndObject()
 def End(builder):
     return FrameEnd(builder)

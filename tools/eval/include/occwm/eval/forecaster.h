@@ -2,7 +2,7 @@
 // The interface every forecaster implements (the geometric baselines now, a learned world model
 // later), so one evaluation loop (protocol.h) serves them all.
 //
-// Per scene the loop calls reset(grid), then observe() for each history frame in time order and
+// Per scene the loop calls use_classes(table) and reset(grid), then observe() for each history frame in time order and
 // forecast() for the next frame given its pose. Observations and the pose are the only inputs:
 // a forecaster never sees the ground truth of the frame it forecasts.
 #include <cstdint>
@@ -10,6 +10,7 @@
 #include <memory>
 #include <span>
 #include <string>
+#include <vector>
 
 #include "occwm/geometry.h"
 #include "occwm/grid.h"
@@ -45,6 +46,9 @@ class Forecaster {
  public:
   virtual ~Forecaster() = default;
   [[nodiscard]] virtual std::string name() const = 0;
+  // The class table of the data about to be evaluated (the protocol calls it before reset()).
+  // A forecaster that cannot forecast this table throws std::invalid_argument naming both.
+  virtual void use_classes(const std::vector<ClassInfo>& classes) { (void)classes; }
   // Starts a new scene with this grid; forgets all history.
   virtual void reset(const GridSpec& grid) = 0;
   virtual void observe(const Observation& obs) = 0;

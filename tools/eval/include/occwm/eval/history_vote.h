@@ -16,6 +16,7 @@
 #include <span>
 #include <vector>
 
+#include "occwm/classes.h"
 #include "occwm/eval/forecaster.h"
 
 namespace occwm::eval {
@@ -29,6 +30,7 @@ class HistoryVoteForecaster final : public Forecaster {
  public:
   explicit HistoryVoteForecaster(HistoryVoteOptions opts = {});
   [[nodiscard]] std::string name() const override { return "history-vote"; }
+  void use_classes(const std::vector<ClassInfo>& classes) override;
   void reset(const GridSpec& grid) override;
   void observe(const Observation& obs) override;
   void forecast(const Pose& next, std::span<std::uint8_t> out) override;
@@ -40,6 +42,7 @@ class HistoryVoteForecaster final : public Forecaster {
   };
   HistoryVoteOptions opts_;
   GridSpec grid_;
+  int classes_ = kNumClasses;
   std::deque<Source> sources_;  // newest first
 };
 

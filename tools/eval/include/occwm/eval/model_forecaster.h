@@ -22,6 +22,8 @@ class ModelForecaster final : public Forecaster {
   ModelForecaster(std::shared_ptr<const Model> model, std::string name, int threads = 1);
 
   [[nodiscard]] std::string name() const override { return name_; }
+  // Refuses data whose class table is not the model's (count and names), naming both.
+  void use_classes(const std::vector<ClassInfo>& classes) override;
   void reset(const GridSpec& grid) override;
   void observe(const Observation& obs) override;
   void forecast(const Pose& next, std::span<std::uint8_t> out) override;

@@ -34,12 +34,15 @@ enum class Task { Next, Autoregressive, Files };
 // unseen: target voxels that no observed history frame of the window knows (each history frame's
 // observation warped into the target grid through the true grid poses, nearest voxel): what
 // geometry alone cannot reach. Unseen needs the protocol's history (not --pred files).
-enum class Region { Whole, View, Unseen };
+// dynamic: voxels a person occupies in the target frame or in any observed history frame of the
+// window (their ground truth, warped into the target grid through the true poses).
+enum class Region { Whole, View, Unseen, Dynamic };
 
 std::string_view task_name(Task t);
 std::string_view region_name(Region r);
 Task parse_task(std::string_view s);      // "next" | "autoregressive"; throws invalid_argument
-Region parse_region(std::string_view s);  // "whole" | "view" | "unseen"; throws invalid_argument
+// "whole" | "view" | "unseen" | "dynamic"; throws invalid_argument
+Region parse_region(std::string_view s);
 
 // mask[v] = 1 where no history frame knows the target voxel v: each history frame's labels
 // (255 unknown) resampled into the target grid (nearest voxel, through the grid poses) are
@@ -47,6 +50,12 @@ Region parse_region(std::string_view s);  // "whole" | "view" | "unseen"; throws
 void unseen_mask(const GridSpec& grid, std::span<const std::span<const std::uint8_t>> history,
                  std::span<const Mat4> history_grid_to_world, const Mat4& target_grid_to_world,
                  std::span<std::uint8_t> mask);
+
+// mask[v] = 1 where the target's ground truth is a person or a history frame's ground truth,
+// resampled into the target grid (nearest voxel, through the grid poses), is one.
+void dynamic_mask(const GridSpec& grid, std::span<const std::span<const std::uint8_t>> history,
+                  std::span<const Mat4> history_grid_to_world, std::span<const std::uint8_t> target,
+                  const Mat4& target_grid_to_world, std::span<std::uint8_t> mask);
 
 // History frames observed from ground truth before the first forecast, forecast steps, and
 // whether each forecast is fed back (autoregressive) or replaced by ground truth (teacher forcing).

@@ -38,6 +38,9 @@ struct DatasetOptions {
   int threads = 0;  // 0: OpenMP's default
   int zstd_level = WriteOptions{}.zstd_level;
   SynthOptions scene;
+  // "" (both parts) or "train" / "val": only that part's scenes are written and indexed (the
+  // scenes are the same as in the whole split).
+  std::string only_part;
 };
 
 struct DatasetResult {

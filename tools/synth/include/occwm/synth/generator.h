@@ -11,6 +11,7 @@
 
 #include "occwm/sequence.h"
 #include "occwm/synth/observer.h"
+#include "occwm/synth/people.h"
 #include "occwm/synth/scene.h"
 #include "occwm/synth/trajectory.h"
 #include "occwm/synth/volume.h"
@@ -43,6 +44,10 @@ struct SynthOptions {
   double grid_ahead = 2.0;
   // What the robot observed beside the ground truth (observer.h): the ground truth by default.
   ObserverOptions observer;
+  // People walking in the room (people.h, `--people`): off by default. With people every frame
+  // records its time and the class table gains `person`.
+  bool people = false;
+  PeopleOptions people_opts;
 };
 
 // Everything about one generated scene, before it is cut into frames.
@@ -52,7 +57,13 @@ struct SceneWorld {
   LabelVolume world;     // ground-truth labels (0 empty) of the whole scene
   LabelVolume observed;  // world labels where any frame's rays reached, 255 elsewhere
   std::vector<CameraPose> poses;
+  std::vector<Person> people;  // SynthOptions::people
 };
+
+// The scene volume at frame f: `base` (the world or the observed volume) with the people present
+// at the frame's time painted in; `base` itself when the scene has no people.
+const LabelVolume& volume_at(const SceneWorld& w, const LabelVolume& base, std::size_t f,
+                             LabelVolume& scratch);
 
 // The scene volumes' voxel: 0.08 m / round(0.08 / opts.scene_voxel), exactly. Throws
 // std::runtime_error when scene_voxel does not divide 0.08 m into 1..8 parts.

@@ -42,12 +42,13 @@ namespace occwm::synth {
 
 // The order in which equally frequent occupied classes win a vote: small and thin things before
 // large and structural ones (so a chair leg or a screen beside a wall survives): tvs, objects,
-// window, chair, table, sofa, bed, furniture, ceiling, wall, floor.
-inline constexpr std::array<std::uint8_t, 11> kVoteOrder = {9, 11, 4, 5, 8, 7, 6, 10, 1, 3, 2};
+// window, chair, table, sofa, bed, furniture, ceiling, wall, floor; person (the people track's
+// class) before all of them.
+inline constexpr std::array<std::uint8_t, 12> kVoteOrder = {12, 9, 11, 4, 5, 8, 7, 6, 10, 1, 3, 2};
 
 // Output label of one voxel from the fine labels it owns: the most frequent occupied class
-// (1..11) when any is occupied (ties by kVoteOrder); otherwise 0 (empty) when any is observed
-// empty; otherwise 255 (unknown). Labels outside 0..11 and 255 count as unknown.
+// (1..12, person included) when any is occupied (ties by kVoteOrder); otherwise 0 (empty) when
+// any is observed empty; otherwise 255 (unknown). Labels outside 0..12 and 255 count as unknown.
 std::uint8_t vote_label(std::span<const std::uint8_t> fine);
 
 struct GridPlacement {

@@ -14,9 +14,10 @@
 
 namespace occwm::synth {
 
-// The observation of frame `frame` (its pose and grid placement): deterministic in
-// (w.seed, frame, the options).
-std::vector<std::uint8_t> mono_observation(const SceneWorld& w, const CameraPose& pose,
+// The observation of frame `frame` (its pose and grid placement) of the room `world` as it is at
+// that frame: deterministic in (scene_seed, frame, the options).
+std::vector<std::uint8_t> mono_observation(std::uint64_t scene_seed, const LabelVolume& world,
+                                           const CameraPose& pose,
                                            const Intrinsics& k,
                                            const Eigen::Matrix4d& grid_to_world,
                                            const GridSpec& spec, const VisibilityOptions& vo,

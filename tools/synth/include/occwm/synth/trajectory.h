@@ -18,6 +18,7 @@ namespace occwm::synth {
 struct CameraPose {
   Eigen::Vector3d position{0, 0, 0};
   double yaw = 0.0, pitch = 0.0, roll = 0.0;       // radians
+  double time_s = 0.0;  // seconds since the first frame (the frame gaps times nominal_gap_s)
   [[nodiscard]] Eigen::Matrix3d rotation() const;  // columns: camera x, y, z in world axes
   [[nodiscard]] Eigen::Matrix4d cam_to_world() const;
   [[nodiscard]] Eigen::Vector2d heading() const;  // unit (cos yaw, sin yaw)
@@ -35,6 +36,7 @@ struct TrajectoryOptions {
   double min_height = 1.1, max_height = 1.6;  // camera height above the floor
   double min_pitch_deg = 5.0, max_pitch_deg = 35.0;
   double min_gap = 0.55, max_gap = 1.45;  // time between frames, in nominal gaps
+  double nominal_gap_s = 0.5;             // a nominal gap in seconds (Occ-ScanNet: ~0.5 s)
   double min_speed = 0.22;                // walking speed range, metres per nominal gap
   double max_speed = 0.38;
   double max_step = 0.38;                  // metres per frame at most while walking
