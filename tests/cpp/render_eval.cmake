@@ -88,3 +88,11 @@ occwm_cli_test(cli_eval_sliding_too_short fail "short[.]occseq: has 8 frames.*ne
 occwm_cli_test(cli_stats_one_file ok "\"frames\": 20,.*\"in_view\": {" "stats|room.occseq|--json")
 occwm_cli_test(cli_render_missing_file fail "no-such[.]occseq: cannot open"
   "render|--sequence|no-such.occseq|--out|x.png")
+
+# Observers, tracks and regions (issue 23).
+occwm_cli_test(cli_eval_pred_unseen fail "region unseen needs the protocol"
+  "eval|--pred|room.occseq|--data|room.occseq|--region|unseen")
+occwm_cli_test(cli_eval_pred_dynamic fail "region dynamic needs the protocol"
+  "eval|--pred|room.occseq|--data|room.occseq|--region|dynamic")
+occwm_cli_test(cli_synth_bad_track fail "track \"mini-lidar\" is not <split>"
+  "synth|--track|mini-lidar|--out|bad-track")

@@ -10,6 +10,7 @@
 #include "occwm/eval/baselines.h"
 #include "occwm/eval/history_vote.h"
 #include "occwm/eval/model_forecaster.h"
+#include "occwm/eval/motion.h"
 #include "occwm/model.h"
 #include "occwm/eval/protocol.h"
 #include "occwm/eval/report.h"
@@ -143,9 +144,11 @@ TEST(EvalProtocol, UnseenRegionCountsOnlyWhatNoHistoryFrameKnows) {
   for (std::size_t v = 0; v < mask.size(); ++v) ASSERT_EQ(mask[v], truth[v] == kUnknown ? 1 : 0);
 }
 
-TEST(EvalProtocol, PredRegionUnseenIsRefused) {
+TEST(EvalProtocol, RegionNames) {
   EXPECT_EQ(eval::parse_region("unseen"), Region::Unseen);
-  EXPECT_THROW((void)eval::parse_region("dynamic"), std::invalid_argument);
+  EXPECT_EQ(eval::parse_region("dynamic"), Region::Dynamic);
+  EXPECT_EQ(eval::region_name(Region::Dynamic), "dynamic");
+  EXPECT_THROW((void)eval::parse_region("flying"), std::invalid_argument);
 }
 
 // The history-vote baseline is the rule of roboocc-geo-small: the same labels, next-state and
@@ -192,6 +195,85 @@ TEST(HistoryVote, KeepsTheLastSixteenObservationsAndIgnoresItsOwnForecasts) {
   for (std::size_t v = 0; v < out.size(); ++v) {
     const std::uint8_t want = seq.frames[2].labels[v] == kUnknown ? kEmpty : seq.frames[2].labels[v];
     ASSERT_EQ(out[v], want) << v;
+  }
+}
+
+// A person (class 12 of a 13-class table) walking through the test room.
+Sequence with_walking_person(Sequence seq) {
+  seq.classes = classes_with_person();
+  const GridSpec& g = seq.grid;
+  for (std::size_t t = 0; t < seq.frames.size(); ++t) {
+    Frame& f = seq.frames[t];
+    const double s = static_cast<double>(g.voxel_size);
+    for (int i = 0; i < g.dims[0]; ++i)
+      for (int j = 0; j < g.dims[1]; ++j)
+        for (int k = 0; k < g.dims[2]; ++k) {
+          const Eigen::Vector4d p = to_eigen(f.grid_to_world) *
+                                    Eigen::Vector4d((i + 0.5) * s, (j + 0.5) * s, (k + 0.5) * s, 1);
+          const double cx = 1.0 + 0.1 * static_cast<double>(t), cy = 1.2;
+          if (std::abs(p.x() - cx) < 0.2 && std::abs(p.y() - cy) < 0.15 && p.z() > 0 && p.z() < 1.7) {
+            f.labels[g.index(i, j, k)] = kPerson;
+          }
+        }
+  }
+  return seq;
+}
+
+TEST(EvalProtocol, DynamicRegionIsWhereAPersonIsOrWas) {
+  const Sequence seq = with_walking_person(testing::make_room_sequence(20));
+  RecordingForecaster f;
+  EvalResult whole, dyn;
+  eval::evaluate_sequence(f, seq, eval::protocol_spec(Task::Next), Region::Whole, "room", whole);
+  eval::evaluate_sequence(f, seq, eval::protocol_spec(Task::Next), Region::Dynamic, "room", dyn);
+  EXPECT_EQ(dyn.region, "dynamic");
+  EXPECT_GT(dyn.pooled.total(), 0u);
+  EXPECT_LT(dyn.pooled.total(), whole.pooled.total() / 10);
+  EXPECT_EQ(whole.pooled.classes, 13);
+  // The person class is scored (and named in the report).
+  const nlohmann::json j = eval::to_json(whole);
+  EXPECT_TRUE(j["per_class_iou"].contains("person"));
+  // Without people the region is empty.
+  RecordingForecaster g;
+  EvalResult none;
+  eval::evaluate_sequence(g, testing::make_room_sequence(20), eval::protocol_spec(Task::Next),
+                          Region::Dynamic, "room", none);
+  EXPECT_EQ(none.pooled.total(), 0u);
+}
+
+TEST(Motion, MovesAPersonOnAndEqualsTheVoteWithoutPeople) {
+  const auto run = [](eval::Forecaster& f, const Sequence& seq) {
+    EvalResult r;
+    eval::evaluate_sequence(f, seq, eval::protocol_spec(Task::Next), Region::Whole, "room", r);
+    return r;
+  };
+  {
+    eval::MotionForecaster m;
+    eval::HistoryVoteForecaster v;
+    const Sequence plain = testing::make_room_sequence(20);
+    EXPECT_EQ(run(m, plain).pooled, run(v, plain).pooled);
+  }
+  const Sequence seq = with_walking_person(testing::make_room_sequence(20));
+  eval::MotionForecaster m;
+  eval::HistoryVoteForecaster v;
+  const Scores sm = score(run(m, seq).pooled), sv = score(run(v, seq).pooled);
+  const auto person = static_cast<std::size_t>(kPerson - 1);
+  EXPECT_GT(sm.per_class[person], sv.per_class[person])
+      << "moving the person on beats leaving it where the vote puts it";
+}
+
+TEST(EvalProtocol, ModelsRefuseDataOfAnotherClassTable) {
+  const auto model = Model::load(OCCWM_GEO_MODEL);
+  const Sequence seq = with_walking_person(testing::make_room_sequence(20));
+  eval::ModelForecaster geo(model, "roboocc-geo-small", 1);
+  EvalResult r;
+  try {
+    eval::evaluate_sequence(geo, seq, eval::protocol_spec(Task::Next), Region::Whole, "room", r);
+    FAIL() << "a 12-class model forecast 13-class data";
+  } catch (const std::invalid_argument& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("13 classes"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("person"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("12 classes"), std::string::npos) << msg;
   }
 }
 

@@ -132,6 +132,74 @@ TEST(Observer, DriftIsARandomWalkOfTheBelievedPoseAndLeavesTheLabels) {
   EXPECT_GT(over16, per_frame_r * 1.5) << "the error grows over a window like a random walk";
 }
 
+// The people track: walkers with human sizes and speeds, in the ground truth where they are at
+// each frame's time, seen by the frame's own rays; the static scene as without people.
+TEST(People, WalkersHaveHumanSizesSpeedsAndStayOnFreeFloor) {
+  SynthOptions o = opts_for(ObserverKind::Gt, false, 60);
+  o.people = true;
+  int people = 0;
+  for (std::uint64_t seed = 1; seed <= 6; ++seed) {
+    const SceneWorld w = build_world(seed, RoomType::Living, o);
+    people += static_cast<int>(w.people.size());
+    EXPECT_LE(w.people.size(), 3u);
+    for (const Person& p : w.people) {
+      EXPECT_GE(p.height, 1.5);
+      EXPECT_LE(p.height, 1.9);
+      EXPECT_GE(p.shoulder, 0.4);
+      EXPECT_LE(p.shoulder, 0.5);
+      ASSERT_EQ(p.times.size(), p.points.size());
+      for (std::size_t i = 1; i < p.times.size(); ++i) {
+        const double dt = p.times[i] - p.times[i - 1];
+        ASSERT_GE(dt, 0.0);
+        const double d = (p.points[i] - p.points[i - 1]).norm();
+        if (dt > 0.0 && d > 0.0) {
+          EXPECT_LE(d / dt, 1.4 + 1e-9) << "faster than a walk";
+        }
+      }
+      // Inside the room unless entering or leaving through a door.
+      const std::size_t first = p.enters ? 1 : 0, last = p.points.size() - (p.leaves ? 1 : 0);
+      for (std::size_t i = first; i < last; ++i) EXPECT_TRUE(w.scene.room.inside(p.points[i]));
+    }
+    // People do not change the static scene: same trajectory and static volumes.
+    SynthOptions still = o;
+    still.people = false;
+    const SceneWorld s = build_world(seed, RoomType::Living, still);
+    EXPECT_EQ(w.observed.labels, s.observed.labels);
+    ASSERT_EQ(w.poses.size(), s.poses.size());
+    EXPECT_EQ(w.poses.back().position, s.poses.back().position);
+  }
+  EXPECT_GT(people, 3) << "six rooms of 0-3 people each";
+}
+
+TEST(People, GroundTruthHasThemWhereTheyAreAndTheTableGainsPerson) {
+  SynthOptions o = opts_for(ObserverKind::View, false, 40);
+  o.people = true;
+  std::size_t person_gt = 0, person_seen = 0;
+  for (std::uint64_t seed = 1; seed <= 4; ++seed) {
+    const SceneWorld w = build_world(seed, RoomType::Office, o);
+    const Sequence seq = make_sequence(w, "scene", "val", o);
+    ASSERT_EQ(seq.classes.size(), 13u);
+    EXPECT_EQ(seq.classes.back().name, "person");
+    EXPECT_EQ(class_count(seq), 13);
+    for (std::size_t t = 0; t < seq.frames.size(); ++t) {
+      const Frame& f = seq.frames[t];
+      EXPECT_DOUBLE_EQ(f.time_s, w.poses[t].time_s);
+      if (t > 0) {
+        EXPECT_GT(f.time_s, seq.frames[t - 1].time_s);
+      }
+      for (std::size_t v = 0; v < f.labels.size(); ++v) {
+        person_gt += f.labels[v] == kPerson;
+        person_seen += f.observed[v] == kPerson;
+      }
+    }
+    // Round trip through the format (13 classes, times).
+    EXPECT_EQ(decode_sequence(encode_sequence(seq)), seq);
+  }
+  EXPECT_GT(person_gt, 0u);
+  EXPECT_GT(person_seen, 0u);
+  EXPECT_LT(person_seen, person_gt) << "a frame sees a person's near surface only";
+}
+
 TEST(Observer, ParseAndDescribe) {
   EXPECT_EQ(parse_observer("view"), ObserverKind::View);
   EXPECT_EQ(parse_observer("mono"), ObserverKind::Mono);

@@ -10,9 +10,10 @@ numpy:
 
 Reading applies the same checks as the C++ reader, in the same order: file identifier, a
 structural verification equivalent to the FlatBuffers verifier, supported version (a newer major
-version is refused), grid spec, per-frame sizes, label range (0..11 or 255, also for the
-observation channel of format 1.2), finite rigid transforms (observed poses in pairs) and a valid
-pinhole camera. Any failure raises FormatError naming the file and the
+version is refused), grid spec, the class table (unique ids below MAX_CLASSES), per-frame sizes,
+label range (0..C-1 or 255 with C = class_count(seq), also for the observation channel of format
+1.2), finite rigid transforms (observed poses in pairs), the frame time (format 1.2: -1 or a
+finite time >= 0) and a valid pinhole camera. Any failure raises FormatError naming the file and the
 problem. The encoder lays the buffer out exactly as the C++ writer does (same FlatBuffers
 layout, same zstd level and library), so both produce the same bytes for the same content.
 Writing is atomic: a temporary file in the target directory renamed over the target.
@@ -56,7 +57,10 @@ __all__ = [
     "observed_cam_to_world",
     "observed_grid_to_world",
     "has_observation",
+    "uses_format_1_2",
     "default_classes",
+    "classes_with_person",
+    "class_count",
     "encode_sequence",
     "decode_sequence",
     "read_sequence",
@@ -73,9 +77,9 @@ __all__ = [
 ]
 
 VERSION_MAJOR = 1
-# 1.1: the checksum trailer; 1.2: the observation channel (Frame.observed*). Writers store 1.1
-# when no frame carries an observation, so ground-truth-only files keep their 1.1 bytes (as
-# kSequenceVersionMinor / kSequenceVersionMinorNoObservation in occwm/sequence.h).
+# 1.1: the checksum trailer; 1.2: the observation channel (Frame.observed*) and frame times
+# (Frame.time). Writers store 1.1 when no frame uses either, so ground-truth-only files keep their
+# 1.1 bytes (as kSequenceVersionMinor / kSequenceVersionMinorNoObservation in occwm/sequence.h).
 VERSION_MINOR = 2
 VERSION_MINOR_NO_OBSERVATION = 1
 TRAILER_MAGIC = b"OCSQCRC1"
@@ -159,6 +163,19 @@ def default_classes() -> list[ClassInfo]:
     return [ClassInfo(c.id, c.name, c.rgb) for c in _cls.CLASS_TABLE]
 
 
+def classes_with_person() -> list[ClassInfo]:
+    """The standard table with person (12) appended, the people track's table."""
+    p = _cls.PERSON_CLASS
+    return default_classes() + [ClassInfo(p.id, p.name, p.rgb)]
+
+
+def class_count(seq_or_table) -> int:
+    """The class count of a sequence's class table (or of a table): the largest class id + 1, the
+    standard table's 12 when it is empty (occwm::class_count). Labels run 0..count-1 (or 255)."""
+    table = seq_or_table.classes if isinstance(seq_or_table, Sequence) else seq_or_table
+    return _cls.class_count(table)
+
+
 def _identity() -> np.ndarray:
     return np.eye(4, dtype=np.float32)
 
@@ -173,7 +190,8 @@ class Frame:
     The observation channel (format 1.2), all optional: observed, a uint8 array like labels with
     what the robot's own perception gave; observed_cam_to_world / observed_grid_to_world, the
     poses it believed (float32 (4, 4), both or neither). None = the ground truth (see
-    observed_labels() and friends)."""
+    observed_labels() and friends). time (format 1.2): seconds since the scene's first frame,
+    -1 = not recorded (stored as a double; written only when recorded)."""
 
     index: int
     labels: np.ndarray
@@ -184,9 +202,14 @@ class Frame:
     observed: np.ndarray | None = None
     observed_cam_to_world: np.ndarray | None = None
     observed_grid_to_world: np.ndarray | None = None
+    time: float = -1.0
 
     def __post_init__(self):
         self.index = int(self.index)
+        if isinstance(self.time, (int, float, np.integer, np.floating)) and not isinstance(
+            self.time, bool
+        ):
+            self.time = float(self.time)
         self.labels = np.asarray(self.labels)
         self.cam_to_world = np.asarray(self.cam_to_world, dtype=np.float32)
         self.grid_to_world = np.asarray(self.grid_to_world, dtype=np.float32)
@@ -214,6 +237,7 @@ class Frame:
                 return False
         return (
             self.index == other.index
+            and self.time == other.time
             and self.labels.dtype == other.labels.dtype
             and np.array_equal(self.labels, other.labels)
             and (self.in_view is None or np.array_equal(self.in_view, other.in_view))
@@ -261,6 +285,11 @@ def has_observation(f: Frame) -> bool:
         or f.observed_cam_to_world is not None
         or f.observed_grid_to_world is not None
     )
+
+
+def uses_format_1_2(f: Frame) -> bool:
+    """True when a frame uses a field of format 1.2 (the observation channel or its time)."""
+    return has_observation(f) or f.time != -1.0
 
 
 @dataclass(eq=False)
@@ -337,7 +366,7 @@ def _check_grid(g: GridSpec, name: str) -> None:
         raise FormatError(f"{name}: voxel size {float(vs):f} is not a positive length")
 
 
-def _check_frame(f: Frame, g: GridSpec, i: int, name: str) -> None:
+def _check_frame(f: Frame, g: GridSpec, i: int, name: str, classes: int = _cls.NUM_CLASSES) -> None:
     ctx = f"{name}: frame {i}"
     if not isinstance(f, Frame):
         raise FormatError(f"{ctx}: is a {type(f).__name__}, not an occwm.sequence.Frame")
@@ -352,9 +381,11 @@ def _check_frame(f: Frame, g: GridSpec, i: int, name: str) -> None:
     if labels.shape != tuple(g.dims) and labels.ndim != 1:
         raise FormatError(f"{ctx}: labels have shape {labels.shape}, grid is {tuple(g.dims)}")
     flat = labels.reshape(-1)
-    bad = _cls.first_invalid_label(flat)
+    bad = _cls.first_invalid_label(flat, classes)
     if bad is not None:
-        raise FormatError(f"{ctx}: label {int(flat[bad])} at voxel {bad} is not 0..11 or 255")
+        raise FormatError(
+            f"{ctx}: label {int(flat[bad])} at voxel {bad} is not 0..{classes - 1} or 255"
+        )
     if f.in_view is not None:
         iv = np.asarray(f.in_view)
         if iv.size != n:
@@ -372,10 +403,11 @@ def _check_frame(f: Frame, g: GridSpec, i: int, name: str) -> None:
                 f"{ctx}: observed labels have shape {obs.shape}, grid is {tuple(g.dims)}"
             )
         oflat = obs.reshape(-1)
-        bad = _cls.first_invalid_label(oflat)
+        bad = _cls.first_invalid_label(oflat, classes)
         if bad is not None:
             raise FormatError(
-                f"{ctx}: observed label {int(oflat[bad])} at voxel {bad} is not 0..11 or 255"
+                f"{ctx}: observed label {int(oflat[bad])} at voxel {bad} is not "
+                f"0..{classes - 1} or 255"
             )
     if (f.observed_cam_to_world is None) != (f.observed_grid_to_world is None):
         raise FormatError(
@@ -391,6 +423,11 @@ def _check_frame(f: Frame, g: GridSpec, i: int, name: str) -> None:
             p = rigid_transform_problem(m)
             if p:
                 raise FormatError(f"{ctx}: {what} is not a rigid transform: {p}")
+    t = f.time
+    if not isinstance(t, float):
+        raise FormatError(f"{ctx}: time must be a number of seconds, not a {type(t).__name__}")
+    if not (t == -1.0 or (np.isfinite(t) and t >= 0.0)):
+        raise FormatError(f"{ctx}: time {t:f} s is neither -1 (not recorded) nor a finite time >= 0")
     for what, m in (("cam_to_world", f.cam_to_world), ("grid_to_world", f.grid_to_world)):
         if np.asarray(m).size != 16:
             raise FormatError(f"{ctx}: {what} has {np.asarray(m).size} values, expected 16")
@@ -425,13 +462,18 @@ def validate_sequence(seq: Sequence, name: str = "<memory>") -> None:
         ids.add(c.id)
         if not 0 <= c.id <= 255 or len(c.rgb) != 3 or not all(0 <= v <= 255 for v in c.rgb):
             raise FormatError(f"{name}: class table entry {c.id} has an id or colour out of range")
+        if c.id >= _cls.MAX_CLASSES:
+            raise FormatError(
+                f"{name}: class id {c.id} beyond the {_cls.MAX_CLASSES} classes readers support"
+            )
         if not isinstance(c.name, str):
             raise FormatError(f"{name}: class table entry {c.id} lacks a name or colour")
     for text, what in ((seq.scene_id, "scene_id"), (seq.split, "split"), (seq.source, "source")):
         if not isinstance(text, str):
             raise FormatError(f"{name}: {what} must be a str")
+    classes = class_count(seq)
     for i, f in enumerate(seq.frames):
-        _check_frame(f, seq.grid, i, name)
+        _check_frame(f, seq.grid, i, name, classes)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -705,6 +747,7 @@ class _Verifier:
                 ("t", 16, self.blob),
                 ("v", 18, 4),
                 ("v", 20, 4),
+                ("s", 22, 8),
             ),
         )
 
@@ -886,7 +929,7 @@ def decode_sequence(data, name: str = "<memory>") -> Sequence:
             raise FormatError(f"{ctx}: missing intrinsics")
         intr = Intrinsics(k.Fx(), k.Fy(), k.Cx(), k.Cy(), k.Width(), k.Height())
         seq.frames.append(
-            Frame(fin.Index(), labels, c2w, g2w, intr, in_view, observed, oc2w, og2w)
+            Frame(fin.Index(), labels, c2w, g2w, intr, in_view, observed, oc2w, og2w, fin.Time())
         )
     validate_sequence(seq, name)
     return seq
@@ -902,6 +945,64 @@ def read_sequence(path) -> Sequence:
 
 # ---------------------------------------------------------------------------------------------
 # Encoding
+
+
+class _Builder(flatbuffers.Builder):
+    """flatbuffers.Builder whose vtable deduplication matches the C++ FlatBufferBuilder's: C++
+    shares a vtable only when all its bytes are equal, the object size included; the Python
+    builder keys vtables by their field offsets alone, so two tables with the same fields but a
+    different size (alignment padding before an 8-byte field such as Frame.time) would share one
+    in Python and not in C++. WriteVtable here is the package's (2.0.x) with the object size
+    added to the key."""
+
+    def WriteVtable(self):
+        from flatbuffers import builder as _fbb
+
+        self.PrependSOffsetTRelative(0)
+        object_offset = self.Offset()
+        key = []
+        trim = True
+        for elem in reversed(self.current_vtable):
+            if elem == 0:
+                if trim:
+                    continue
+            else:
+                elem = object_offset - elem
+                trim = False
+            key.append(elem)
+        object_size = _fbb.UOffsetTFlags.py_type(object_offset - self.objectEnd)
+        key = (object_size, tuple(key))
+        vt2 = self.vtables.get(key)
+        if vt2 is None:
+            i = len(self.current_vtable) - 1
+            trailing = 0
+            trim = True
+            while i >= 0:
+                off = 0
+                elem = self.current_vtable[i]
+                i -= 1
+                if elem == 0:
+                    if trim:
+                        trailing += 1
+                        continue
+                else:
+                    off = object_offset - elem
+                    trim = False
+                self.PrependVOffsetT(off)
+            self.PrependVOffsetT(_fbb.VOffsetTFlags.py_type(object_size))
+            vbytes = (len(self.current_vtable) - trailing + _fbb.VtableMetadataFields) * 2
+            self.PrependVOffsetT(_fbb.VOffsetTFlags.py_type(vbytes))
+            start = _fbb.SOffsetTFlags.py_type(len(self.Bytes) - object_offset)
+            _fbb.encode.Write(_fbb.packer.soffset, self.Bytes, start,
+                              _fbb.SOffsetTFlags.py_type(self.Offset() - object_offset))
+            self.vtables[key] = self.Offset()
+        else:
+            start = _fbb.SOffsetTFlags.py_type(len(self.Bytes) - object_offset)
+            self.head = _fbb.UOffsetTFlags.py_type(start)
+            _fbb.encode.Write(_fbb.packer.soffset, self.Bytes, self.Head(),
+                              _fbb.SOffsetTFlags.py_type(vt2 - object_offset))
+        self.current_vtable = None
+        return object_offset
 
 
 def _u8_vector(b: flatbuffers.Builder, data) -> int:
@@ -929,7 +1030,7 @@ def encode_sequence(seq: Sequence, zstd_level: int = DEFAULT_ZSTD_LEVEL) -> byte
     Create* functions, so the same content gives the same bytes from either language and with
     any C++ compiler."""
     validate_sequence(seq, "<sequence being written>")
-    b = flatbuffers.Builder(1 << 20)
+    b = _Builder(1 << 20)
     table = seq.classes if seq.classes else default_classes()
     class_offs = []
     for c in table:
@@ -941,7 +1042,7 @@ def encode_sequence(seq: Sequence, zstd_level: int = DEFAULT_ZSTD_LEVEL) -> byte
         _fb_class.AddId(b, c.id)
         class_offs.append(_fb_class.End(b))
     frame_offs = []
-    observation = any(has_observation(f) for f in seq.frames)
+    observation = any(uses_format_1_2(f) for f in seq.frames)
     for f in seq.frames:
         labels = _blob(b, np.ascontiguousarray(f.labels, dtype=np.uint8).tobytes(), zstd_level)
         in_view = 0
@@ -967,6 +1068,8 @@ def encode_sequence(seq: Sequence, zstd_level: int = DEFAULT_ZSTD_LEVEL) -> byte
             oc2w = _f32_vector(b, f.observed_cam_to_world)
             og2w = _f32_vector(b, f.observed_grid_to_world)
         _fb_frame.Start(b)
+        # CreateFrame adds the 8-byte time first (omitted when it is the default -1).
+        _fb_frame.AddTime(b, f.time)
         _fb_frame.AddObservedGridToWorld(b, og2w)
         _fb_frame.AddObservedCamToWorld(b, oc2w)
         _fb_frame.AddObserved(b, observed)
