@@ -194,7 +194,9 @@ def model_json(mcfg: ModelConfig, tok_sd: Dict[str, torch.Tensor], world_sd: Opt
         "preset": mcfg.name,
         "config": mcfg.to_dict(),  # every hyperparameter of both stages (occwm.model.config)
         "grid": {"dims": list(t.grid), "voxel_size": occ_classes.VOXEL_SIZE, "axes": "X, Y, Z (Z = height)"},
-        "classes": [{"id": c.id, "name": c.name, "rgb": list(c.rgb)} for c in occ_classes.CLASS_TABLE],
+        # The tokenizer's num_classes entries: the standard table, then person (the people track).
+        "classes": [{"id": c.id, "name": c.name, "rgb": list(c.rgb)}
+                    for c in (occ_classes.class_entry(i) for i in range(t.num_classes))],
         "unknown": {"label": t.unknown_label, "embedding_row": t.num_classes,
                     "note": "input only: the decoder and every forecast predict classes 0..num_classes-1"},
         "tokens": {"hw": [t.grid[0] // 2, t.grid[1] // 2], "codebook_size": t.codebook_size,

@@ -3,7 +3,8 @@
     /usr/bin/python3 -m occwm.stats DIR_OR_FILE... [--json]
 
 Fractions are 0..1 (None where the denominator is zero); camera motion is measured between
-consecutive frames (file order) within each sequence. The JSON keys are those of
+consecutive frames (file order) within each sequence. The class shares and the missing classes
+cover classes 1..C-1 of the largest class table seen (C = 13 with the people track's person). The JSON keys are those of
 `occwm stats --json`, with the same meaning: "observation" (frames with observed labels, their
 known fraction, and the observation scored against the ground truth with occwm.metrics, whole
 and inside the in-view mask, fractions) and "odometry_drift" (the mean error of the believed
@@ -21,11 +22,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from occwm import metrics
-from occwm.classes import NUM_CLASSES, SEMANTIC_NAMES, UNKNOWN
+from occwm.classes import MAX_CLASSES, NUM_CLASSES, SEMANTIC_NAMES, UNKNOWN, class_entry
 from occwm.sequence import (
     FormatError,
     Frame,
     Sequence,
+    class_count,
     list_sequence_files,
     observed_cam_to_world,
     read_sequence,
@@ -55,7 +57,8 @@ class DatasetStats:
     sequences: int = 0
     frames: int = 0
     voxels: int = 0
-    class_voxels: list[int] = field(default_factory=lambda: [0] * NUM_CLASSES)
+    classes: int = NUM_CLASSES  # the largest class table seen
+    class_voxels: list[int] = field(default_factory=lambda: [0] * MAX_CLASSES)  # label 0..31
     unknown: int = 0
     masked_frames: int = 0
     masked_voxels: int = 0
@@ -81,6 +84,12 @@ class DatasetStats:
     drift16_rotation_sum_deg: float = 0.0
 
     def merge(self, o: "DatasetStats") -> "DatasetStats":
+        self.classes = max(self.classes, o.classes)
+        if (self.observed_vs_truth.classes != o.observed_vs_truth.classes
+                and self.observed_vs_truth.total() == 0 and o.observed_vs_truth.total() == 0):
+            n = max(self.observed_vs_truth.classes, o.observed_vs_truth.classes)
+            self.observed_vs_truth = metrics.Confusion(n)
+            self.observed_vs_truth_in_view = metrics.Confusion(n)
         self.sequences += o.sequences
         self.frames += o.frames
         self.voxels += o.voxels
@@ -124,7 +133,7 @@ class DatasetStats:
         return _ratio(self.class_voxels[c], self.occupied)
 
     def classes_missing(self) -> list[str]:
-        return [SEMANTIC_NAMES[c - 1] for c in range(1, NUM_CLASSES) if self.class_voxels[c] == 0]
+        return [class_entry(c).name for c in range(1, self.classes) if self.class_voxels[c] == 0]
 
     def to_json(self) -> dict:
         return {
@@ -135,8 +144,8 @@ class DatasetStats:
             "empty_fraction_of_known": _none_if_nan(self.empty_fraction_of_known()),
             "occupied_fraction_of_known": _none_if_nan(_ratio(self.occupied, self.known)),
             "class_share_of_occupied": {
-                SEMANTIC_NAMES[c - 1]: _none_if_nan(self.class_share_of_occupied(c))
-                for c in range(1, NUM_CLASSES)
+                class_entry(c).name: _none_if_nan(self.class_share_of_occupied(c))
+                for c in range(1, self.classes)
             },
             "classes_missing": self.classes_missing(),
             "in_view": (
@@ -216,12 +225,15 @@ def _drift(a: Frame, b: Frame) -> tuple[float, float]:
 
 def compute_stats(seq: Sequence) -> DatasetStats:
     s = DatasetStats(sequences=1)
+    s.classes = class_count(seq)
+    s.observed_vs_truth = metrics.Confusion(s.classes)
+    s.observed_vs_truth_in_view = metrics.Confusion(s.classes)
     prev = None
     for t, f in enumerate(seq.frames):
         s.frames += 1
         s.voxels += int(f.labels.size)
         hist = np.bincount(f.labels.reshape(-1), minlength=256)
-        for c in range(NUM_CLASSES):
+        for c in range(MAX_CLASSES):
             s.class_voxels[c] += int(hist[c])
         s.unknown += int(hist[UNKNOWN])
         if f.in_view is not None:
@@ -292,7 +304,7 @@ def main(argv=None) -> int:
         f"(real {pct(REAL_EMPTY_FRACTION_OF_KNOWN)})"
     )
     for name, v in j["class_share_of_occupied"].items():
-        print(f"  {name:10s} % of occupied: {pct(v):>5s} (real {pct(REAL_CLASS_SHARE[name])})")
+        print(f"  {name:10s} % of occupied: {pct(v):>5s} (real {pct(REAL_CLASS_SHARE.get(name))})")
     obs = j["observation"]
     if obs is not None:
         print(f"observation ({obs['frames']} frames): known % {pct(obs['known_fraction'])}, IoU / mIoU "
