@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The README's main-job command: installs everything, builds, generates the mini synthetic
 # benchmark, forecasts mini val with the shipped default model (next-state and autoregressive)
-# beside the geometric baselines, writes renders of forecast vs ground truth, and measures the
-# latency against the PyTorch reference on the same weights.
+# beside the geometric baselines (history-vote: the default model's rule, the same labels),
+# writes renders of forecast vs ground truth, and measures the latency against the PyTorch
+# reference on the same weights.
 #
 # Environment (all optional):
 #   DATA   benchmark directory (default data/mini), reused when it already holds a complete one
@@ -41,9 +42,9 @@ echo "== statistics (synthetic $split vs real Occ-ScanNet)"
 echo "== the default model"
 "$occwm" inspect --summary "$model"
 for task in next autoregressive; do
-  echo "== $task on $split val: the model (C++ runtime) beside copy-last and pose-warp"
-  "$occwm" eval --model "$model" --baseline copy-last --baseline pose-warp --task "$task" \
-    --data "$data"
+  echo "== $task on $split val: the model (C++ runtime) beside copy-last, pose-warp and history-vote"
+  "$occwm" eval --model "$model" --baseline copy-last --baseline pose-warp \
+    --baseline history-vote --task "$task" --data "$data"
 done
 val_files=("$data"/val/*.occseq)
 if [ ! -f "${val_files[0]}" ]; then

@@ -29,7 +29,11 @@ def stats_row(track, d):
 
 
 def eval_row(track, region, d):
-    cells = " | ".join(f"{r['iou']:.2f} / {r['miou']:.2f}" for r in d["results"])
+    def cell(r):
+        text = f"{r['iou']:.2f} / {r['miou']:.2f}"
+        person = r["per_class_iou"].get("person")
+        return text if person is None else f"{text} (person {person:.2f})"
+    cells = " | ".join(cell(r) for r in d["results"])
     return f"| {track} | {region} | {cells} |"
 
 

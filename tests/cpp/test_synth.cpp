@@ -418,11 +418,12 @@ TEST(SynthLocalGrid, VoteRule) {
   EXPECT_EQ(vote_label(V{wall, chair, E, E, E, E, E, E}), chair);    // tie: kVoteOrder
   EXPECT_EQ(vote_label(V{floor_l, wall, E, E, E, E, E, E}), wall);
   EXPECT_EQ(vote_label(V{floor_l, tvs, wall, E, E, E, E, E}), tvs);
-  // The tie order lists every class once.
+  // The tie order lists every class once, person (the people track's) included and first.
   std::set<int> order(kVoteOrder.begin(), kVoteOrder.end());
-  EXPECT_EQ(order.size(), 11u);
+  EXPECT_EQ(order.size(), 12u);
   EXPECT_EQ(*order.begin(), 1);
-  EXPECT_EQ(*order.rbegin(), 11);
+  EXPECT_EQ(*order.rbegin(), kPerson);
+  EXPECT_EQ(vote_label(V{kPerson, chair, E, E, E, E, E, E}), kPerson);
 }
 
 TEST(SynthLocalGrid, ContainmentPutsEachFineVoxelInExactlyOneOutputVoxel) {

@@ -75,6 +75,7 @@ class Scene:
     observed_cam_to_world: Optional[np.ndarray] = None  # (T, 4, 4) float64; None: cam_to_world
     observed_grid_to_world: Optional[np.ndarray] = None  # (T, 4, 4) float64; None: grid_to_world
     voxel_size: float = 0.08  # the grid's (float32 value, as a double)
+    classes: int = 12  # the class count of the file's class table (13 with the people track's person)
 
     def __post_init__(self):
         if self.observed is None:
@@ -129,6 +130,7 @@ def read_scene(path, frames: int = 0) -> Scene:
         observed_cam_to_world=oc2w,
         observed_grid_to_world=og2w,
         voxel_size=float(np.float32(seq.grid.voxel_size)),
+        classes=occseq.class_count(seq),
     )
 
 
