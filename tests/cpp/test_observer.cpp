@@ -13,6 +13,7 @@
 #include "occwm/geometry_eigen.h"
 #include "occwm/metrics.h"
 #include "occwm/sequence.h"
+#include "occwm/synth/dataset.h"
 #include "occwm/synth/generator.h"
 #include "occwm/synth/rng.h"
 
@@ -198,6 +199,26 @@ TEST(People, GroundTruthHasThemWhereTheyAreAndTheTableGainsPerson) {
   EXPECT_GT(person_gt, 0u);
   EXPECT_GT(person_seen, 0u);
   EXPECT_LT(person_seen, person_gt) << "a frame sees a person's near surface only";
+}
+
+// The mono calibration (EmbodiedOcc's input quality: 42.89 IoU / 31.13 mIoU against the ground
+// truth; measured on the whole of mini val, --seed 1: 44.0 / 31.6, docs/synthetic-benchmark.md).
+// The whole split takes minutes, so this checks the first 12 frames of each of its 16 val scenes,
+// in a band of +-5 instead of +-3. (Release only: the ASan preset leaves Calibration.* out; the
+// Observer.* tests run the same code under the sanitizers.)
+TEST(Calibration, MonoOnMiniValScenes) {
+  SynthOptions o;
+  o.frames = 12;
+  o.observer.kind = ObserverKind::Mono;
+  Confusion c;
+  for (const auto& p : plan_split("mini", 1)) {
+    if (p.part != "val") continue;
+    const Sequence seq = generate_scene(p.seed, p.scene_id, p.part, o, p.type);
+    for (const Frame& f : seq.frames) c.add(f.labels, f.observed);
+  }
+  const Scores s = score(c);
+  EXPECT_NEAR(s.iou, 0.43, 0.05);
+  EXPECT_NEAR(s.miou, 0.31, 0.05);
 }
 
 TEST(Observer, ParseAndDescribe) {

@@ -28,7 +28,9 @@ the ground truth of the target frames.
 --region: whole (every voxel the ground truth knows), view (inside the target frame's in-view
 mask), unseen (the target voxels no observed history frame of the window knows, each history
 frame's observation warped into the target grid through the true grid poses; in autoregressive
-rollouts the fed-back forecasts are not history; next and autoregressive only).
+rollouts the fed-back forecasts are not history; next and autoregressive only), dynamic (the
+target voxels where a person is in the target's ground truth or was in an observed history
+frame's ground truth, warped the same way; next and autoregressive only).
 
 --sliding: instead of only the first window of each scene, every window on a stride over all
 frames (next: 17-frame windows every 16 frames, so each frame after the first is forecast once;
@@ -45,7 +47,7 @@ Tables (markdown on stdout): Table 1 (per-class IoU, IoU, mIoU; rows: the tokeni
 reconstruction of the same target frames, the baselines, every --world), Table 2
 (IoU / mIoU of steps 1-6 and the average), Table 4 (the variants' CCSA / HSTA grid, when
 several --world are given). The baselines (--baselines, default copy-last, pose-warp,
-history-vote) come from the C++ `occwm eval --baseline ... --json` (--occwm-bin, env OCCWM_BIN,
+history-vote; also motion, the people-motion baseline) come from the C++ `occwm eval --baseline ... --json` (--occwm-bin, env OCCWM_BIN,
 default build/tools/cli/occwm), or with --baseline-impl python from their Python twins in
 occwm.protocol (the same labels, so the same scores).
 
@@ -76,7 +78,7 @@ import torch
 from occwm import metrics
 from occwm import protocol
 from occwm import sequence as occseq
-from occwm.classes import SEMANTIC_NAMES
+from occwm.classes import NUM_CLASSES, SEMANTIC_NAMES
 from occwm.model.tokenizer import OccTokenizer
 from occwm.model.world_model import RoboOccWorld
 from occwm.train.common import load_model_file
@@ -84,7 +86,8 @@ from occwm.train.data import Scene, read_scene, split_files
 
 NEXT_FRAMES = 17  # 1 + 16 forecasts
 AR_CONTEXT, AR_STEPS = 6, 6
-BASELINES = ("copy-last", "pose-warp", "history-vote")
+BASELINES = ("copy-last", "pose-warp", "history-vote", "motion")  # the choices, in table order
+DEFAULT_BASELINES = ("copy-last", "pose-warp", "history-vote")
 REPO_ROOT = Path(__file__).resolve().parents[3]
 
 
@@ -141,6 +144,11 @@ class Unit:
         return f"{self.scene.scene_id}@{self.start:04d}" if self.sliding else self.scene.scene_id
 
 
+def units_classes(units) -> int:
+    """The class count the units are scored with: the largest of their scenes' class tables."""
+    return max([u.scene.classes for u in units], default=NUM_CLASSES)
+
+
 def make_units(scenes: List[Scene], need: int, sliding: bool, stride: int) -> List[Unit]:
     units = []
     for s in scenes:
@@ -154,7 +162,7 @@ def make_units(scenes: List[Scene], need: int, sliding: bool, stride: int) -> Li
 def region_mask(unit: Unit, frame: int, region: str, history_end: Optional[int] = None,
                 cache: Optional[dict] = None):
     """The voxels frame `frame` (a scene position) is scored on (occwm.protocol.region_mask). For
-    region unseen the observed history is the unit's frames before history_end (default: every
+    regions unseen and dynamic the observed history is the unit's frames before history_end (default: every
     frame before `frame`, teacher forcing; autoregressive: the end of the context)."""
     end = frame if history_end is None else history_end
     return protocol.region_mask(unit.scene, frame, region, range(unit.start, end), cache)
@@ -184,7 +192,8 @@ def eval_next(tok, worlds: Dict[str, RoboOccWorld], units: List[Unit], region: s
               pred_dir: Optional[Path] = None) -> Dict[str, metrics.Confusion]:
     """16 teacher-forced forecasts per unit; also the tokenizer's reconstruction ('recon') of the
     same 16 target frames, the cap on what a forecast through these tokens can reach."""
-    conf = {name: metrics.Confusion() for name in ["recon", *worlds]}
+    classes = units_classes(units)
+    conf = {name: metrics.Confusion(classes) for name in ["recon", *worlds]}
     t0 = time.perf_counter()
     for n, u in enumerate(units):
         sl = slice(u.start, u.start + u.length)
@@ -227,7 +236,8 @@ def write_forecast(d: Path, u: Unit, pred: np.ndarray) -> None:
 @torch.no_grad()
 def eval_autoregressive(tok, worlds: Dict[str, RoboOccWorld], units: List[Unit], region: str,
                         device) -> Dict[str, List[metrics.Confusion]]:
-    conf = {name: [metrics.Confusion() for _ in range(AR_STEPS)] for name in worlds}
+    classes = units_classes(units)
+    conf = {name: [metrics.Confusion(classes) for _ in range(AR_STEPS)] for name in worlds}
     t0 = time.perf_counter()
     for n, u in enumerate(units):
         labels = u.scene.labels[u.start:u.start + u.length]
@@ -255,7 +265,7 @@ def eval_autoregressive(tok, worlds: Dict[str, RoboOccWorld], units: List[Unit],
 
 @torch.no_grad()
 def eval_recon(tok, scenes: List[Scene], region: str, device) -> metrics.Confusion:
-    conf = metrics.Confusion()
+    conf = metrics.Confusion(max([s.classes for s in scenes], default=NUM_CLASSES))
     t0 = time.perf_counter()
     for n, s in enumerate(scenes):
         pred = decode_classes(tok, tokenize(tok, s.labels, device))
@@ -275,8 +285,14 @@ def scores_dict(conf: metrics.Confusion) -> dict:
     return {"iou": s["iou"], "miou": s["miou"], "per_class_iou": s["per_class_iou"], "voxels": s["voxels"]}
 
 
+def class_order(names) -> list:
+    """Class names in class order: the standard table's, then any others (person) as given."""
+    names = list(names)
+    return [n for n in SEMANTIC_NAMES if n in names] + [n for n in names if n not in SEMANTIC_NAMES]
+
+
 def absent(per_class: dict) -> list:
-    return [n for n in SEMANTIC_NAMES if per_class.get(n) is None]
+    return [n for n in class_order(per_class) if per_class.get(n) is None]
 
 
 def _mean(values) -> Optional[float]:
@@ -296,7 +312,7 @@ def ar_result(confs, method, region, n_scenes) -> dict:
     for c in confs:
         pooled_conf.merge(c)
     pooled = scores_dict(pooled_conf)
-    per_class = {n: _mean([st["per_class_iou"][n] for st in steps]) for n in SEMANTIC_NAMES}
+    per_class = {n: _mean([st["per_class_iou"].get(n) for st in steps]) for n in pooled["per_class_iou"]}
     return {"task": "autoregressive", "region": region, "method": method, "units": "percent",
             "scenes": n_scenes, "frames_evaluated": n_scenes * len(confs), "voxels": pooled["voxels"],
             "iou": _mean([st["iou"] for st in steps]), "miou": _mean([st["miou"] for st in steps]),
@@ -316,7 +332,7 @@ def occwm_bin(arg: str) -> Path:
 def python_baselines(names: List[str], task: str, units: List[Unit], region: str) -> Dict[str, dict]:
     """The baselines' rows from their Python twins (occwm.protocol) on the same units."""
     spec = protocol.SPECS[task]
-    cache: dict = {}  # the unseen masks, shared by the baselines
+    cache: dict = {}  # the unseen / dynamic masks, shared by the baselines
     rows = {}
     for name in names:
         steps = [metrics.Confusion() for _ in range(spec.steps)]
@@ -353,11 +369,13 @@ def fmt(v) -> str:
 
 
 def table1(rows: Dict[str, dict]) -> str:
-    head = "| Method | " + " | ".join(SEMANTIC_NAMES) + " | IoU | mIoU |"
-    sep = "|---|" + "---:|" * (len(SEMANTIC_NAMES) + 2)
+    names = class_order(dict.fromkeys(n for r in rows.values() for n in r["per_class_iou"]))
+    names = names or list(SEMANTIC_NAMES)
+    head = "| Method | " + " | ".join(names) + " | IoU | mIoU |"
+    sep = "|---|" + "---:|" * (len(names) + 2)
     lines = [head, sep]
     for name, r in rows.items():
-        cells = [fmt(r["per_class_iou"].get(n)) for n in SEMANTIC_NAMES] + [fmt(r["iou"]), fmt(r["miou"])]
+        cells = [fmt(r["per_class_iou"].get(n)) for n in names] + [fmt(r["iou"]), fmt(r["miou"])]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -436,14 +454,15 @@ def main(argv=None) -> dict:
     p.add_argument("--sliding", action="store_true", help="every window on a stride, not only the first")
     p.add_argument("--stride", type=int, default=0, help="window stride with --sliding (0: 16 next, 12 autoregressive)")
     p.add_argument("--region", choices=list(protocol.REGIONS), default="whole",
-                   help="unseen: voxels no observed history frame knows (next / autoregressive)")
+                   help="unseen: voxels no observed history frame knows; dynamic: where a person is "
+                        "or was in the history's ground truth (both next / autoregressive)")
     p.add_argument("--max-scenes", type=int, default=0, help="only the first N scenes (0 = all)")
     p.add_argument("--json", default="", help="write the results as JSON to this file ('-' = stdout)")
     p.add_argument("--markdown", default="", help="also write the tables to this file")
     p.add_argument("--occwm-bin", default="", help="C++ CLI for the baselines (default $OCCWM_BIN or build/tools/cli/occwm)")
     p.add_argument("--no-baselines", action="store_true", help="skip the baselines")
-    p.add_argument("--baselines", default=",".join(BASELINES),
-                   help="comma-separated baselines to score beside the models")
+    p.add_argument("--baselines", default=",".join(DEFAULT_BASELINES),
+                   help=f"comma-separated baselines to score beside the models (of {', '.join(BASELINES)})")
     p.add_argument("--baseline-impl", choices=["cpp", "python"], default="cpp",
                    help="cpp: `occwm eval --baseline` on the evaluated frames; python: occwm.protocol")
     p.add_argument("--save-pred", default="", help="write next-state forecasts + ground truth here (see above)")
@@ -454,8 +473,8 @@ def main(argv=None) -> dict:
     for b in baselines:
         if b not in BASELINES:
             p.error(f"--baselines: unknown baseline {b!r} (choices: {', '.join(BASELINES)})")
-    if a.task == "recon" and a.region == "unseen":
-        p.error("--region unseen needs a forecasting protocol's history (--task next or autoregressive)")
+    if a.task == "recon" and a.region in protocol.HISTORY_REGIONS:
+        p.error(f"--region {a.region} needs a forecasting protocol's history (--task next or autoregressive)")
 
     torch.set_num_threads(max(1, a.threads))
     device = torch.device("cuda" if a.device == "auto" and torch.cuda.is_available() else

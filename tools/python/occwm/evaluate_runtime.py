@@ -29,6 +29,11 @@ def _pose(scene, f: int):
     return (scene.observed_cam_to_world[f], scene.observed_grid_to_world[f])
 
 
+def _classes(units) -> int:
+    """The class count the units are scored with: the largest of their scenes' class tables."""
+    return max([getattr(u.scene, "classes", 12) for u in units], default=12)
+
+
 def _check_grid(name: str, model, scene) -> None:
     if tuple(scene.labels.shape[1:]) != tuple(model.grid):
         raise SystemExit(f"{scene.path}: grid {scene.labels.shape[1:]} is not {name}'s {model.grid}")
@@ -36,7 +41,7 @@ def _check_grid(name: str, model, scene) -> None:
 
 def eval_next(runtime, models: Dict[str, object], units, region_mask, region: str, threads: int,
               log) -> Dict[str, metrics.Confusion]:
-    conf = {name: metrics.Confusion() for name in ["recon", *models]}
+    conf = {name: metrics.Confusion(_classes(units)) for name in ["recon", *models]}
     first = next(iter(models.values()))
     recon = runtime.Session(first, threads=threads)
     t0 = time.perf_counter()
@@ -59,7 +64,7 @@ def eval_next(runtime, models: Dict[str, object], units, region_mask, region: st
 
 def eval_autoregressive(runtime, models: Dict[str, object], units, region_mask, region: str,
                         threads: int, log) -> Dict[str, List[metrics.Confusion]]:
-    conf = {name: [metrics.Confusion() for _ in range(AR_STEPS)] for name in models}
+    conf = {name: [metrics.Confusion(_classes(units)) for _ in range(AR_STEPS)] for name in models}
     t0 = time.perf_counter()
     for n, u in enumerate(units):
         s = u.scene
@@ -81,7 +86,7 @@ def eval_autoregressive(runtime, models: Dict[str, object], units, region_mask, 
 
 
 def eval_recon(runtime, model, units, region_mask, region: str, threads: int, log) -> metrics.Confusion:
-    conf = metrics.Confusion()
+    conf = metrics.Confusion(_classes(units))
     session = runtime.Session(model, threads=threads)
     t0 = time.perf_counter()
     for n, u in enumerate(units):

@@ -14,7 +14,7 @@
   pose-warped, nearest voxel, into the target grid through the true grid poses);
 - the baselines copy-last, pose-warp, history-vote and motion (`BASELINES`), forecasting the
   labels the C++ baselines forecast, with the same double-precision operations in the same order
-  (history-vote votes over the class table's classes; motion: motion.cpp);
+  (history-vote votes over the class table's classes; motion moves the people: motion.cpp);
 - `evaluate_window`: one window of a protocol (history frames, steps, feedback) with a
   forecaster (reset / observe / forecast), exactly as protocol.cpp's evaluate_window.
 
@@ -435,13 +435,14 @@ def _distance(a: np.ndarray, b: np.ndarray) -> float:
 
 
 class Motion(Forecaster):
-    """motion.cpp, the people-motion baseline: history-vote's forecast with every person voxel
-    cleared (to empty), then each person of the last observed frame (a 26-connected component of
-    person voxels) moved on by the displacement of its centroid from the nearest-centroid
-    component of the observed frame before it (within 1 m, both in the world through their grid
-    poses; none: no move), the vertical part zeroed, and written into the next grid as person.
-    Forecasts fed back (predicted) are voted on by nobody and moved by nobody. Without person
-    voxels it forecasts exactly what history-vote does."""
+    """motion.cpp, the people-motion baseline: history-vote's forecast, and on top of it each
+    person of the last observed frame (a 26-connected component of person voxels) moved on by the
+    displacement of its centroid from the nearest-centroid component of the observed frame
+    before it (within 1 m, both in the world through their grid poses; none: no move), the
+    vertical part zeroed, written into the next grid as person. The vote's own person voxels
+    stay (a frame sees only a person's near surface, which the vote over frames fills out).
+    Forecasts fed back (predicted) are neither voted on nor moved. Without person voxels it
+    forecasts exactly what history-vote does."""
 
     name = "motion"
 
@@ -475,7 +476,6 @@ class Motion(Forecaster):
         if self.seen == 0:
             raise RuntimeError("motion: forecast before any observation")
         out = self.vote.forecast(pose)
-        out[out == PERSON] = EMPTY
         now = self._blobs_of(self.last)
         if not now:
             return out
