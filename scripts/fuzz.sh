@@ -20,8 +20,8 @@ trap 'rm -rf "$work"' EXIT
 
 # Seeds: a few short synthetic sequences written by the real writer.
 "$cli" synth --split tiny --seed 7 --frames 2 --out "$work/synth" --quiet
-# and files with the observation channel (format 1.2: observed labels and believed poses).
-"$cli" synth --split tiny --seed 7 --frames 2 --observer mono --odometry-drift \
+# and files with the observation channel, frame times and the person class (format 1.2).
+"$cli" synth --split tiny --seed 7 --frames 2 --observer mono --odometry-drift --people \
   --out "$work/synth_observed" --quiet
 mkdir -p "$work/corpus_sequence"
 cp "$work"/synth/*/*.occseq "$work/corpus_sequence/"

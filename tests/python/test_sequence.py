@@ -882,3 +882,157 @@ def test_cpp_reads_python_files_with_the_observation_channel(tmp_path, run_occwm
         with pytest.raises(S.FormatError) as ei:
             S.read_sequence(bad)
         assert f"occwm: error: {ei.value}" in r.stderr, (i, r.stderr)
+
+
+# ------------------------------------------------------------------------------------------
+# Frame times (format 1.2) and the class table's class count (person, the people track)
+
+
+def with_times(seq, times):
+    for f, t in zip(seq.frames, times):
+        f.time = t
+    return seq
+
+
+def test_frame_time_round_trip_and_version():
+    seq = with_times(small_sequence(frames=3), [0.0, 0.25, 1.0 / 3.0])
+    data = S.encode_sequence(seq)
+    assert version_of(data) == (1, 2)  # a recorded time is a field of format 1.2
+    back = S.decode_sequence(data)
+    assert back == seq and [f.time for f in back.frames] == [0.0, 0.25, 1.0 / 3.0]
+    assert all(S.uses_format_1_2(f) and not S.has_observation(f) for f in back.frames)
+    # Times take part in equality.
+    other = S.decode_sequence(data)
+    other.frames[2].time = 0.5
+    assert other != back
+    # Not recorded (-1, the default): not stored, a 1.1 file byte for byte as before.
+    plain = small_sequence(frames=3)
+    assert all(f.time == -1.0 for f in plain.frames)
+    assert version_of(S.encode_sequence(plain)) == (1, 1)
+    assert S.encode_sequence(with_times(small_sequence(frames=3), [-1, -1, -1])) == S.encode_sequence(plain)
+    # One frame's time is enough for 1.2; the others read back as -1.
+    one = with_times(small_sequence(frames=3), [-1.0, 2.0, -1.0])
+    data = S.encode_sequence(one)
+    assert version_of(data) == (1, 2)
+    assert [f.time for f in S.decode_sequence(data).frames] == [-1.0, 2.0, -1.0]
+
+
+def test_frame_time_is_stored_as_a_double_field():
+    seq = with_times(small_sequence(frames=2), [0.0, 7.125])
+    body = S.encode_sequence(seq)[: -S.TRAILER_SIZE]
+    root = FbSequence.GetRootAs(body, 0)
+    assert [root.Frames(i).Time() for i in range(2)] == [0.0, 7.125]
+    assert body.count(struct.pack("<d", 7.125)) == 1
+    plain = S.encode_sequence(small_sequence(frames=2))[: -S.TRAILER_SIZE]
+    assert FbSequence.GetRootAs(plain, 0).Frames(0).Time() == -1.0  # the schema default
+
+
+def _bypass_validation(monkeypatch, seq):
+    """The bytes of seq as the writer lays them out, without its checks (for files the writer
+    refuses to produce)."""
+    with monkeypatch.context() as m:
+        m.setattr(S, "validate_sequence", lambda *a, **k: None)
+        return S.encode_sequence(seq)
+
+
+def test_refusals_of_times_and_class_tables(tmp_path, monkeypatch, run_occwm):
+    """The writer refuses invalid times, labels beyond the class table and class ids beyond 32;
+    both readers refuse such files with the same message."""
+    t_msg = "s is neither -1 (not recorded) nor a finite time >= 0"
+    person = S.classes_with_person()
+
+    def with_label(v, classes, observed=False):
+        s = small_sequence()
+        s.classes = classes
+        if observed:
+            s.frames[1].observed = s.frames[1].labels.copy()
+            s.frames[1].observed[0, 1, 2] = v
+        else:
+            s.frames[1].labels[0, 1, 2] = v
+        return s
+
+    def extra_class(cid):
+        s = small_sequence()
+        s.classes = S.default_classes() + [S.ClassInfo(cid, "far", (1, 2, 3))]
+        return s
+
+    cases = [
+        (with_times(small_sequence(), [0.0, -0.5]), f"frame 1: time -0.500000 {t_msg}"),
+        (with_times(small_sequence(), [-2.0, 1.0]), f"frame 0: time -2.000000 {t_msg}"),
+        (with_times(small_sequence(), [0.0, float("inf")]), f"frame 1: time inf {t_msg}"),
+        (with_times(small_sequence(), [float("nan"), 0.0]), f"frame 0: time nan {t_msg}"),
+        (with_label(12, S.default_classes()), "frame 1: label 12 at voxel 6 is not 0..11 or 255"),
+        (with_label(13, person), "frame 1: label 13 at voxel 6 is not 0..12 or 255"),
+        (with_label(13, person, observed=True),
+         "frame 1: observed label 13 at voxel 6 is not 0..12 or 255"),
+        (extra_class(32), "class id 32 beyond the 32 classes readers support"),
+    ]
+    bad = tmp_path / "bad.occseq"
+    for i, (seq, msg) in enumerate(cases):
+        written = tmp_path / f"written{i}.occseq"
+        with pytest.raises(S.FormatError) as ei:
+            S.write_sequence(written, seq)
+        assert msg in str(ei.value), (i, str(ei.value))
+        assert not written.exists()
+        bad.write_bytes(_bypass_validation(monkeypatch, seq))
+        with pytest.raises(S.FormatError) as ei:
+            S.read_sequence(bad)
+        assert str(ei.value) == f"{bad}: {msg}", (i, str(ei.value))
+        r = run_occwm("stats", bad, "--json", check=False)
+        assert r.returncode != 0 and f"occwm: error: {ei.value}" in r.stderr, (i, r.stderr)
+    with pytest.raises(S.FormatError, match="time must be a number"):
+        S.encode_sequence(with_times(small_sequence(), [None, 0.0]))
+    # Labels of the table's classes are fine: person (12) with the person table, 0..30 with a
+    # 31-class table; the largest id + 1 counts, whatever the order and the gaps.
+    S.decode_sequence(S.encode_sequence(with_label(12, person)))
+    assert S.class_count(person) == 13 and S.class_count([]) == 12
+    s = extra_class(30)
+    s.frames[0].labels[0, 0, 0] = 30
+    assert S.class_count(s) == 31
+    assert S.decode_sequence(S.encode_sequence(s)) == s
+
+
+@pytest.fixture(scope="module")
+def people_files(tmp_path_factory):
+    """occwm synth --track tiny-people / tiny-view-people (val, 4 frames): 13-class tables,
+    frame times, the second with the observation channel."""
+    from conftest import occwm_bin_path
+
+    out = {}
+    for track in ("tiny-people", "tiny-view-people"):
+        d = tmp_path_factory.mktemp(track)
+        subprocess.run([str(occwm_bin_path()), "synth", "--track", track, "--seed", "1", "--frames", "4",
+                        "--only", "val", "--threads", "1", "--quiet", "--out", str(d)],
+                       check=True, capture_output=True, timeout=300)
+        out[track] = d / "val"
+    return out
+
+
+@pytest.mark.parametrize("track", ["tiny-people", "tiny-view-people"])
+def test_python_writes_cpp_bytes_for_people_files(people_files, run_occwm_json, track):
+    files = S.list_sequence_files(people_files[track])
+    assert files
+    person_voxels = 0
+    for f in files:
+        data = f.read_bytes()
+        assert version_of(data) == (1, 2), f
+        seq = S.decode_sequence(data, str(f))
+        assert seq.classes == S.classes_with_person() and S.class_count(seq) == 13
+        times = [fr.time for fr in seq.frames]
+        assert times[0] == 0.0 and all(b > a for a, b in zip(times, times[1:])), times
+        assert all(fr.observed is not None for fr in seq.frames) == (track == "tiny-view-people")
+        person_voxels += sum(int((fr.labels == 12).sum()) for fr in seq.frames)
+        assert S.encode_sequence(seq) == data, f"{f}: Python re-encoding differs from the C++ bytes"
+        # Without times (and observation) the same content is a 1.1 file again.
+        for fr in seq.frames:
+            fr.time = -1.0
+            fr.observed = fr.observed_cam_to_world = fr.observed_grid_to_world = None
+        assert version_of(S.encode_sequence(seq)) == (1, 1)
+    assert person_voxels > 0
+    # The statistics, the person class's share included, agree with `occwm stats`.
+    py = ST.compute_stats_files(files).to_json()
+    cpp = run_occwm_json("stats", people_files[track], "--json")
+    _compare_stats(cpp, py)
+    assert list(py["class_share_of_occupied"])[-1] == "person"
+    assert py["class_share_of_occupied"]["person"] > 0
+    assert "person" in cpp["class_share_of_occupied"]

@@ -227,7 +227,8 @@ def write_forecast(d: Path, u: Unit, pred: np.ndarray) -> None:
     frames = seq.frames[u.start + 1:u.start + u.length]
     for f, p in zip(frames, pred):
         f.labels, f.in_view = p, None
-        # A forecast carries no observation channel (as `occwm predict`'s), so it stays 1.1.
+        # A forecast carries no observation channel (as `occwm predict`'s); it keeps the frame's
+        # time and the class table (so a people file's forecast is 1.2 and scored with person).
         f.observed = f.observed_cam_to_world = f.observed_grid_to_world = None
     seq.frames = frames
     occseq.write_sequence(d / f"{u.uid}{occseq.EXTENSION}", seq, zstd_level=1)

@@ -424,8 +424,9 @@ def _check_frame(f: Frame, g: GridSpec, i: int, name: str, classes: int = _cls.N
             if p:
                 raise FormatError(f"{ctx}: {what} is not a rigid transform: {p}")
     t = f.time
-    if not isinstance(t, float):
+    if isinstance(t, bool) or not isinstance(t, (int, float, np.integer, np.floating)):
         raise FormatError(f"{ctx}: time must be a number of seconds, not a {type(t).__name__}")
+    t = float(t)
     if not (t == -1.0 or (np.isfinite(t) and t >= 0.0)):
         raise FormatError(f"{ctx}: time {t:f} s is neither -1 (not recorded) nor a finite time >= 0")
     for what, m in (("cam_to_world", f.cam_to_world), ("grid_to_world", f.grid_to_world)):
@@ -1069,7 +1070,7 @@ def encode_sequence(seq: Sequence, zstd_level: int = DEFAULT_ZSTD_LEVEL) -> byte
             og2w = _f32_vector(b, f.observed_grid_to_world)
         _fb_frame.Start(b)
         # CreateFrame adds the 8-byte time first (omitted when it is the default -1).
-        _fb_frame.AddTime(b, f.time)
+        _fb_frame.AddTime(b, float(f.time))
         _fb_frame.AddObservedGridToWorld(b, og2w)
         _fb_frame.AddObservedCamToWorld(b, oc2w)
         _fb_frame.AddObserved(b, observed)
