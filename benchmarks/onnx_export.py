@@ -180,13 +180,13 @@ def export_geo(geo, cfg, scene, voxel, hist, out: Path, manifest: dict, threads:
     hg = geo.cfg.history
     src = list(range(hist - 1, max(-1, hist - 1 - hg), -1))  # newest first
     g = lambda m: np.asarray(m, dtype=np.float32).astype(np.float64)  # noqa: E731 (as source_coords)
-    labels = torch.from_numpy(np.stack([scene.labels[t] for t in src]))
-    g2w = torch.from_numpy(np.stack([g(scene.grid_to_world[t]) for t in src]))
-    nxt = torch.from_numpy(np.stack([g(scene.grid_to_world[hist + i]) for i in range(7)]))
+    labels = torch.from_numpy(np.stack([scene.observed[t] for t in src]))
+    g2w = torch.from_numpy(np.stack([g(scene.observed_grid_to_world[t]) for t in src]))
+    nxt = torch.from_numpy(np.stack([g(scene.observed_grid_to_world[hist + i]) for i in range(7)]))
     module = GeoForecast(geo, dims, float(np.float32(voxel))).eval()
     with torch.no_grad():
         from occwm.model.geo import fuse_history, warp_features
-        feats = [warp_features(scene.labels[t], source_coords(scene.grid_to_world[t], scene.grid_to_world[hist],
+        feats = [warp_features(scene.observed[t], source_coords(scene.observed_grid_to_world[t], scene.observed_grid_to_world[hist],
                                                               dims, voxel)) for t in src]
         code, soft, off = fuse_history(feats)
         ref = geo(code[None], soft[None], off[None], None).argmax(1)[0].to(torch.uint8)
@@ -254,8 +254,8 @@ def main(argv=None) -> int:
     if geo is not None and geo.cfg.token_input:
         raise SystemExit(f"{args.export}: a token-input geometry head is not exported to ONNX here")
 
-    labels = torch.from_numpy(scene.labels[: hist + 7].copy())  # uint8 (T, X, Y, Z)
-    poses = scene.poses()[: hist + 6]  # (T - 1, pose_dim) row t: frame t -> t + 1
+    labels = torch.from_numpy(scene.observed[: hist + 7].copy())  # uint8 (T, X, Y, Z)
+    poses = scene.observed_poses()[: hist + 6]  # (T - 1, pose_dim) row t: frame t -> t + 1
     manifest = {"history": hist, "uses_pose": uses_pose, "opset": OPSET, "arrays": {},
                 "preset": cfg.name, "variant": cfg.world_model.variant}
 

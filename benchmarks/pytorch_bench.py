@@ -99,8 +99,8 @@ def main(argv=None) -> dict:
     scene = read_scene(args.sequence)
     if len(scene) < hist + 7:
         raise SystemExit(f"{args.sequence}: {len(scene)} frames, need {hist + 7}")
-    labels = torch.from_numpy(scene.labels[: hist + 7].astype(np.int64))
-    poses = scene.poses()[: hist + 6].unsqueeze(0)  # row t: frame t -> t+1
+    labels = torch.from_numpy(scene.observed[: hist + 7].astype(np.int64))
+    poses = scene.observed_poses()[: hist + 6].unsqueeze(0)  # row t: frame t -> t+1
     uses_pose = cfg.world_model.uses_pose
 
     with torch.no_grad():
@@ -162,10 +162,10 @@ def main(argv=None) -> dict:
 
             # The head's sources: the observed frames of its history, newest first (a rollout of a
             # history head fuses them at every pose; a history-1 head feeds its forecast back).
-            observed = [(scene.labels[t], t) for t in range(hist - 1, max(-1, hist - 1 - geo.cfg.history), -1)]
+            observed = [(scene.observed[t], t) for t in range(hist - 1, max(-1, hist - 1 - geo.cfg.history), -1)]
 
             def geo_forecast(sources, t_to, token_class=None):
-                feats = [warp_features(lab, source_coords(scene.grid_to_world[t], scene.grid_to_world[t_to],
+                feats = [warp_features(lab, source_coords(scene.observed_grid_to_world[t], scene.observed_grid_to_world[t_to],
                                                           dims, voxel)) for lab, t in sources]
                 code, soft, off = fuse_history(feats)
                 tc = None if token_class is None else token_class.long()

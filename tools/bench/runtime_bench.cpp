@@ -11,11 +11,15 @@ namespace occwm::bench {
 
 namespace {
 
+// Every engine is fed the frame's observation channel (sequence format 1.2; the ground truth
+// where the frame has none): its labels and the poses the robot believed.
 FramePose pose_of(const Frame& f) {
   FramePose p;
+  const Mat4& c2w = observed_cam_to_world(f);
+  const Mat4& g2w = observed_grid_to_world(f);
   for (std::size_t i = 0; i < 16; ++i) {
-    p.cam_to_world[i] = static_cast<double>(f.cam_to_world[i]);
-    p.grid_to_world[i] = static_cast<double>(f.grid_to_world[i]);
+    p.cam_to_world[i] = static_cast<double>(c2w[i]);
+    p.grid_to_world[i] = static_cast<double>(g2w[i]);
   }
   return p;
 }
@@ -43,7 +47,7 @@ class Stream {
   }
   void observe_next() {
     const Frame& f = seq_.frames[next_];
-    check(session_.observe(f.labels, pose_of(f)), "observe");
+    check(session_.observe(observed_labels(f), pose_of(f)), "observe");
     ++next_;
   }
   const Frame& frame(std::size_t i) const { return seq_.frames[i]; }
@@ -109,7 +113,7 @@ RuntimeBenchResult run_runtime_bench(const std::shared_ptr<const Model>& model, 
   for (int i = 0; i < total; ++i) {
     const Frame& f = seq.frames[static_cast<std::size_t>(i) % seq.frames.size()];
     const auto t0 = std::chrono::steady_clock::now();
-    check(session.encode(f.labels, tokens), "encode");
+    check(session.encode(observed_labels(f), tokens), "encode");
     const double t = elapsed_ms(t0);
     if (i >= opts.warmup) encode_ms.push_back(t);
   }
@@ -151,7 +155,7 @@ RuntimeForecast runtime_check_forecast(const std::shared_ptr<const Model>& model
     throw std::runtime_error("bench: the sequence is shorter than the history window");
   for (int i = 0; i < window; ++i) {
     const Frame& f = seq.frames[static_cast<std::size_t>(i)];
-    check(session.observe(f.labels, pose_of(f)), "observe");
+    check(session.observe(observed_labels(f), pose_of(f)), "observe");
   }
   RuntimeForecast r;
   r.labels.resize(static_cast<std::size_t>(model->voxel_count()));
