@@ -2,8 +2,8 @@
 
 #include <cmath>
 #include <limits>
-#include <string>
 #include <stdexcept>
+#include <string>
 
 namespace occwm {
 
@@ -30,9 +30,8 @@ void Confusion::add(std::span<const std::uint8_t> gt, std::span<const std::uint8
     const std::uint8_t g = gt[i];
     std::uint8_t p = pred[i];
     if (!is_valid_label(g, n) || !is_valid_label(p, n)) {
-      throw std::invalid_argument("metrics: label " +
-                                  std::to_string(is_valid_label(g, n) ? p : g) + " at voxel " +
-                                  std::to_string(i) + " is not a class (0.." +
+      throw std::invalid_argument("metrics: label " + std::to_string(is_valid_label(g, n) ? p : g) +
+                                  " at voxel " + std::to_string(i) + " is not a class (0.." +
                                   std::to_string(n - 1) + ") or unknown (255)");
     }
     if (g == kUnknown || (!mask.empty() && mask[i] == 0)) continue;

@@ -74,8 +74,9 @@ void check_frame(const Frame& f, const GridSpec& g, int classes, std::size_t i,
     }
   }
   if (f.observed_cam_to_world.has_value() != f.observed_grid_to_world.has_value()) {
-    throw FormatError(ctx + ": an observed pose needs both observed_cam_to_world and "
-                            "observed_grid_to_world");
+    throw FormatError(ctx +
+                      ": an observed pose needs both observed_cam_to_world and "
+                      "observed_grid_to_world");
   }
   if (f.observed_cam_to_world) {
     if (auto p = rigid_transform_problem(*f.observed_cam_to_world); !p.empty()) {
@@ -175,8 +176,8 @@ void validate_sequence(const Sequence& seq, const std::string& name) {
   for (const auto& c : seq.classes) {
     if (!ids.insert(c.id).second) fail(name, "class id " + std::to_string(c.id) + " repeated");
     if (c.id >= kMaxClasses) {
-      fail(name, "class id " + std::to_string(c.id) + " beyond the " +
-                     std::to_string(kMaxClasses) + " classes readers support");
+      fail(name, "class id " + std::to_string(c.id) + " beyond the " + std::to_string(kMaxClasses) +
+                     " classes readers support");
     }
   }
   const int classes = class_count(seq);
@@ -217,9 +218,8 @@ std::vector<std::uint8_t> encode_sequence(const Sequence& seq, const WriteOption
       oc2w = fb.CreateVector(f.observed_cam_to_world->data(), 16);
       og2w = fb.CreateVector(f.observed_grid_to_world->data(), 16);
     }
-    frames.push_back(
-        fbs::CreateFrame(fb, f.index, labels, in_view, c2w, g2w, intr, observed, oc2w, og2w,
-                         f.time_s));
+    frames.push_back(fbs::CreateFrame(fb, f.index, labels, in_view, c2w, g2w, intr, observed, oc2w,
+                                      og2w, f.time_s));
   }
   const auto dims = fb.CreateVector(seq.grid.dims.data(), 3);
   const auto grid = fbs::CreateGridSpec(fb, dims, seq.grid.voxel_size);
@@ -230,8 +230,8 @@ std::vector<std::uint8_t> encode_sequence(const Sequence& seq, const WriteOption
   const auto scene_id = fb.CreateString(seq.scene_id);
   const std::uint16_t minor =
       observation ? kSequenceVersionMinor : kSequenceVersionMinorNoObservation;
-  const auto root = fbs::CreateSequence(fb, kSequenceVersionMajor, minor, scene_id,
-                                        split, source, grid, classes_vec, frames_vec);
+  const auto root = fbs::CreateSequence(fb, kSequenceVersionMajor, minor, scene_id, split, source,
+                                        grid, classes_vec, frames_vec);
   fbs::FinishSequenceBuffer(fb, root);
   std::vector<std::uint8_t> out(fb.GetBufferPointer(), fb.GetBufferPointer() + fb.GetSize());
   detail::append_sequence_trailer(out);
@@ -310,7 +310,8 @@ Sequence decode_sequence(std::span<const std::uint8_t> file, const std::string& 
     }
     f.cam_to_world = read_mat4(in->cam_to_world(), ctx, "cam_to_world");
     f.grid_to_world = read_mat4(in->grid_to_world(), ctx, "grid_to_world");
-    if (in->observed() != nullptr) f.observed = read_blob(in->observed(), n, ctx + " observed labels");
+    if (in->observed() != nullptr)
+      f.observed = read_blob(in->observed(), n, ctx + " observed labels");
     if (in->observed_cam_to_world() != nullptr || in->observed_grid_to_world() != nullptr) {
       f.observed_cam_to_world =
           read_mat4(in->observed_cam_to_world(), ctx, "observed_cam_to_world");

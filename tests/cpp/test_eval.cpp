@@ -11,9 +11,9 @@
 #include "occwm/eval/history_vote.h"
 #include "occwm/eval/model_forecaster.h"
 #include "occwm/eval/motion.h"
-#include "occwm/model.h"
 #include "occwm/eval/protocol.h"
 #include "occwm/eval/report.h"
+#include "occwm/model.h"
 #include "test_eval_helpers.h"
 
 namespace occwm {
@@ -193,7 +193,8 @@ TEST(HistoryVote, KeepsTheLastSixteenObservationsAndIgnoresItsOwnForecasts) {
   one.observe({eval::pose_of(seq.frames[2]), seq.frames[2].labels, {}, false});
   one.forecast(eval::pose_of(seq.frames[2]), out);
   for (std::size_t v = 0; v < out.size(); ++v) {
-    const std::uint8_t want = seq.frames[2].labels[v] == kUnknown ? kEmpty : seq.frames[2].labels[v];
+    const std::uint8_t want =
+        seq.frames[2].labels[v] == kUnknown ? kEmpty : seq.frames[2].labels[v];
     ASSERT_EQ(out[v], want) << v;
   }
 }
@@ -211,7 +212,8 @@ Sequence with_walking_person(Sequence seq) {
           const Eigen::Vector4d p = to_eigen(f.grid_to_world) *
                                     Eigen::Vector4d((i + 0.5) * s, (j + 0.5) * s, (k + 0.5) * s, 1);
           const double cx = 1.0 + 0.1 * static_cast<double>(t), cy = 1.2;
-          if (std::abs(p.x() - cx) < 0.2 && std::abs(p.y() - cy) < 0.15 && p.z() > 0 && p.z() < 1.7) {
+          if (std::abs(p.x() - cx) < 0.2 && std::abs(p.y() - cy) < 0.15 && p.z() > 0 &&
+              p.z() < 1.7) {
             f.labels[g.index(i, j, k)] = kPerson;
           }
         }

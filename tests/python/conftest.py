@@ -167,3 +167,23 @@ def make_sequence(
 def sequence_factory():
     """make_sequence(seed=0, frames=3, dims=(60, 60, 36), classes=1..11, in_view='some', ...)."""
     return make_sequence
+
+
+def assert_same_eval(py: dict, cpp: dict, task: str, method: str) -> None:
+    """A Python evaluation result equals `occwm eval --json`'s: the same counts; next-state the
+    same numbers; autoregressive the same per-step and pooled numbers, the averages over the steps
+    to 1e-9 (summed in another order)."""
+    for k in ("voxels", "frames_evaluated", "absent_classes"):
+        assert py[k] == cpp[k], (method, k, py[k], cpp[k])
+    if task == "next":
+        for k in ("iou", "miou", "per_class_iou"):
+            assert py[k] == cpp[k], (method, k, py[k], cpp[k])
+        return
+    assert len(py["steps"]) == len(cpp["steps"]) == 6
+    for a, c in zip(py["steps"], cpp["steps"]):
+        for k in ("iou", "miou", "per_class_iou", "voxels"):
+            assert a[k] == c[k], (method, a["step"], k)
+    for k in ("iou", "miou", "per_class_iou"):
+        assert py["pooled"][k] == cpp["pooled"][k], (method, k)
+    assert py["iou"] == pytest.approx(cpp["iou"], abs=1e-9)
+    assert py["miou"] == pytest.approx(cpp["miou"], abs=1e-9)

@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from conftest import assert_same_eval
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tools" / "python"))
@@ -169,20 +171,7 @@ def test_python_baselines_equal_cpp_with_observation(setup, obs_data, run_occwm_
         cpp = run_occwm_json("eval", "--baseline", b, "--task", task, "--data", data, "--region", region,
                              "--json", "--threads", "1")
         assert cpp["region"] == py["region"] == region
-        for k in ("voxels", "frames_evaluated", "absent_classes"):
-            assert py[k] == cpp[k], (b, k, py[k], cpp[k])
-        if task == "next":  # the same counts: the same numbers
-            for k in ("iou", "miou", "per_class_iou"):
-                assert py[k] == cpp[k], (b, k, py[k], cpp[k])
-        else:  # the same counts per step; the averages over the steps are summed in another order
-            assert len(py["steps"]) == len(cpp["steps"]) == 6
-            for a, c in zip(py["steps"], cpp["steps"]):
-                for k in ("iou", "miou", "per_class_iou", "voxels"):
-                    assert a[k] == c[k], (b, a["step"], k)
-            for k in ("iou", "miou", "per_class_iou"):
-                assert py["pooled"][k] == cpp["pooled"][k], (b, k)
-            assert py["iou"] == pytest.approx(cpp["iou"], abs=1e-9)
-            assert py["miou"] == pytest.approx(cpp["miou"], abs=1e-9)
+        assert_same_eval(py, cpp, task, b)
     # The models' rows are scored on the same voxels.
     assert res["methods"]["roboocc"]["voxels"] == res["methods"]["copy-last"]["voxels"]
 

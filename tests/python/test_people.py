@@ -7,6 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import assert_same_eval
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tools" / "python"))
 
 from occwm import evaluate, metrics, protocol  # noqa: E402
@@ -137,20 +139,8 @@ def test_python_baselines_equal_cpp_on_people(people, run_occwm_json, task, regi
                              "--json", "--threads", "1")
         assert cpp["region"] == py["region"] == region and cpp["method"] == py["method"] == b
         assert "person" in cpp["per_class_iou"] and "person" in py["per_class_iou"]
-        for k in ("voxels", "frames_evaluated", "absent_classes"):
-            assert py[k] == cpp[k], (b, k, py[k], cpp[k])
-        if task == "next":
-            for k in ("iou", "miou", "per_class_iou"):
-                assert py[k] == cpp[k], (b, k, py[k], cpp[k])
-        else:  # the same counts per step; the averages over the steps are summed in another order
-            assert len(py["steps"]) == len(cpp["steps"]) == 6
-            for a, c in zip(py["steps"], cpp["steps"]):
-                for k in ("iou", "miou", "per_class_iou", "voxels"):
-                    assert a[k] == c[k], (b, a["step"], k)
-            for k in ("iou", "miou", "per_class_iou"):
-                assert py["pooled"][k] == cpp["pooled"][k], (b, k)
-            assert py["iou"] == pytest.approx(cpp["iou"], abs=1e-9)
-            assert py["miou"] == pytest.approx(cpp["miou"], abs=1e-9)
+        assert_same_eval(py, cpp, task, b)
+        if task != "next":
             assert py["per_class_iou"].keys() == cpp["per_class_iou"].keys()
             for n, v in py["per_class_iou"].items():
                 assert (v is None and cpp["per_class_iou"][n] is None) or v == pytest.approx(

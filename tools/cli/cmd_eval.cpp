@@ -112,9 +112,10 @@ void register_eval(CLI::App& app) {
   auto a = std::make_shared<EvalArgs>();
   auto* model = cmd->add_option("--model", a->model, "A .occwm model file run by the C++ runtime")
                     ->check(CLI::ExistingFile);
-  auto* baseline = cmd->add_option("--baseline", a->baselines,
-                                   "copy-last | pose-warp | history-vote | motion (repeatable; beside --model)")
-                       ->check(CLI::IsMember({"copy-last", "pose-warp", "history-vote", "motion"}));
+  auto* baseline =
+      cmd->add_option("--baseline", a->baselines,
+                      "copy-last | pose-warp | history-vote | motion (repeatable; beside --model)")
+          ->check(CLI::IsMember({"copy-last", "pose-warp", "history-vote", "motion"}));
   auto* pred = cmd->add_option("--pred", a->pred,
                                "Forecast sequence file(s) (a file or directory) to score");
   baseline->excludes(pred);

@@ -73,7 +73,8 @@ void apply_track(const std::string& track, std::string& split, synth::ObserverOp
   std::size_t start = 0;
   for (;;) {
     const auto dash = track.find('-', start);
-    parts.push_back(track.substr(start, dash == std::string::npos ? std::string::npos : dash - start));
+    parts.push_back(
+        track.substr(start, dash == std::string::npos ? std::string::npos : dash - start));
     if (dash == std::string::npos) break;
     start = dash + 1;
   }
@@ -87,7 +88,8 @@ void apply_track(const std::string& track, std::string& split, synth::ObserverOp
   (void)synth::split_sizes(split);  // names the split choices when wrong
   o.kind = synth::ObserverKind::Gt;
   std::size_t i = 1;
-  if (parts[i] == "gt" || parts[i] == "view" || parts[i] == "mono") o.kind = synth::parse_observer(parts[i++]);
+  if (parts[i] == "gt" || parts[i] == "view" || parts[i] == "mono")
+    o.kind = synth::parse_observer(parts[i++]);
   if (i < parts.size() && parts[i] == "drift") {
     o.drift = true;
     ++i;
@@ -96,7 +98,8 @@ void apply_track(const std::string& track, std::string& split, synth::ObserverOp
     people = true;
     ++i;
   }
-  if (i != parts.size() || (o.kind == synth::ObserverKind::Gt && !o.drift && !people && parts[1] != "gt")) {
+  if (i != parts.size() ||
+      (o.kind == synth::ObserverKind::Gt && !o.drift && !people && parts[1] != "gt")) {
     throw bad();
   }
 }
@@ -125,8 +128,9 @@ void register_synth(CLI::App& app) {
     bool people = false;
   };
   auto args = std::make_shared<Args>();
-  auto* split = cmd->add_option("--split", args->split, "tiny (4/2 scenes), mini (64/16) or full (537/137)")
-      ->capture_default_str();
+  auto* split =
+      cmd->add_option("--split", args->split, "tiny (4/2 scenes), mini (64/16) or full (537/137)")
+          ->capture_default_str();
   cmd->add_option("--seed", args->seed, "Dataset seed")->capture_default_str();
   cmd->add_option("--out", args->out, "Output directory (train/, val/, index.json)")->required();
   cmd->add_option("--threads", args->threads, "Worker threads (0: all cores)")

@@ -99,9 +99,10 @@ void MotionForecaster::forecast(const Pose& next, std::span<std::uint8_t> out) {
     }
     shift.z() = 0.0;  // people walk on the floor
     for (const Eigen::Vector3d& w : b.points) {
-      const Eigen::Vector4d q = to_next * Eigen::Vector4d(w.x() + shift.x(), w.y() + shift.y(),
-                                                          w.z(), 1.0);
-      const double fx = std::floor(q.x() / s), fy = std::floor(q.y() / s), fz = std::floor(q.z() / s);
+      const Eigen::Vector4d q =
+          to_next * Eigen::Vector4d(w.x() + shift.x(), w.y() + shift.y(), w.z(), 1.0);
+      const double fx = std::floor(q.x() / s), fy = std::floor(q.y() / s),
+                   fz = std::floor(q.z() / s);
       if (fx < 0 || fy < 0 || fz < 0 || fx >= grid_.dims[0] || fy >= grid_.dims[1] ||
           fz >= grid_.dims[2]) {
         continue;

@@ -91,9 +91,10 @@ void add_scored(Confusion& c, const Frame& gt, std::span<const std::uint8_t> pre
                 std::span<const std::uint8_t> unseen = {}) {
   try {
     c.add(gt.labels, pred,
-          region == Region::View     ? std::span<const std::uint8_t>(gt.in_view)
-          : region == Region::Unseen || region == Region::Dynamic ? unseen
-                                                                  : std::span<const std::uint8_t>());
+          region == Region::View ? std::span<const std::uint8_t>(gt.in_view)
+          : region == Region::Unseen || region == Region::Dynamic
+              ? unseen
+              : std::span<const std::uint8_t>());
   } catch (const std::invalid_argument& e) {
     throw std::runtime_error(name + ": " + frame_label(gt, pos) + ": " + e.what());
   }

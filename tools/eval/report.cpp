@@ -22,7 +22,8 @@ std::string_view class_name(int c) { return class_entry(c).name; }
 template <class PerClass>
 std::string class_cells(const PerClass& v, int classes) {
   std::string out;
-  for (int c = 1; c < classes; ++c) out += fmt::format(" {} |", cell(v[static_cast<std::size_t>(c - 1)]));
+  for (int c = 1; c < classes; ++c)
+    out += fmt::format(" {} |", cell(v[static_cast<std::size_t>(c - 1)]));
   return out;
 }
 

@@ -101,9 +101,9 @@ double angle_deg(const Eigen::Matrix3d& r) {
 }
 
 // The error of the believed motion from frame a to frame b against the true one.
-void add_drift(const Frame& a, const Frame& b, std::uint64_t& pairs, double& t_sum,
-               double& r_sum) {
-  const Eigen::Matrix4d rel_true = rigid_inverse(to_eigen(a.cam_to_world)) * to_eigen(b.cam_to_world);
+void add_drift(const Frame& a, const Frame& b, std::uint64_t& pairs, double& t_sum, double& r_sum) {
+  const Eigen::Matrix4d rel_true =
+      rigid_inverse(to_eigen(a.cam_to_world)) * to_eigen(b.cam_to_world);
   const Eigen::Matrix4d rel_obs =
       rigid_inverse(to_eigen(observed_cam_to_world(a))) * to_eigen(observed_cam_to_world(b));
   const Eigen::Matrix4d err = rigid_inverse(rel_true) * rel_obs;
@@ -298,41 +298,36 @@ std::string to_markdown(const std::vector<std::pair<std::string, DatasetStats>>&
         "-");
   };
   if (any_obs) {
-  obs_row("observation IoU vs ground truth", [](const DatasetStats& s) {
-    return score(s.observed_vs_truth).iou;
-  });
-  obs_row("observation mIoU vs ground truth", [](const DatasetStats& s) {
-    return score(s.observed_vs_truth).miou;
-  });
-  obs_row("observation IoU in view", [](const DatasetStats& s) {
-    return score(s.observed_vs_truth_in_view).iou;
-  });
-  obs_row("observation mIoU in view", [](const DatasetStats& s) {
-    return score(s.observed_vs_truth_in_view).miou;
-  });
-  obs_row("observation known % of voxels", [](const DatasetStats& s) {
-    return ratio(s.observed_known, s.observed_voxels);
-  });
+    obs_row("observation IoU vs ground truth",
+            [](const DatasetStats& s) { return score(s.observed_vs_truth).iou; });
+    obs_row("observation mIoU vs ground truth",
+            [](const DatasetStats& s) { return score(s.observed_vs_truth).miou; });
+    obs_row("observation IoU in view",
+            [](const DatasetStats& s) { return score(s.observed_vs_truth_in_view).iou; });
+    obs_row("observation mIoU in view",
+            [](const DatasetStats& s) { return score(s.observed_vs_truth_in_view).miou; });
+    obs_row("observation known % of voxels",
+            [](const DatasetStats& s) { return ratio(s.observed_known, s.observed_voxels); });
   }
   if (any_drift) {
-  row(
-      "odometry drift per frame (m / deg)",
-      [](const DatasetStats& s) {
-        if (s.drift_pairs == 0) return std::string("-");
-        const double n = static_cast<double>(s.drift_pairs);
-        return fmt::format("{:.4f} / {:.3f}", s.drift_translation_sum_m / n,
-                           s.drift_rotation_sum_deg / n);
-      },
-      "-");
-  row(
-      "odometry drift over 16 frames (m / deg)",
-      [](const DatasetStats& s) {
-        if (s.drift16_pairs == 0) return std::string("-");
-        const double n = static_cast<double>(s.drift16_pairs);
-        return fmt::format("{:.4f} / {:.3f}", s.drift16_translation_sum_m / n,
-                           s.drift16_rotation_sum_deg / n);
-      },
-      "-");
+    // Mean error over `pairs` frame pairs, "-" for none.
+    const auto drift = [](std::uint64_t pairs, double t_sum, double r_sum) {
+      if (pairs == 0) return std::string("-");
+      const double n = static_cast<double>(pairs);
+      return fmt::format("{:.4f} / {:.3f}", t_sum / n, r_sum / n);
+    };
+    row(
+        "odometry drift per frame (m / deg)",
+        [&](const DatasetStats& s) {
+          return drift(s.drift_pairs, s.drift_translation_sum_m, s.drift_rotation_sum_deg);
+        },
+        "-");
+    row(
+        "odometry drift over 16 frames (m / deg)",
+        [&](const DatasetStats& s) {
+          return drift(s.drift16_pairs, s.drift16_translation_sum_m, s.drift16_rotation_sum_deg);
+        },
+        "-");
   }
   row(
       "classes missing",

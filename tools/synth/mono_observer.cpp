@@ -71,8 +71,7 @@ struct Seeds {
 }  // namespace
 
 std::vector<std::uint8_t> mono_observation(std::uint64_t scene_seed, const LabelVolume& world,
-                                           const CameraPose& pose,
-                                           const Intrinsics& k,
+                                           const CameraPose& pose, const Intrinsics& k,
                                            const Eigen::Matrix4d& grid_to_world,
                                            const GridSpec& spec, const VisibilityOptions& vo,
                                            const MonoOptions& m, std::uint64_t frame) {
@@ -99,10 +98,10 @@ std::vector<std::uint8_t> mono_observation(std::uint64_t scene_seed, const Label
       const Eigen::Vector3d& d = dirs[static_cast<std::size_t>(v) * vo.rays_x + u];
       const RayHit h = first_hit(world, pose.position, d, vo.max_range);
       const double t = h.hit ? h.t + 0.5 * world.voxel : vo.max_range;
-      const double z = std::sqrt(1.0 - share * share) *
-                           smooth_normal2(depth_seed, m.depth_cell_px, (u + 0.5) * px_x,
-                                          (v + 0.5) * px_y) +
-                       share * node_normal(pixel_seed, u, v);
+      const double z =
+          std::sqrt(1.0 - share * share) *
+              smooth_normal2(depth_seed, m.depth_cell_px, (u + 0.5) * px_x, (v + 0.5) * px_y) +
+          share * node_normal(pixel_seed, u, v);
       const double tn = std::clamp(t * (1.0 + m.depth_rel * s * z), 0.1, vo.max_range);
       mark_free(seen, pose.position, d, tn);
       if (h.hit) hits.push_back({pose.position + d * tn, h.label});
@@ -125,8 +124,19 @@ std::vector<std::uint8_t> mono_observation(std::uint64_t scene_seed, const Label
     const std::uint8_t c = truth[spec.index(i, j, kk)];
     return c == kUnknown ? kEmpty : c;
   };
-  enum : std::uint64_t { kShiftX = 1, kShiftY, kMiss, kSmear, kSmall, kConfuse, kPick, kThick,
-                         kErode, kSpurious, kTags };
+  enum : std::uint64_t {
+    kShiftX = 1,
+    kShiftY,
+    kMiss,
+    kSmear,
+    kSmall,
+    kConfuse,
+    kPick,
+    kThick,
+    kErode,
+    kSpurious,
+    kTags
+  };
   // Stream seeds per field, derived once per frame.
   std::array<PatchField, kTags> sel_field{}, frame_field{}, scene_field{};
   for (std::uint64_t tag = 1; tag < kTags; ++tag) {
@@ -167,7 +177,8 @@ std::vector<std::uint8_t> mono_observation(std::uint64_t scene_seed, const Label
         if (is_furnishing(c) && patch(x, kMiss) < m.miss_object * s * grow) c = kEmpty;
         if (c == kEmpty && patch(x, kSmear) < m.smear * s * grow) {
           // Smeared: a neighbouring piece's class spills over.
-          const int nb[6][3] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+          const int nb[6][3] = {{1, 0, 0},  {-1, 0, 0}, {0, 1, 0},
+                                {0, -1, 0}, {0, 0, 1},  {0, 0, -1}};
           for (const auto& o : nb) {
             const std::uint8_t q = truth_at(i + di + o[0], j + dj + o[1], kk + o[2]);
             if (is_furnishing(q)) {
@@ -222,7 +233,8 @@ std::vector<std::uint8_t> mono_observation(std::uint64_t scene_seed, const Label
           if (thick || spur) out[idx] = q;
         } else if (occupied(c) && c != kFloor && c != kCeiling) {
           bool beside_free = false;
-          for (const auto& o : nb) beside_free = beside_free || at(i + o[0], j + o[1], kk + o[2]) == kEmpty;
+          for (const auto& o : nb)
+            beside_free = beside_free || at(i + o[0], j + o[1], kk + o[2]) == kEmpty;
           if (beside_free && patch(x, kErode) < m.erode * s) out[idx] = kEmpty;
         }
       }

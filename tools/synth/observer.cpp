@@ -47,7 +47,8 @@ std::string describe(const ObserverOptions& o) {
     out += buf;
   }
   if (o.drift) {
-    std::snprintf(buf, sizeof buf, ", odometry drift %.3g m / %.3g deg yaw / %.3g deg tilt per frame",
+    std::snprintf(buf, sizeof buf,
+                  ", odometry drift %.3g m / %.3g deg yaw / %.3g deg tilt per frame",
                   o.drift_opts.translation_m, o.drift_opts.yaw_deg, o.drift_opts.tilt_deg);
     out += buf;
   }
@@ -117,7 +118,8 @@ void apply_observer(const SceneWorld& w, const SynthOptions& opts, Sequence& seq
     Frame& fr = seq.frames[f];
     const CameraPose& pose = w.poses[f];
     // The room as it is at this frame: people where they are (they occlude, and are seen).
-    const LabelVolume& world = o.kind == ObserverKind::Gt ? w.world : volume_at(w, w.world, f, scratch);
+    const LabelVolume& world =
+        o.kind == ObserverKind::Gt ? w.world : volume_at(w, w.world, f, scratch);
     if (o.kind == ObserverKind::View) {
       // The frame's own rays only: the union over one pose.
       const LabelVolume own = observe(world, {pose}, fr.intrinsics, vo);

@@ -61,7 +61,8 @@ class PoseWarpForecaster final : public LastFrameForecaster {
   void forecast(const Pose& next, std::span<std::uint8_t> out) override;
 };
 
-// "copy-last", "pose-warp", "history-vote" (history_vote.h) or "motion" (motion.h); throws std::invalid_argument naming the choices otherwise.
+// "copy-last", "pose-warp", "history-vote" (history_vote.h) or "motion" (motion.h); throws
+// std::invalid_argument naming the choices otherwise.
 ForecasterFactory baseline_factory(std::string_view name);
 const std::vector<std::string_view>& baseline_names();
 

@@ -2,9 +2,9 @@
 // The interface every forecaster implements (the geometric baselines now, a learned world model
 // later), so one evaluation loop (protocol.h) serves them all.
 //
-// Per scene the loop calls use_classes(table) and reset(grid), then observe() for each history frame in time order and
-// forecast() for the next frame given its pose. Observations and the pose are the only inputs:
-// a forecaster never sees the ground truth of the frame it forecasts.
+// Per scene the loop calls use_classes(table) and reset(grid), then observe() for each history
+// frame in time order and forecast() for the next frame given its pose. Observations and the pose
+// are the only inputs: a forecaster never sees the ground truth of the frame it forecasts.
 #include <cstdint>
 #include <functional>
 #include <memory>

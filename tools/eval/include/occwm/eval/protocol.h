@@ -40,7 +40,7 @@ enum class Region { Whole, View, Unseen, Dynamic };
 
 std::string_view task_name(Task t);
 std::string_view region_name(Region r);
-Task parse_task(std::string_view s);      // "next" | "autoregressive"; throws invalid_argument
+Task parse_task(std::string_view s);  // "next" | "autoregressive"; throws invalid_argument
 // "whole" | "view" | "unseen" | "dynamic"; throws invalid_argument
 Region parse_region(std::string_view s);
 

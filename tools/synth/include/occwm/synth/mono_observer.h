@@ -17,8 +17,7 @@ namespace occwm::synth {
 // The observation of frame `frame` (its pose and grid placement) of the room `world` as it is at
 // that frame: deterministic in (scene_seed, frame, the options).
 std::vector<std::uint8_t> mono_observation(std::uint64_t scene_seed, const LabelVolume& world,
-                                           const CameraPose& pose,
-                                           const Intrinsics& k,
+                                           const CameraPose& pose, const Intrinsics& k,
                                            const Eigen::Matrix4d& grid_to_world,
                                            const GridSpec& spec, const VisibilityOptions& vo,
                                            const MonoOptions& m, std::uint64_t frame);

@@ -45,15 +45,15 @@ struct MonoOptions {
   double patch_m = 0.6;
   double frame_share = 0.4;
   // Fractions of patches affected (before error_scale).
-  double miss_small = 0.25;     // thin / small objects (objects, tvs, chair legs) dropped
-  double miss_object = 0.20;    // whole furniture pieces missing out of view
-  double smear = 0.30;          // furniture dilated by a voxel (smeared) out of view
-  double thicken = 0.20;        // surfaces one voxel thicker
-  double erode = 0.10;          // surfaces one voxel thinner (holes where one voxel thick)
-  double spurious = 0.25;       // free voxels next to a surface turned occupied
-  double confuse = 0.10;        // look-alike classes swapped
-  double shift_vox = 1.0;       // out of view: completion displaced by up to this many voxels
-  double far_extra = 0.5;       // error rates grow by this share per metre beyond the view
+  double miss_small = 0.25;   // thin / small objects (objects, tvs, chair legs) dropped
+  double miss_object = 0.20;  // whole furniture pieces missing out of view
+  double smear = 0.30;        // furniture dilated by a voxel (smeared) out of view
+  double thicken = 0.20;      // surfaces one voxel thicker
+  double erode = 0.10;        // surfaces one voxel thinner (holes where one voxel thick)
+  double spurious = 0.25;     // free voxels next to a surface turned occupied
+  double confuse = 0.10;      // look-alike classes swapped
+  double shift_vox = 1.0;     // out of view: completion displaced by up to this many voxels
+  double far_extra = 0.5;     // error rates grow by this share per metre beyond the view
 };
 inline constexpr double kMonoRoboOccScale = 0.9;
 

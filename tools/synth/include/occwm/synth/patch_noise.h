@@ -48,7 +48,8 @@ inline double smooth_normal2(std::uint64_t seed, double cell, double x, double y
   const long ix = static_cast<long>(fx), iy = static_cast<long>(fy);
   const double wx = gx - fx, wy = gy - fy;
   const double a = node_normal(seed, ix, iy) * (1 - wx) + node_normal(seed, ix + 1, iy) * wx;
-  const double b = node_normal(seed, ix, iy + 1) * (1 - wx) + node_normal(seed, ix + 1, iy + 1) * wx;
+  const double b =
+      node_normal(seed, ix, iy + 1) * (1 - wx) + node_normal(seed, ix + 1, iy + 1) * wx;
   return a * (1 - wy) + b * wy;
 }
 

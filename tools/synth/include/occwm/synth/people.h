@@ -18,12 +18,12 @@
 namespace occwm::synth {
 
 struct PeopleOptions {
-  int max_people = 3;                          // 0..max_people per scene, uniform
-  double min_height = 1.5, max_height = 1.9;   // metres
+  int max_people = 3;                         // 0..max_people per scene, uniform
+  double min_height = 1.5, max_height = 1.9;  // metres
   double min_shoulder = 0.4, max_shoulder = 0.5;
-  double min_depth = 0.22, max_depth = 0.3;    // chest depth
-  double min_speed = 0.6, max_speed = 1.4;     // walking speed, m/s (drawn per leg)
-  double pause_p = 0.4;                        // chance of a pause at a waypoint
+  double min_depth = 0.22, max_depth = 0.3;  // chest depth
+  double min_speed = 0.6, max_speed = 1.4;   // walking speed, m/s (drawn per leg)
+  double pause_p = 0.4;                      // chance of a pause at a waypoint
   double min_pause_s = 1.0, max_pause_s = 6.0;
   double door_p = 0.5;      // chance that a person enters or leaves through a door
   double clearance = 0.25;  // metres kept from walls and furniture while walking

@@ -17,7 +17,7 @@ namespace occwm::synth {
 
 struct CameraPose {
   Eigen::Vector3d position{0, 0, 0};
-  double yaw = 0.0, pitch = 0.0, roll = 0.0;       // radians
+  double yaw = 0.0, pitch = 0.0, roll = 0.0;  // radians
   double time_s = 0.0;  // seconds since the first frame (the frame gaps times nominal_gap_s)
   [[nodiscard]] Eigen::Matrix3d rotation() const;  // columns: camera x, y, z in world axes
   [[nodiscard]] Eigen::Matrix4d cam_to_world() const;
