@@ -1,0 +1,173 @@
+"""The aligned world model (variant `roboocc-aligned`): HSTA + CCSA over the history aligned to
+the next pose, deciding the forecast on top of the history vote.
+
+The next pose is known when a forecast is asked for. At step t (forecast of frame t+1) every
+observed frame of the history is warped into frame t+1's grid (occwm.model.geo's warp); two
+code histograms per voxel come out of it, each over K classes, unknown and outside (K + 2):
+- the vote: the mean of the last `history` frames' trilinear histograms (history-vote's input);
+- the newest frame's own histogram (what changed last: people, new views).
+
+    pooled  = mean over 2 x 2 voxels in x, y of [vote, newest]     (2 (K + 2), 30, 30, Z)
+    x_t     = W_in flatten_z(pooled) + b                            (C, 30, 30) per step
+    h       = encoder -> middle -> decoder (the paper's HSTA / CCSA layers, world_model.py,
+              over the sequence of steps, CCSA conditioned on the pose t -> t+1)
+    u       = W_out LayerNorm(h) + b                                (2 * 2 * Z * K per cell)
+    logits  = unpool(u) + prior_scale * vote_classes * [empty_scale, 1, ..., 1]
+
+W_out starts at zero, so the untrained model forecasts what history-vote does (the vote's
+argmax, empty x empty_scale); training learns what the vote cannot give: space no frame saw
+(scene completion from layout), the vote's own errors where perception erred consistently, what
+moves. The vote is an input of the world model and the residual's base, not an override: the
+world model's logits decide every voxel.
+
+Streaming (`step`) runs the same modules one step at a time with world_model.StreamState, as
+RoboOccWorld.step does: the runtime's blueprint.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import torch
+import torch.nn as nn
+
+from .config import WorldModelConfig
+from .hsta import CausalConv3d
+from .ccsa import CausalStateAttention
+from .world_model import Middle, Stack, StreamState, channels_first, channels_last
+
+
+@dataclass
+class AlignedConfig:
+    """The aligned world model's own numbers (the layers' are WorldModelConfig's)."""
+
+    num_classes: int = 13  # K: the standard table + person (the people track's)
+    grid: tuple = (60, 60, 36)
+    pool: int = 2  # BEV cell = pool x pool voxels (the paper's 30 x 30 token grid)
+    history: int = 16  # frames in the vote
+    empty_scale: float = 0.8  # the vote's empty weight in the prior (history-vote's rule)
+    prior_scale_init: float = 4.0
+
+    def __post_init__(self) -> None:
+        self.grid = tuple(self.grid)
+        if self.grid[0] % self.pool or self.grid[1] % self.pool:
+            raise ValueError("aligned: grid x, y must be multiples of pool")
+        if not 1 <= self.history <= 64:
+            raise ValueError(f"aligned: history must be 1..64 frames, got {self.history}")
+        if not 2 <= self.num_classes <= 32:
+            raise ValueError(f"aligned: {self.num_classes} classes, expected 2..32")
+
+    @property
+    def codes(self) -> int:
+        return self.num_classes + 2  # classes, unknown, outside
+
+    @property
+    def in_features(self) -> int:
+        return 2 * self.codes * self.grid[2]
+
+    @property
+    def out_features(self) -> int:
+        return self.pool * self.pool * self.grid[2] * self.num_classes
+
+    @property
+    def cells(self) -> tuple:
+        return self.grid[0] // self.pool, self.grid[1] // self.pool
+
+
+class AlignedWorld(nn.Module):
+    def __init__(self, wcfg: WorldModelConfig, acfg: AlignedConfig):
+        super().__init__()
+        self.cfg, self.acfg = wcfg, acfg
+        self.embed = nn.Linear(acfg.in_features, wcfg.dim)
+        self.encoder = Stack(wcfg, wcfg.enc_layers, temporal_first=False)
+        self.middle = Middle(wcfg)
+        self.decoder = Stack(wcfg, wcfg.dec_layers, temporal_first=True)
+        self.norm = nn.LayerNorm(wcfg.dim, eps=wcfg.norm_eps)
+        self.unpool = nn.Linear(wcfg.dim, acfg.out_features)
+        self.prior_scale = nn.Parameter(torch.tensor(float(acfg.prior_scale_init)))
+        for name, m in self.named_modules():
+            if isinstance(m, (CausalConv3d, CausalStateAttention)):
+                m.state_key = name
+        self.initialize_weights()
+
+    def initialize_weights(self) -> None:
+        from .ccsa import CCSA
+        for m in self.modules():
+            if isinstance(m, nn.Linear):
+                nn.init.xavier_uniform_(m.weight)
+                nn.init.zeros_(m.bias)
+            if isinstance(m, CCSA):  # adaLN-Zero, as in RoboOccWorld
+                nn.init.zeros_(m.modulation.weight)
+                nn.init.zeros_(m.modulation.bias)
+        nn.init.zeros_(self.unpool.weight)  # untrained: the history vote
+        nn.init.zeros_(self.unpool.bias)
+
+    # -- pieces ---------------------------------------------------------------------------------
+
+    def embed_cells(self, pooled: torch.Tensor) -> torch.Tensor:
+        """pooled (..., 2 (K + 2), X', Y', Z) in [0, 1] -> (..., X', Y', C)."""
+        *lead, c, nx, ny, nz = pooled.shape
+        x = pooled.permute(*range(len(lead)), len(lead) + 1, len(lead) + 2, len(lead), len(lead) + 3)
+        return self.embed(x.reshape(*lead, nx, ny, c * nz))
+
+    def decode(self, h: torch.Tensor) -> torch.Tensor:
+        """h (..., X', Y', C) -> full-resolution logits (..., K, X, Y, Z)."""
+        a = self.acfg
+        p, nz, k = a.pool, a.grid[2], a.num_classes
+        u = self.unpool(self.norm(h))
+        *lead, nx, ny, _ = u.shape
+        u = u.view(*lead, nx, ny, p, p, nz, k)
+        n = len(lead)
+        # (..., X', p, Y', p, Z, K) -> (..., K, X, Y, Z)
+        u = u.permute(*range(n), n + 5, n, n + 2, n + 1, n + 3, n + 4)
+        return u.reshape(*lead, k, nx * p, ny * p, nz)
+
+    def prior(self, vote: torch.Tensor) -> torch.Tensor:
+        """vote (..., K, X, Y, Z) class histogram -> the prior term, empty share scaled."""
+        scale = torch.ones(self.acfg.num_classes, dtype=vote.dtype, device=vote.device)
+        scale[0] = self.acfg.empty_scale
+        return vote * scale.view(-1, 1, 1, 1)
+
+    # -- teacher-forced / training path ---------------------------------------------------------
+
+    def forward(self, pooled: torch.Tensor, vote: torch.Tensor, poses: torch.Tensor,
+                world: bool = True) -> torch.Tensor:
+        """pooled (B, T, 2 (K + 2), X', Y', Z), vote (B, T, K, X, Y, Z), poses (B, T, 18)
+        -> logits (B, T, K, X, Y, Z). world=False: the ablation (the world model's output
+        removed: the vote through the same prior)."""
+        base = self.prior_scale * self.prior(vote)
+        if not world:
+            return base
+        x = channels_first(self.embed_cells(pooled))  # (B, C, T, X', Y')
+        x = self.encoder(x, poses)
+        x = self.middle(x)
+        x = self.decoder(x, poses)
+        return self.decode(channels_last(x)) + base
+
+    # -- streaming path -------------------------------------------------------------------------
+
+    def init_state(self, batch: int = 1) -> StreamState:
+        p = self.unpool.weight
+        state = StreamState()
+        for m in self.modules():
+            if isinstance(m, CausalConv3d) and m.time_pad > 0:
+                state.cache[m.state_key] = m.init_state(batch, self.acfg.cells, p.device, p.dtype)
+            elif isinstance(m, CausalStateAttention):
+                state.cache[m.state_key] = m.init_state(batch, self.acfg.cells, p.device, p.dtype)
+        return state
+
+    def step(self, state: Optional[StreamState], pooled: torch.Tensor, vote: torch.Tensor,
+             pose: torch.Tensor) -> torch.Tensor:
+        """One step: pooled (B, 2 (K + 2), X', Y', Z), vote (B, K, X, Y, Z), pose (B, 18)
+        -> logits (B, K, X, Y, Z); `state` advances in place (None: the ablation)."""
+        if self.training:
+            raise RuntimeError("step() needs eval mode")
+        base = self.prior_scale * self.prior(vote)
+        if state is None:
+            return base
+        x = self.embed_cells(pooled).permute(0, 3, 1, 2)  # (B, C, X', Y')
+        x = self.encoder.step(x, pose, state.cache)
+        x = self.middle.step(x)
+        x = self.decoder.step(x, pose, state.cache)
+        state.frame += 1
+        return self.decode(x.permute(0, 2, 3, 1)) + base

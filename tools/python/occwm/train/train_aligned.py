@@ -1,0 +1,264 @@
+"""Train the aligned world model (variant `roboocc-aligned`, occwm.model.aligned) on a mix of
+benchmark tracks, from the caches of occwm.train.aligned_cache.
+
+    PYTHONPATH=tools/python /usr/bin/python3 -m occwm.train.train_aligned \
+        --data runs/aligned-cache --tracks gt,view,mono,people --out runs/aligned \
+        --steps 1500 --batch-size 2 --threads 2 [--resume]
+
+--data is the directory of the caches: DATA/<track>-train and DATA/<track>-val hold each
+track's train and val split.
+A sample is one scene of one track (tracks drawn uniformly) run as one of the two protocols,
+every step supervised (cross-entropy over the ground truth's known voxels of frame t+1):
+next-state (steps 0..15, the vote of the observed history at every step) with probability
+1 - --ar-prob, else autoregressive (6 observed frames, then 5 steps whose vote is frozen to
+those 6 frames, warped to each next pose).
+
+Validation (every --eval-every steps and at the end) on each track's val cache: next-state and
+autoregressive IoU / mIoU of the model, of its ablation (the world model's output removed: the
+vote alone through the same prior) and of history-vote (the vote's argmax, empty x 0.8).
+These use the cache's fast warp; the runtime's `occwm eval` gives the reported figures.
+
+Writes RUN_DIR/aligned.pt (the model file), ckpt.pt (--resume), config.json, log.jsonl.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from occwm import metrics
+from occwm.model.aligned import AlignedConfig, AlignedWorld
+from occwm.model.config import WorldModelConfig
+from occwm.train.aligned_cache import AR_CONTEXT, NEXT_STEPS
+from occwm.train.common import (Progress, RunDir, TrainConfig, arg, atomic_torch_save, check_resume_config,
+                                config_dict, grad_norm_clip, lr_at, make_optimizer, parse_config, say,
+                                seed_everything, set_lr, set_threads, torch_load, write_json)
+
+UNKNOWN = 255
+# Entry indices of the two protocols in a cache (aligned_cache.ENTRIES).
+NEXT_ENTRIES = list(range(NEXT_STEPS))
+AR_ENTRIES = list(range(AR_CONTEXT)) + list(range(NEXT_STEPS, NEXT_STEPS + 5))
+AR_SCORED = 6  # the autoregressive protocol scores the forecasts of frames 6..11
+
+
+@dataclass
+class AlignedTrainConfig(TrainConfig):
+    tracks: str = arg("gt,view,mono,people", "tracks mixed in training (comma-separated)")
+    val_tracks: str = arg("", "tracks validated ('' = --tracks)")
+    world: str = arg('{"dim": 32, "enc_layers": 2, "mid_blocks": 2, "dec_layers": 2, "num_heads": 2, '
+                     '"ffn_dim": 64, "pose_hidden": 32}', "WorldModelConfig fields as JSON")
+    aligned: str = arg("{}", "AlignedConfig fields as JSON")
+    ar_prob: float = arg(0.3, "probability that a sample runs the autoregressive protocol")
+    val_scenes: int = arg(0, "validate on the first N val scenes of each track (0 = all)")
+
+
+# ---------------------------------------------------------------------------------------------
+# Data
+
+
+class Cache:
+    """One track's cache, memory-mapped."""
+
+    def __init__(self, path):
+        path = Path(path)
+        self.meta = json.loads((path / "meta.json").read_text())
+        self.vote = np.load(path / "vote.npy", mmap_mode="r")
+        self.pooled = np.load(path / "pooled.npy", mmap_mode="r")
+        self.target = np.load(path / "target.npy", mmap_mode="r")
+        self.pose = np.load(path / "pose.npy", mmap_mode="r")
+        self.classes = int(self.meta["classes"])
+        self.data_classes = int(max(12, int(np.max(self.target[:, :, ::4, ::4][self.target[:, :, ::4, ::4]
+                                                                               != UNKNOWN], initial=0)) + 1))
+
+    def __len__(self) -> int:
+        return self.vote.shape[0]
+
+    def sample(self, s: int, ar: bool):
+        """Inputs and targets of scene s under one protocol: pooled (T, ...), vote (T, ...) in
+        [0, 1], poses (T, 18), targets (T, X, Y, Z) int64 (-100 = unknown)."""
+        idx = AR_ENTRIES if ar else NEXT_ENTRIES
+        pooled = torch.from_numpy(np.ascontiguousarray(self.pooled[s, idx])).float().div_(255.0)
+        vote = torch.from_numpy(np.ascontiguousarray(self.vote[s, idx])).float().div_(255.0)
+        steps = list(range(len(idx)))  # step t of either protocol forecasts frame t + 1
+        pose = torch.from_numpy(np.ascontiguousarray(self.pose[s, steps]))
+        tgt = torch.from_numpy(np.ascontiguousarray(self.target[s, [t + 1 for t in steps]])).long()
+        return pooled, vote, pose, tgt.masked_fill(tgt == UNKNOWN, -100)
+
+
+def stack(items):
+    return [torch.stack(x) for x in zip(*items)]
+
+
+# ---------------------------------------------------------------------------------------------
+# Validation
+
+
+@torch.no_grad()
+def validate(model: AlignedWorld, caches: dict, max_scenes: int = 0) -> dict:
+    model.eval()
+    out = {}
+    for track, c in caches.items():
+        k = c.data_classes
+        conf = {n: metrics.Confusion(k) for n in ("next", "next_abl", "next_vote", "ar", "ar_abl", "ar_vote")}
+        n = len(c) if max_scenes <= 0 else min(len(c), max_scenes)
+        for s in range(n):
+            for ar in (False, True):
+                pooled, vote, pose, tgt = c.sample(s, ar)
+                logits = model(pooled[None], vote[None], pose[None])[0][:, :k]
+                abl = model(pooled[None], vote[None], pose[None], world=False)[0][:, :k]
+                v = vote[:, :k].clone()
+                v[:, 0] *= 0.8
+                rule = torch.where(v.sum(1) > 0, v.argmax(1), torch.zeros_like(v[:, 0], dtype=torch.long))
+                gt = tgt.clamp_min(0).to(torch.uint8).numpy()
+                gt[tgt.numpy() < 0] = UNKNOWN
+                first = AR_SCORED - 1 if ar else 0
+                key = "ar" if ar else "next"
+                for t in range(first, tgt.shape[0]):
+                    conf[key].add(gt[t], logits[t].argmax(0).to(torch.uint8).numpy())
+                    conf[key + "_abl"].add(gt[t], abl[t].argmax(0).to(torch.uint8).numpy())
+                    conf[key + "_vote"].add(gt[t], rule[t].to(torch.uint8).numpy())
+        for name, cf in conf.items():
+            sc = metrics.score(cf)
+            out[f"val_{track}_{name}_iou"] = 100 * sc.iou
+            out[f"val_{track}_{name}_miou"] = 100 * sc.miou
+    model.train()
+    return out
+
+
+def val_line(v: dict, tracks) -> str:
+    parts = []
+    for t in tracks:
+        parts.append(f"{t}: next {v[f'val_{t}_next_iou']:.2f}/{v[f'val_{t}_next_miou']:.2f} "
+                     f"(vote {v[f'val_{t}_next_vote_iou']:.2f}/{v[f'val_{t}_next_vote_miou']:.2f}, "
+                     f"abl {v[f'val_{t}_next_abl_iou']:.2f}/{v[f'val_{t}_next_abl_miou']:.2f}) "
+                     f"ar {v[f'val_{t}_ar_iou']:.2f}/{v[f'val_{t}_ar_miou']:.2f} "
+                     f"(vote {v[f'val_{t}_ar_vote_iou']:.2f}/{v[f'val_{t}_ar_vote_miou']:.2f})")
+    return "; ".join(parts)
+
+
+# ---------------------------------------------------------------------------------------------
+# Model file
+
+
+def configs(cfg: AlignedTrainConfig):
+    w = json.loads(cfg.world) if cfg.world else {}
+    a = json.loads(cfg.aligned) if cfg.aligned else {}
+    tup = lambda d: {k: tuple(v) if isinstance(v, list) else v for k, v in d.items()}  # noqa: E731
+    return WorldModelConfig(**tup(w)), AlignedConfig(**tup(a))
+
+
+def model_file(model: AlignedWorld, step: int, extra: dict) -> dict:
+    """aligned.pt: tensors, ints and JSON text only (loads with weights_only=True)."""
+    return {"kind": "aligned_world", "format": 1,
+            "world_json": json.dumps(dataclasses.asdict(model.cfg)),
+            "aligned_json": json.dumps(dataclasses.asdict(model.acfg)),
+            "state_dict": {k: v.detach().cpu().clone() for k, v in model.state_dict().items()},
+            "step": step, "extra_json": json.dumps(extra)}
+
+
+def load_model(path) -> AlignedWorld:
+    d = torch_load(path, trusted=Path(path).name == "ckpt.pt")
+    if "model_file" in d:
+        d = d["model_file"]
+    if d.get("kind") != "aligned_world":
+        raise ValueError(f"{path}: is a {d.get('kind')!r} file, expected 'aligned_world'")
+    tup = lambda d: {k: tuple(v) if isinstance(v, list) else v for k, v in d.items()}  # noqa: E731
+    m = AlignedWorld(WorldModelConfig(**tup(json.loads(d["world_json"]))),
+                     AlignedConfig(**tup(json.loads(d["aligned_json"]))))
+    m.load_state_dict(d["state_dict"])
+    return m.eval()
+
+
+# ---------------------------------------------------------------------------------------------
+# Training
+
+
+def main(argv=None) -> None:
+    cfg = parse_config(AlignedTrainConfig, argv, __doc__)
+    set_threads(cfg.threads)
+    seed_everything(cfg.seed)
+    run = RunDir(cfg.out, True)
+    wcfg, acfg = configs(cfg)
+    model = AlignedWorld(wcfg, acfg)
+    opt = make_optimizer(model, cfg)
+    steps = cfg.steps or 1500
+    start, wall = 0, 0.0
+    if cfg.resume and run.ckpt.exists():
+        ck = torch_load(run.ckpt, trusted=True)
+        for line in check_resume_config(ck["train_config"], cfg):
+            say(f"resume: config changed: {line}")
+        model.load_state_dict(ck["model"])
+        opt.load_state_dict(ck["optimizer"])
+        torch.set_rng_state(ck["torch_rng"])
+        start, wall = ck["step"], ck.get("wall_s", 0.0)
+        run.truncate_log(start)
+        say(f"resumed at step {start}")
+    if (cfg.stop_at > 0 and start >= cfg.stop_at) or start >= steps:
+        say(f"{run.path}: already at step {start}; nothing to do")
+        return
+    run.write_config({"train": config_dict(cfg), "world": dataclasses.asdict(wcfg),
+                      "aligned": dataclasses.asdict(acfg)})
+    tracks = [t for t in cfg.tracks.split(",") if t]
+    val_tracks = [t for t in (cfg.val_tracks or cfg.tracks).split(",") if t]
+    train = {t: Cache(Path(cfg.data) / f"{t}-{cfg.split}") for t in tracks}
+    val = {t: Cache(Path(cfg.data) / f"{t}-{cfg.val_split}") for t in val_tracks} if cfg.val_split else {}
+    for t, c in train.items():
+        if c.classes != acfg.num_classes:
+            raise SystemExit(f"cache {t}: {c.classes} classes, the model has {acfg.num_classes}")
+    say(f"data: {', '.join(f'{t} {len(c)}' for t, c in train.items())} train scenes; "
+        f"model {sum(p.numel() for p in model.parameters())} parameters")
+
+    prog = Progress(steps, start, cfg.batch_size, True)
+    t_run = time.perf_counter()
+    rng = np.random.default_rng(cfg.seed * 7919 + start)
+    for step in range(start, steps):
+        lr = lr_at(step, cfg, steps)
+        set_lr(opt, lr)
+        ar = bool(rng.random() < cfg.ar_prob)
+        items = []
+        for _ in range(cfg.batch_size):
+            c = train[tracks[int(rng.integers(len(tracks)))]]
+            items.append(c.sample(int(rng.integers(len(c))), ar))
+        pooled, vote, pose, tgt = stack(items)
+        logits = model(pooled, vote, pose)  # (B, T, K, X, Y, Z)
+        b, t = logits.shape[:2]
+        loss = F.cross_entropy(logits.flatten(0, 1), tgt.flatten(0, 1), ignore_index=-100)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        gn = grad_norm_clip(model, cfg.grad_clip)
+        opt.step()
+        done = step + 1
+        if done % cfg.log_every == 0 or done == steps:
+            run.log({"step": done, "loss": float(loss), "grad_norm": gn, "lr": lr, "ar": ar,
+                     "prior_scale": float(model.prior_scale)})
+            prog.print(prog.line(done, {"loss": float(loss)}, lr))
+        stopping = cfg.stop_at > 0 and done >= cfg.stop_at
+        last_step = done == steps or stopping
+        if val and ((cfg.eval_every and done % cfg.eval_every == 0) or last_step):
+            t0 = time.perf_counter()
+            v = validate(model, val, cfg.val_scenes)
+            v["step"], v["val_s"] = done, time.perf_counter() - t0
+            run.log(v)
+            say(f"val @ {done} [{v['val_s']:.0f} s]: {val_line(v, val_tracks)}")
+        if done % cfg.ckpt_every == 0 or last_step:
+            w = wall + time.perf_counter() - t_run
+            mf = model_file(model, done, {"train_wall_s": w})
+            atomic_torch_save(mf, run.path / "aligned.pt")
+            atomic_torch_save({"step": done, "model": model.state_dict(), "optimizer": opt.state_dict(),
+                               "torch_rng": torch.get_rng_state(), "train_config": config_dict(cfg),
+                               "model_file": mf, "wall_s": w}, run.ckpt)
+            rng = np.random.default_rng(cfg.seed * 7919 + done)  # resumable sample stream
+        if stopping:
+            say(f"stopped at step {done} (--stop-at); --resume continues the {steps}-step schedule")
+            return
+    write_json(run.path / "done.json", {"steps": steps, "wall_s": wall + time.perf_counter() - t_run})
+
+
+if __name__ == "__main__":
+    main()
