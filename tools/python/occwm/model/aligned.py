@@ -12,13 +12,17 @@ code histograms per voxel come out of it, each over K classes, unknown and outsi
     h       = encoder -> middle -> decoder (the paper's HSTA / CCSA layers, world_model.py,
               over the sequence of steps, CCSA conditioned on the pose t -> t+1)
     u       = W_out LayerNorm(h) + b                                (2 * 2 * Z * K per cell)
-    logits  = unpool(u) + prior_scale * vote_classes * [empty_scale, 1, ..., 1]
+    logits  = unpool(u) + prior_scale * log(vote_classes * [empty_scale, 1, ..., 1] + prior_eps)
 
 W_out starts at zero, so the untrained model forecasts what history-vote does (the vote's
-argmax, empty x empty_scale); training learns what the vote cannot give: space no frame saw
+argmax, empty x empty_scale; a voxel no frame knows has equal logits: empty, the lowest
+class); training learns what the vote cannot give: space no frame saw
 (scene completion from layout), the vote's own errors where perception erred consistently, what
 moves. The vote is an input of the world model and the residual's base, not an override: the
-world model's logits decide every voxel.
+world model's logits decide every voxel. The prior is the vote's log (a Bayesian fusion's
+form): a linear prior (prior_scale x vote, as roboocc-geo's soft prior) made the vote's own
+cross-entropy high (0.77 on a gt val scene at scale 4, against 0.15 for the log), and training
+then traded accuracy for calibration (docs/results-mini.md, "aligned" designs).
 
 Streaming (`step`) runs the same modules one step at a time with world_model.StreamState, as
 RoboOccWorld.step does: the runtime's blueprint.
@@ -46,7 +50,8 @@ class AlignedConfig:
     pool: int = 2  # BEV cell = pool x pool voxels (the paper's 30 x 30 token grid)
     history: int = 16  # frames in the vote
     empty_scale: float = 0.8  # the vote's empty weight in the prior (history-vote's rule)
-    prior_scale_init: float = 4.0
+    prior_eps: float = 0.01  # the prior is log(vote + prior_eps)
+    prior_scale_init: float = 2.0
 
     def __post_init__(self) -> None:
         self.grid = tuple(self.grid)
@@ -54,6 +59,8 @@ class AlignedConfig:
             raise ValueError("aligned: grid x, y must be multiples of pool")
         if not 1 <= self.history <= 64:
             raise ValueError(f"aligned: history must be 1..64 frames, got {self.history}")
+        if not 0.0 < self.prior_eps <= 1.0:
+            raise ValueError(f"aligned: prior_eps must be in (0, 1], got {self.prior_eps}")
         if not 2 <= self.num_classes <= 32:
             raise ValueError(f"aligned: {self.num_classes} classes, expected 2..32")
 
@@ -123,18 +130,21 @@ class AlignedWorld(nn.Module):
         return u.reshape(*lead, k, nx * p, ny * p, nz)
 
     def prior(self, vote: torch.Tensor) -> torch.Tensor:
-        """vote (..., K, X, Y, Z) class histogram -> the prior term, empty share scaled."""
+        """vote (..., K, X, Y, Z) class histogram -> the prior term: log of the vote, its
+        empty share scaled, plus prior_eps."""
         scale = torch.ones(self.acfg.num_classes, dtype=vote.dtype, device=vote.device)
         scale[0] = self.acfg.empty_scale
-        return vote * scale.view(-1, 1, 1, 1)
+        return torch.log(vote * scale.view(-1, 1, 1, 1) + self.acfg.prior_eps)
 
     # -- teacher-forced / training path ---------------------------------------------------------
 
     def forward(self, pooled: torch.Tensor, vote: torch.Tensor, poses: torch.Tensor,
-                world: bool = True) -> torch.Tensor:
-        """pooled (B, T, 2 (K + 2), X', Y', Z), vote (B, T, K, X, Y, Z), poses (B, T, 18)
-        -> logits (B, T, K, X, Y, Z). world=False: the ablation (the world model's output
-        removed: the vote through the same prior)."""
+                world: bool = True, steps: Optional[list] = None) -> torch.Tensor:
+        """pooled (B, T, 2 (K + 2), X', Y', Z), vote (B, T', K, X, Y, Z), poses (B, T, 18)
+        -> logits (B, T', K, X, Y, Z) of the T' = T steps, or of `steps` only (indices into
+        0..T-1, increasing; vote then holds those steps only: training decodes a subset, the
+        world model still runs every step). world=False: the ablation (the world model's
+        output removed: the vote through the same prior)."""
         base = self.prior_scale * self.prior(vote)
         if not world:
             return base
@@ -142,7 +152,10 @@ class AlignedWorld(nn.Module):
         x = self.encoder(x, poses)
         x = self.middle(x)
         x = self.decoder(x, poses)
-        return self.decode(channels_last(x)) + base
+        h = channels_last(x)  # (B, T, X', Y', C)
+        if steps is not None:
+            h = h[:, steps]
+        return self.decode(h) + base
 
     # -- streaming path -------------------------------------------------------------------------
 

@@ -56,6 +56,10 @@ class AlignedTrainConfig(TrainConfig):
     aligned: str = arg("{}", "AlignedConfig fields as JSON")
     ar_prob: float = arg(0.3, "probability that a sample runs the autoregressive protocol")
     val_scenes: int = arg(0, "validate on the first N val scenes of each track (0 = all)")
+    class_weight_power: float = arg(0.25, "CE class weights (train voxel share)^-p, mean 1 per known voxel "
+                                    "(0 = plain CE: it trades occupied voxels for empty ones, IoU falls)")
+    decoded_steps: int = arg(8, "steps per sample decoded and supervised (0 = all; the autoregressive "
+                             "protocol's 6 scored steps always are); the world model runs every step")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -79,16 +83,39 @@ class Cache:
     def __len__(self) -> int:
         return self.vote.shape[0]
 
-    def sample(self, s: int, ar: bool):
-        """Inputs and targets of scene s under one protocol: pooled (T, ...), vote (T, ...) in
-        [0, 1], poses (T, 18), targets (T, X, Y, Z) int64 (-100 = unknown)."""
+    def sample(self, s: int, ar: bool, decoded=None):
+        """Inputs and targets of scene s under one protocol: pooled (T, ...), poses (T, 18), and
+        for the `decoded` steps (default: all) vote (T', ...) in [0, 1] and targets
+        (T', X, Y, Z) int64 (-100 = unknown). Step t of either protocol forecasts frame t + 1."""
         idx = AR_ENTRIES if ar else NEXT_ENTRIES
+        decoded = list(range(len(idx))) if decoded is None else list(decoded)
         pooled = torch.from_numpy(np.ascontiguousarray(self.pooled[s, idx])).float().div_(255.0)
-        vote = torch.from_numpy(np.ascontiguousarray(self.vote[s, idx])).float().div_(255.0)
-        steps = list(range(len(idx)))  # step t of either protocol forecasts frame t + 1
-        pose = torch.from_numpy(np.ascontiguousarray(self.pose[s, steps]))
-        tgt = torch.from_numpy(np.ascontiguousarray(self.target[s, [t + 1 for t in steps]])).long()
+        vote = torch.from_numpy(np.ascontiguousarray(self.vote[s, [idx[t] for t in decoded]])).float().div_(255.0)
+        pose = torch.from_numpy(np.array(self.pose[s, :len(idx)]))
+        tgt = torch.from_numpy(np.ascontiguousarray(self.target[s, [t + 1 for t in decoded]])).long()
         return pooled, vote, pose, tgt.masked_fill(tgt == UNKNOWN, -100)
+
+
+def decoded_steps(rng, ar: bool, n: int) -> list:
+    """The steps of a sample that are decoded and supervised: n of them, increasing; under the
+    autoregressive protocol its scored steps (forecasts of frames 6..11) and n - 6 others."""
+    total = len(AR_ENTRIES) if ar else len(NEXT_ENTRIES)
+    if n <= 0 or n >= total:
+        return list(range(total))
+    keep = list(range(AR_SCORED - 1, total)) if ar else []
+    rest = [t for t in range(total) if t not in keep]
+    extra = max(0, n - len(keep))
+    keep += [int(x) for x in rng.choice(rest, size=min(extra, len(rest)), replace=False)]
+    return sorted(keep)
+
+
+def class_shares(caches, classes: int) -> np.ndarray:
+    """Share of each class among the known target voxels of the caches (every 4th frame);
+    classes absent from every track get a share of one voxel."""
+    counts = np.zeros(classes, dtype=np.float64)
+    for c in caches:
+        counts += np.bincount(np.asarray(c.target[:, 1::4]).reshape(-1), minlength=256)[:classes]
+    return np.maximum(counts, 1.0) / counts.sum()
 
 
 def stack(items):
@@ -214,6 +241,13 @@ def main(argv=None) -> None:
     say(f"data: {', '.join(f'{t} {len(c)}' for t, c in train.items())} train scenes; "
         f"model {sum(p.numel() for p in model.parameters())} parameters")
 
+    weights = None
+    if cfg.class_weight_power > 0:
+        share = class_shares(train.values(), acfg.num_classes)
+        w = share ** -cfg.class_weight_power
+        w = w / float((w * share).sum())
+        weights = torch.tensor(w, dtype=torch.float32)
+        say("class weights: " + " ".join(f"{x:.3g}" for x in w))
     prog = Progress(steps, start, cfg.batch_size, True)
     t_run = time.perf_counter()
     rng = np.random.default_rng(cfg.seed * 7919 + start)
@@ -221,14 +255,14 @@ def main(argv=None) -> None:
         lr = lr_at(step, cfg, steps)
         set_lr(opt, lr)
         ar = bool(rng.random() < cfg.ar_prob)
+        decoded = decoded_steps(rng, ar, cfg.decoded_steps)
         items = []
         for _ in range(cfg.batch_size):
             c = train[tracks[int(rng.integers(len(tracks)))]]
-            items.append(c.sample(int(rng.integers(len(c))), ar))
+            items.append(c.sample(int(rng.integers(len(c))), ar, decoded))
         pooled, vote, pose, tgt = stack(items)
-        logits = model(pooled, vote, pose)  # (B, T, K, X, Y, Z)
-        b, t = logits.shape[:2]
-        loss = F.cross_entropy(logits.flatten(0, 1), tgt.flatten(0, 1), ignore_index=-100)
+        logits = model(pooled, vote, pose, steps=decoded)  # (B, T', K, X, Y, Z)
+        loss = F.cross_entropy(logits.flatten(0, 1), tgt.flatten(0, 1), weight=weights, ignore_index=-100)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         gn = grad_norm_clip(model, cfg.grad_clip)
