@@ -127,33 +127,46 @@ def stack(items):
 
 
 @torch.no_grad()
-def validate(model: AlignedWorld, caches: dict, max_scenes: int = 0) -> dict:
+def validate(model: AlignedWorld, caches: dict, max_scenes: int = 0, regions: bool = False) -> dict:
+    """Scores per track: val_<track>_<task>[_abl|_vote]_<iou|miou> (task next | ar), the
+    person class's IoU (_person) where the data has it, and with `regions` the same over the
+    voxels where no history frame has a known source (region "nosource": the vote's histogram
+    is empty there; close to `occwm eval --region unseen`, which resamples by nearest voxel)."""
     model.eval()
     out = {}
     for track, c in caches.items():
         k = c.data_classes
-        conf = {n: metrics.Confusion(k) for n in ("next", "next_abl", "next_vote", "ar", "ar_abl", "ar_vote")}
+        names = [f"{task}{m}{r}" for task in ("next", "ar") for m in ("", "_abl", "_vote")
+                 for r in ([""] + (["_nosource"] if regions else []))]
+        conf = {n: metrics.Confusion(k) for n in names}
         n = len(c) if max_scenes <= 0 else min(len(c), max_scenes)
         for s in range(n):
             for ar in (False, True):
                 pooled, vote, pose, tgt = c.sample(s, ar)
-                logits = model(pooled[None], vote[None], pose[None])[0][:, :k]
-                abl = model(pooled[None], vote[None], pose[None], world=False)[0][:, :k]
+                preds = {
+                    "": model(pooled[None], vote[None], pose[None])[0][:, :k].argmax(1),
+                    "_abl": model(pooled[None], vote[None], pose[None], world=False)[0][:, :k].argmax(1),
+                }
                 v = vote[:, :k].clone()
                 v[:, 0] *= 0.8
-                rule = torch.where(v.sum(1) > 0, v.argmax(1), torch.zeros_like(v[:, 0], dtype=torch.long))
+                nosource = v.sum(1) <= 0
+                preds["_vote"] = torch.where(nosource, torch.zeros_like(nosource, dtype=torch.long), v.argmax(1))
                 gt = tgt.clamp_min(0).to(torch.uint8).numpy()
                 gt[tgt.numpy() < 0] = UNKNOWN
                 first = AR_SCORED - 1 if ar else 0
-                key = "ar" if ar else "next"
+                task = "ar" if ar else "next"
                 for t in range(first, tgt.shape[0]):
-                    conf[key].add(gt[t], logits[t].argmax(0).to(torch.uint8).numpy())
-                    conf[key + "_abl"].add(gt[t], abl[t].argmax(0).to(torch.uint8).numpy())
-                    conf[key + "_vote"].add(gt[t], rule[t].to(torch.uint8).numpy())
+                    for m, pr in preds.items():
+                        lab = pr[t].to(torch.uint8).numpy()
+                        conf[task + m].add(gt[t], lab)
+                        if regions:
+                            conf[task + m + "_nosource"].add(gt[t], lab, nosource[t].numpy())
         for name, cf in conf.items():
             sc = metrics.score(cf)
             out[f"val_{track}_{name}_iou"] = 100 * sc.iou
             out[f"val_{track}_{name}_miou"] = 100 * sc.miou
+            if k > 12 and sc.present[11]:
+                out[f"val_{track}_{name}_person"] = 100 * sc.per_class[11]
     model.train()
     return out
 
