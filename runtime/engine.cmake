@@ -9,6 +9,7 @@ target_sources(occwm_runtime_objects PRIVATE
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/gemm_bf16_portable.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/gemm_portable.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/geo.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/aligned.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/geo_history.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/geo_reference.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/isa.cpp

@@ -155,3 +155,13 @@ def test_training_writes_a_model_file_and_resumes(tiny_cache):
     log = [json.loads(x) for x in (out / "log.jsonl").read_text().splitlines()]
     assert [r["step"] for r in log if "loss" in r] == [1, 2, 3]
     assert any("val_gt_next_iou" in r for r in log)
+
+
+def test_kernel_golden_vectors_regenerate_identically(tmp_path):
+    """tests/golden/aligned/kernels.safetensors is what occwm.golden_aligned writes, byte for byte
+    (the C++ kernels are checked against it: tests/cpp/test_aligned_kernels.cpp)."""
+    from pathlib import Path
+
+    from occwm.golden_aligned import write
+    repo = Path(__file__).resolve().parents[2]
+    assert write(tmp_path).read_bytes() == (repo / "tests" / "golden" / "aligned" / "kernels.safetensors").read_bytes()

@@ -81,6 +81,18 @@ class AlignedConfig:
         return self.grid[0] // self.pool, self.grid[1] // self.pool
 
 
+def unpool_cells(u: torch.Tensor, acfg: AlignedConfig) -> torch.Tensor:
+    """Cell outputs (..., X', Y', pool * pool * Z * K), entry ((px * pool + py) * Z + z) * K + c
+    the logit of class c at voxel (x' pool + px, y' pool + py, z) -> (..., K, X, Y, Z)."""
+    p, nz, k = acfg.pool, acfg.grid[2], acfg.num_classes
+    *lead, nx, ny, _ = u.shape
+    u = u.reshape(*lead, nx, ny, p, p, nz, k)
+    n = len(lead)
+    # (..., X', p, Y', p, Z, K) -> (..., K, X, Y, Z)
+    u = u.permute(*range(n), n + 5, n, n + 2, n + 1, n + 3, n + 4)
+    return u.reshape(*lead, k, nx * p, ny * p, nz)
+
+
 class AlignedWorld(nn.Module):
     def __init__(self, wcfg: WorldModelConfig, acfg: AlignedConfig):
         super().__init__()
@@ -119,15 +131,7 @@ class AlignedWorld(nn.Module):
 
     def decode(self, h: torch.Tensor) -> torch.Tensor:
         """h (..., X', Y', C) -> full-resolution logits (..., K, X, Y, Z)."""
-        a = self.acfg
-        p, nz, k = a.pool, a.grid[2], a.num_classes
-        u = self.unpool(self.norm(h))
-        *lead, nx, ny, _ = u.shape
-        u = u.view(*lead, nx, ny, p, p, nz, k)
-        n = len(lead)
-        # (..., X', p, Y', p, Z, K) -> (..., K, X, Y, Z)
-        u = u.permute(*range(n), n + 5, n, n + 2, n + 1, n + 3, n + 4)
-        return u.reshape(*lead, k, nx * p, ny * p, nz)
+        return unpool_cells(self.unpool(self.norm(h)), self.acfg)
 
     def prior(self, vote: torch.Tensor) -> torch.Tensor:
         """vote (..., K, X, Y, Z) class histogram -> the prior term: log of the vote, its

@@ -1,0 +1,140 @@
+// The aligned world model's history warp and voxel finish (kernels/aligned.h). One portable
+// body, as geo_history.cpp: per voxel the work is gathers and scalar double arithmetic.
+#include "kernels/aligned.h"
+
+#include <cmath>
+
+#include "kernels/geo_grid.h"
+#include "kernels/parallel.h"
+
+namespace occwm::kernels {
+namespace {
+
+using geo_detail::argmax_lowest;
+using geo_detail::grid_index;
+
+inline void source_point(const GeoWarp& w, double cx, double cy, double cz, double q[3]) {
+  for (int a = 0; a < 3; ++a) q[a] = ((w.r[a][0] * cx + w.r[a][1] * cy) + w.t[a]) + w.r[a][2] * cz;
+}
+
+inline int code_of(const std::uint8_t* labels, const AlignedShape& s, long x, long y, long z) {
+  if (x < 0 || y < 0 || z < 0 || x >= s.nx || y >= s.ny || z >= s.nz) return s.classes + 1;
+  const int v = labels[(x * s.ny + y) * s.nz + z];
+  return v == s.unknown ? s.classes : v;
+}
+
+// acc[k] += float(the trilinear code histogram of one source at q)[k], corners in (dx, dy, dz)
+// order in double; `own` (optional) receives that float histogram (zero elsewhere).
+inline void add_histogram(const std::uint8_t* labels, const AlignedShape& s, const double q[3],
+                          double* acc, float* own) {
+  long u0[3];
+  double w1[3];
+  const int n[3] = {s.nx, s.ny, s.nz};
+  for (int a = 0; a < 3; ++a) {
+    const double u = q[a] - 0.5;
+    const double f = std::floor(u);
+    u0[a] = grid_index(f, n[a]);
+    w1[a] = u - f;
+  }
+  double hist[kAlignedMaxCodes];
+  int codes[8];
+  int c = 0;
+  for (int dx = 0; dx < 2; ++dx)
+    for (int dy = 0; dy < 2; ++dy)
+      for (int dz = 0; dz < 2; ++dz, ++c) {
+        const double wt =
+            ((dx ? w1[0] : 1.0 - w1[0]) * (dy ? w1[1] : 1.0 - w1[1])) * (dz ? w1[2] : 1.0 - w1[2]);
+        const int k = code_of(labels, s, u0[0] + dx, u0[1] + dy, u0[2] + dz);
+        bool seen = false;
+        for (int i = 0; i < c; ++i) seen = seen || codes[i] == k;
+        hist[k] = seen ? hist[k] + wt : wt;
+        codes[c] = k;
+      }
+  for (int i = 0; i < 8; ++i) {
+    const int k = codes[i];
+    bool first = true;
+    for (int j = 0; j < i; ++j) first = first && codes[j] != k;
+    if (!first) continue;
+    const float h = static_cast<float>(hist[k]);
+    acc[k] += static_cast<double>(h);
+    if (own != nullptr) own[k] = h;
+  }
+}
+
+void input_rows(int cx0, int cx1, const GeoSource* src, int count, const AlignedShape& s,
+                float empty_scale, float eps, float* features, float* prior) {
+  const int K = s.classes, codes = s.codes(), nz = s.nz, F = s.features(), p = s.pool;
+  const float inv_cell = 1.0f / static_cast<float>(p * p);
+  for (int cx = cx0; cx < cx1; ++cx)
+    for (int cy = 0; cy < s.cells_y(); ++cy) {
+      float* feat = features + (static_cast<long>(cx) * s.cells_y() + cy) * F;
+      for (int f = 0; f < F; ++f) feat[f] = 0.0f;
+      for (int px = 0; px < p; ++px)
+        for (int py = 0; py < p; ++py) {
+          const int x = cx * p + px, y = cy * p + py;
+          for (int z = 0; z < nz; ++z) {
+            const double c[3] = {x + 0.5, y + 0.5, z + 0.5};
+            double acc[kAlignedMaxCodes] = {};
+            float newest[kAlignedMaxCodes] = {};
+            for (int i = 0; i < count; ++i) {
+              double q[3];
+              source_point(src[i].warp, c[0], c[1], c[2], q);
+              add_histogram(src[i].labels, s, q, acc, i == 0 ? newest : nullptr);
+            }
+            const long v = (static_cast<long>(x) * s.ny + y) * nz + z;
+            float* pr = prior + v * K;
+            for (int k = 0; k < codes; ++k) {
+              const float vote = static_cast<float>(acc[k] / count);
+              feat[k * nz + z] += vote;
+              feat[(codes + k) * nz + z] += newest[k];
+              if (k < K) pr[k] = std::log((k == 0 ? vote * empty_scale : vote) + eps);
+            }
+          }
+        }
+      for (int f = 0; f < F; ++f) feat[f] *= inv_cell;
+    }
+}
+
+}  // namespace
+
+void aligned_inputs(const GeoSource* sources, int count, const AlignedShape& s, float empty_scale,
+                    float eps, float* features, float* prior, const Exec& exec) noexcept {
+  // prepare() refuses these; a session always has at least one source.
+  if (count < 1 || s.classes < 2 || s.classes > kAlignedMaxClasses || s.pool < 1) return;
+  parallel_ranges(
+      s.cells_x(), exec.threads,
+      [&](int x0, int x1) {
+        input_rows(x0, x1, sources, count, s, empty_scale, eps, features, prior);
+      },
+      static_cast<long>(s.nx) * s.ny * s.nz * (s.codes() + 40L * count));
+}
+
+void aligned_finish(const float* decoded, const float* prior, const AlignedShape& s,
+                    float prior_scale, int label_classes, float* logits, std::uint8_t* labels,
+                    const Exec& exec) noexcept {
+  const int K = s.classes, nz = s.nz, p = s.pool;
+  const int n = label_classes < 1 || label_classes > K ? K : label_classes;
+  const long per_cell = static_cast<long>(p) * p * nz * K;
+  parallel_ranges(
+      s.nx, exec.threads,
+      [&](int x0, int x1) {
+        float l[kAlignedMaxClasses];
+        for (int x = x0; x < x1; ++x)
+          for (int y = 0; y < s.ny; ++y) {
+            const float* cell =
+                decoded + (static_cast<long>(x / p) * s.cells_y() + y / p) * per_cell;
+            for (int z = 0; z < nz; ++z) {
+              const long v = (static_cast<long>(x) * s.ny + y) * nz + z;
+              const float* d = cell + (static_cast<long>((x % p) * p + (y % p)) * nz + z) * K;
+              const float* pr = prior + v * K;
+              for (int c = 0; c < K; ++c) l[c] = d[c] + prior_scale * pr[c];
+              if (logits != nullptr)
+                for (int c = 0; c < K; ++c) logits[v * K + c] = l[c];
+              if (labels != nullptr) labels[v] = argmax_lowest(l, n);
+            }
+          }
+      },
+      static_cast<long>(s.nx) * s.ny * nz * K * 3);
+}
+
+}  // namespace occwm::kernels

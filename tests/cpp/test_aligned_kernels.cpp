@@ -1,0 +1,163 @@
+// The aligned world model's kernels (kernels/aligned.h) against the reference's golden vectors
+// (tests/golden/aligned/kernels.safetensors, occwm.golden_aligned): the history warp into the
+// next grid (cell features, the vote's log prior) for one and three sources, the voxel finish
+// (logits, labels over all 13 classes and over the first 12), and thread-count invariance.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "engine/geo_exec.h"
+#include "kernels/aligned.h"
+#include "test_golden_model.h"
+#include "test_safetensors.h"
+
+namespace occwm::testing {
+namespace {
+
+using kernels::AlignedShape;
+using kernels::Exec;
+using kernels::GeoSource;
+
+constexpr int kNx = 8, kNy = 6, kNz = 4, kClasses = 13;
+constexpr float kVoxel = 0.08f, kEmptyScale = 0.8f, kEps = 0.01f, kPriorScale = 1.75f;
+
+const StFile& golden() {
+  static const StFile f = read_safetensors(golden_dir() / "aligned" / "kernels.safetensors");
+  return f;
+}
+
+FramePose pose_of(const std::vector<float>& m, std::size_t at) {
+  FramePose p;
+  for (std::size_t i = 0; i < 16; ++i) p.grid_to_world[i] = static_cast<double>(m[at * 16 + i]);
+  return p;
+}
+
+AlignedShape shape() {
+  AlignedShape s;
+  s.nx = kNx;
+  s.ny = kNy;
+  s.nz = kNz;
+  s.classes = kClasses;
+  return s;
+}
+
+struct Inputs {
+  std::vector<float> features, prior;
+};
+
+const std::vector<std::uint8_t>& source_labels() {  // (3, X, Y, Z), frame 0 the newest
+  static const std::vector<std::uint8_t> lab = [] {
+    const auto v = golden().at("labels").values();
+    std::vector<std::uint8_t> out;
+    for (double x : v) out.push_back(static_cast<std::uint8_t>(x));
+    return out;
+  }();
+  return lab;
+}
+
+Inputs run_inputs(int count, int threads) {
+  const auto& g = golden();
+  const auto& lab = source_labels();
+  const auto poses = g.at("grid_to_world").floats();
+  const FramePose next = pose_of(g.at("next_grid_to_world").floats(), 0);
+  const int n = kNx * kNy * kNz;
+  std::vector<GeoSource> src;
+  for (int i = 0; i < count; ++i)
+    src.push_back({lab.data() + static_cast<std::ptrdiff_t>(i) * n,
+                   engine::geo_warp(pose_of(poses, static_cast<std::size_t>(i)), next, kVoxel)});
+  const AlignedShape s = shape();
+  Inputs out;
+  out.features.assign(static_cast<std::size_t>(s.cells_x()) * s.cells_y() * s.features(), -1.0f);
+  out.prior.assign(static_cast<std::size_t>(n) * kClasses, -1.0f);
+  Exec e;
+  e.threads = threads;
+  kernels::aligned_inputs(src.data(), count, s, kEmptyScale, kEps, out.features.data(),
+                          out.prior.data(), e);
+  return out;
+}
+
+TEST(AlignedKernels, InputsMatchTheReference) {
+  const AlignedShape s = shape();
+  const int codes = s.codes(), cx = s.cells_x(), cy = s.cells_y();
+  for (int count : {1, 3}) {
+    SCOPED_TRACE("sources " + std::to_string(count));
+    const Inputs got = run_inputs(count, 1);
+    // features: reference (2 (K + 2), X', Y', Z); runtime cells x F, F index ch * Z + z.
+    const auto ref_f = golden().at("features_" + std::to_string(count)).floats();
+    ASSERT_EQ(ref_f.size(), got.features.size());
+    double worst = 0.0;
+    for (int ch = 0; ch < 2 * codes; ++ch)
+      for (int x = 0; x < cx; ++x)
+        for (int y = 0; y < cy; ++y)
+          for (int z = 0; z < kNz; ++z) {
+            const float r = ref_f[static_cast<std::size_t>(((ch * cx + x) * cy + y) * kNz + z)];
+            const float v =
+                got.features[static_cast<std::size_t>((x * cy + y) * s.features() + ch * kNz + z)];
+            worst = std::max(worst, static_cast<double>(std::fabs(r - v)));
+          }
+    EXPECT_LT(worst, 1e-6);
+    // prior: reference (K, X, Y, Z); runtime voxels x K.
+    const auto ref_p = golden().at("prior_" + std::to_string(count)).floats();
+    ASSERT_EQ(ref_p.size(), got.prior.size());
+    const int n = kNx * kNy * kNz;
+    worst = 0.0;
+    for (int c = 0; c < kClasses; ++c)
+      for (int v = 0; v < n; ++v)
+        worst = std::max(
+            worst,
+            static_cast<double>(std::fabs(ref_p[static_cast<std::size_t>(c * n + v)] -
+                                          got.prior[static_cast<std::size_t>(v * kClasses + c)])));
+    EXPECT_LT(worst, 1e-5);
+  }
+}
+
+TEST(AlignedKernels, InputsDoNotDependOnTheThreadCount) {
+  const Inputs one = run_inputs(3, 1);
+  const Inputs two = run_inputs(3, 2);
+  EXPECT_EQ(one.features, two.features);
+  EXPECT_EQ(one.prior, two.prior);
+}
+
+TEST(AlignedKernels, FinishMatchesTheReference) {
+  const AlignedShape s = shape();
+  const int n = kNx * kNy * kNz;
+  const auto decoded = golden().at("decoded").floats();  // (X', Y', 4 Z K) = cells x per-cell
+  ASSERT_EQ(decoded.size(),
+            static_cast<std::size_t>(s.cells_x()) * s.cells_y() * 4 * kNz * kClasses);
+  // The prior as the reference computed it (K, X, Y, Z) -> voxels x K.
+  const auto ref_p = golden().at("prior_3").floats();
+  std::vector<float> prior(static_cast<std::size_t>(n) * kClasses);
+  for (int c = 0; c < kClasses; ++c)
+    for (int v = 0; v < n; ++v)
+      prior[static_cast<std::size_t>(v * kClasses + c)] =
+          ref_p[static_cast<std::size_t>(c * n + v)];
+  const auto ref_l = golden().at("logits").floats();
+  for (int classes : {13, 12}) {
+    SCOPED_TRACE("label classes " + std::to_string(classes));
+    std::vector<float> logits(static_cast<std::size_t>(n) * kClasses);
+    std::vector<std::uint8_t> labels(static_cast<std::size_t>(n), 255);
+    Exec e;
+    kernels::aligned_finish(decoded.data(), prior.data(), s, kPriorScale, classes, logits.data(),
+                            labels.data(), e);
+    double worst = 0.0;
+    for (int c = 0; c < kClasses; ++c)
+      for (int v = 0; v < n; ++v)
+        worst = std::max(worst, static_cast<double>(
+                                    std::fabs(ref_l[static_cast<std::size_t>(c * n + v)] -
+                                              logits[static_cast<std::size_t>(v * kClasses + c)])));
+    EXPECT_LT(worst, 1e-5);
+    const auto ref = golden().at("labels_" + std::to_string(classes)).values();
+    int differ = 0;
+    for (int v = 0; v < n; ++v)
+      differ +=
+          static_cast<int>(ref[static_cast<std::size_t>(v)]) != labels[static_cast<std::size_t>(v)];
+    EXPECT_EQ(differ, 0);
+  }
+}
+
+}  // namespace
+}  // namespace occwm::testing

@@ -1,0 +1,89 @@
+"""Golden vectors of the aligned world model's own kernels (runtime/src/kernels/aligned.h):
+the history warp into the next grid (features and the vote's log prior) and the voxel head's
+finish, from the reference (occwm.model.aligned_inputs, occwm.model.aligned.unpool_cells).
+
+    PYTHONPATH=tools/python /usr/bin/python3 -m occwm.golden_aligned --out tests/golden/aligned
+
+Procedural inputs of our own on a small grid (8 x 6 x 4, K = 13 classes, the person class
+included, unknown voxels): three source frames at rotated, translated grid poses, the next
+pose, random cell outputs. Identical bytes on every run. Checked by
+tests/python/test_aligned.py (regeneration) and tests/cpp/test_aligned_kernels.cpp (the
+runtime against it).
+"""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from occwm.export import save_safetensors
+from occwm.model.aligned import AlignedConfig, unpool_cells
+from occwm.model.aligned_inputs import history_inputs
+
+GRID = (8, 6, 4)
+CLASSES = 13
+VOXEL = 0.08
+EMPTY_SCALE, EPS, PRIOR_SCALE = 0.8, 0.01, 1.75
+
+
+def grid_pose(yaw_deg: float, t) -> np.ndarray:
+    a = np.deg2rad(yaw_deg)
+    m = np.eye(4, dtype=np.float32)
+    m[:2, :2] = [[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]]
+    m[:3, 3] = t
+    return m
+
+
+def tensors() -> dict:
+    rng = np.random.default_rng(20261222)
+    n = int(np.prod(GRID))
+    labels = rng.integers(0, CLASSES, (3, n)).astype(np.uint8)
+    labels[rng.random((3, n)) < 0.3] = 255
+    labels[:, rng.random(n) < 0.5] = 0  # mostly empty space, as a room
+    labels = labels.reshape((3,) + GRID)
+    poses = np.stack([grid_pose(4.0, [0.05, -0.02, 0.0]), grid_pose(-7.0, [0.11, 0.07, 0.01]),
+                      grid_pose(12.0, [-0.09, 0.13, -0.02])])
+    nxt = grid_pose(2.0, [0.03, 0.04, 0.0])
+    out = {"labels": torch.from_numpy(labels), "grid_to_world": torch.from_numpy(poses),
+           "next_grid_to_world": torch.from_numpy(nxt)}
+    acfg = AlignedConfig(num_classes=CLASSES, grid=GRID)
+    for count in (1, 3):  # sources newest first: frame 0 is the newest
+        pooled, vote = history_inputs([(labels[i], poses[i]) for i in range(count)], nxt, VOXEL, CLASSES)
+        scale = torch.ones(CLASSES)
+        scale[0] = EMPTY_SCALE
+        prior = torch.log(vote * scale.view(-1, 1, 1, 1) + EPS)
+        out[f"features_{count}"] = pooled.contiguous()  # (2 (K + 2), X', Y', Z)
+        out[f"prior_{count}"] = prior.contiguous()  # (K, X, Y, Z)
+    g = torch.Generator().manual_seed(7)
+    cells = (GRID[0] // 2, GRID[1] // 2)
+    u = torch.randn(cells + (acfg.out_features,), generator=g) * 2.0
+    logits = unpool_cells(u, acfg) + PRIOR_SCALE * out["prior_3"]
+    out["decoded"] = u.contiguous()  # (X', Y', 4 Z K)
+    out["logits"] = logits.contiguous()  # (K, X, Y, Z)
+    out["labels_13"] = logits.argmax(0).to(torch.uint8).contiguous()
+    out["labels_12"] = logits[:12].argmax(0).to(torch.uint8).contiguous()
+    return out
+
+
+def write(out_dir) -> Path:
+    d = Path(out_dir)
+    d.mkdir(parents=True, exist_ok=True)
+    meta = {"grid": "x".join(map(str, GRID)), "classes": str(CLASSES), "voxel_size": str(VOXEL),
+            "empty_scale": str(EMPTY_SCALE), "eps": str(EPS), "prior_scale": str(PRIOR_SCALE)}
+    path = d / "kernels.safetensors"
+    save_safetensors(path, tensors(), meta)
+    return path
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--out", default="tests/golden/aligned")
+    a = ap.parse_args(argv)
+    p = write(a.out)
+    print(f"{p}  {p.stat().st_size / 1024:.0f} KiB")
+
+
+if __name__ == "__main__":
+    main()
