@@ -165,3 +165,19 @@ def test_kernel_golden_vectors_regenerate_identically(tmp_path):
     from occwm.golden_aligned import write
     repo = Path(__file__).resolve().parents[2]
     assert write(tmp_path).read_bytes() == (repo / "tests" / "golden" / "aligned" / "kernels.safetensors").read_bytes()
+
+
+def test_fusion_starts_as_nothing_and_streams():
+    acfg = AlignedConfig(num_classes=13, grid=(8, 6, 4), fusion_hidden=4)
+    torch.manual_seed(0)
+    m = AlignedWorld(TINY_WORLD, acfg).eval()
+    pooled, vote, poses = inputs(4, acfg=acfg)
+    with torch.no_grad():
+        assert torch.equal(m(pooled, vote, poses).argmax(2), vote_rule(vote))
+    randomize(m)
+    with torch.no_grad():
+        full = m(pooled, vote, poses)
+        state = m.init_state(1)
+        for t in range(pooled.shape[1]):
+            y = m.step(state, pooled[:, t], vote[:, t], poses[:, t])
+            assert float((y - full[:, t]).abs().max()) < 1e-4

@@ -52,6 +52,11 @@ class AlignedConfig:
     empty_scale: float = 0.8  # the vote's empty weight in the prior (history-vote's rule)
     prior_eps: float = 0.01  # the prior is log(vote + prior_eps)
     prior_scale_init: float = 2.0
+    # Per-voxel fusion of the world model's decoded logits with the vote's log prior: a 1x1x1
+    # MLP [decoded (K), prior (K)] -> fusion_hidden -> K, added to the logits (0 = none). The
+    # decoded logits alone are a 2 x 2-cell column decoded by one linear: where the vote is
+    # confident they blur it; the MLP can learn when to trust which.
+    fusion_hidden: int = 0
 
     def __post_init__(self) -> None:
         self.grid = tuple(self.grid)
@@ -104,6 +109,10 @@ class AlignedWorld(nn.Module):
         self.norm = nn.LayerNorm(wcfg.dim, eps=wcfg.norm_eps)
         self.unpool = nn.Linear(wcfg.dim, acfg.out_features)
         self.prior_scale = nn.Parameter(torch.tensor(float(acfg.prior_scale_init)))
+        if acfg.fusion_hidden > 0:
+            from .geo import Pointwise
+            self.fuse_in = Pointwise(2 * acfg.num_classes, acfg.fusion_hidden)
+            self.fuse_out = Pointwise(acfg.fusion_hidden, acfg.num_classes)
         for name, m in self.named_modules():
             if isinstance(m, (CausalConv3d, CausalStateAttention)):
                 m.state_key = name
@@ -120,6 +129,11 @@ class AlignedWorld(nn.Module):
                 nn.init.zeros_(m.modulation.bias)
         nn.init.zeros_(self.unpool.weight)  # untrained: the history vote
         nn.init.zeros_(self.unpool.bias)
+        if self.acfg.fusion_hidden > 0:
+            nn.init.normal_(self.fuse_in.weight, std=(2.0 / self.fuse_in.weight.shape[1]) ** 0.5)
+            nn.init.zeros_(self.fuse_in.bias)
+            nn.init.zeros_(self.fuse_out.weight)  # untrained: adds nothing
+            nn.init.zeros_(self.fuse_out.bias)
 
     # -- pieces ---------------------------------------------------------------------------------
 
@@ -132,6 +146,16 @@ class AlignedWorld(nn.Module):
     def decode(self, h: torch.Tensor) -> torch.Tensor:
         """h (..., X', Y', C) -> full-resolution logits (..., K, X, Y, Z)."""
         return unpool_cells(self.unpool(self.norm(h)), self.acfg)
+
+    def combine(self, decoded: torch.Tensor, prior: torch.Tensor) -> torch.Tensor:
+        """decoded, prior (..., K, X, Y, Z) -> the logits: decoded + s prior [+ fusion]."""
+        logits = decoded + self.prior_scale * prior
+        if self.acfg.fusion_hidden <= 0:
+            return logits
+        lead = decoded.shape[:-4]
+        x = torch.cat([decoded, prior], -4).reshape((-1, 2 * self.acfg.num_classes) + decoded.shape[-3:])
+        f = self.fuse_out(torch.relu(self.fuse_in(x)))
+        return logits + f.reshape(lead + f.shape[1:])
 
     def prior(self, vote: torch.Tensor) -> torch.Tensor:
         """vote (..., K, X, Y, Z) class histogram -> the prior term: log of the vote, its
@@ -149,9 +173,9 @@ class AlignedWorld(nn.Module):
         0..T-1, increasing; vote then holds those steps only: training decodes a subset, the
         world model still runs every step). world=False: the ablation (the world model's
         output removed: the vote through the same prior)."""
-        base = self.prior_scale * self.prior(vote)
+        prior = self.prior(vote)
         if not world:
-            return base
+            return self.prior_scale * prior
         x = channels_first(self.embed_cells(pooled))  # (B, C, T, X', Y')
         x = self.encoder(x, poses)
         x = self.middle(x)
@@ -159,7 +183,7 @@ class AlignedWorld(nn.Module):
         h = channels_last(x)  # (B, T, X', Y', C)
         if steps is not None:
             h = h[:, steps]
-        return self.decode(h) + base
+        return self.combine(self.decode(h), prior)
 
     # -- streaming path -------------------------------------------------------------------------
 
@@ -179,12 +203,12 @@ class AlignedWorld(nn.Module):
         -> logits (B, K, X, Y, Z); `state` advances in place (None: the ablation)."""
         if self.training:
             raise RuntimeError("step() needs eval mode")
-        base = self.prior_scale * self.prior(vote)
+        prior = self.prior(vote)
         if state is None:
-            return base
+            return self.prior_scale * prior
         x = self.embed_cells(pooled).permute(0, 3, 1, 2)  # (B, C, X', Y')
         x = self.encoder.step(x, pose, state.cache)
         x = self.middle.step(x)
         x = self.decoder.step(x, pose, state.cache)
         state.frame += 1
-        return self.decode(x.permute(0, 2, 3, 1)) + base
+        return self.combine(self.decode(x.permute(0, 2, 3, 1)), prior)

@@ -58,6 +58,8 @@ class AlignedTrainConfig(TrainConfig):
     val_scenes: int = arg(0, "validate on the first N val scenes of each track (0 = all)")
     class_weight_power: float = arg(0.25, "CE class weights (train voxel share)^-p, mean 1 per known voxel "
                                     "(0 = plain CE: it trades occupied voxels for empty ones, IoU falls)")
+    init: str = arg("", "start from this aligned.pt's weights (parameters it lacks keep their "
+                    "initialisation); the schedule starts afresh")
     decoded_steps: int = arg(8, "steps per sample decoded and supervised (0 = all; the autoregressive "
                              "protocol's 6 scored steps always are); the world model runs every step")
 
@@ -229,6 +231,12 @@ def main(argv=None) -> None:
     opt = make_optimizer(model, cfg)
     steps = cfg.steps or 1500
     start, wall = 0, 0.0
+    if cfg.init and not (cfg.resume and run.ckpt.exists()):
+        src = load_model(cfg.init).state_dict()
+        missing, unexpected = model.load_state_dict(src, strict=False)
+        if unexpected:
+            raise SystemExit(f"--init {cfg.init}: tensors this model lacks: {unexpected}")
+        say(f"initialised from {cfg.init}" + (f" (new: {', '.join(missing)})" if missing else ""))
     if cfg.resume and run.ckpt.exists():
         ck = torch_load(run.ckpt, trusted=True)
         for line in check_resume_config(ck["train_config"], cfg):
