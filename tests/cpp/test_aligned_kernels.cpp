@@ -1,7 +1,8 @@
 // The aligned world model's kernels (kernels/aligned.h) against the reference's golden vectors
 // (tests/golden/aligned/kernels.safetensors, occwm.golden_aligned): the history warp into the
 // next grid (cell features, the vote's log prior) for one and three sources, the voxel finish
-// (logits, labels over all 13 classes and over the first 12), and thread-count invariance.
+// (logits, labels over all 13 classes and over the first 12; with the fusion MLP), and
+// thread-count invariance.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -141,8 +142,8 @@ TEST(AlignedKernels, FinishMatchesTheReference) {
     std::vector<float> logits(static_cast<std::size_t>(n) * kClasses);
     std::vector<std::uint8_t> labels(static_cast<std::size_t>(n), 255);
     Exec e;
-    kernels::aligned_finish(decoded.data(), prior.data(), s, kPriorScale, classes, logits.data(),
-                            labels.data(), e);
+    kernels::aligned_finish(decoded.data(), prior.data(), s, kPriorScale, nullptr, classes,
+                            logits.data(), labels.data(), e);
     double worst = 0.0;
     for (int c = 0; c < kClasses; ++c)
       for (int v = 0; v < n; ++v)
@@ -157,6 +158,45 @@ TEST(AlignedKernels, FinishMatchesTheReference) {
           static_cast<int>(ref[static_cast<std::size_t>(v)]) != labels[static_cast<std::size_t>(v)];
     EXPECT_EQ(differ, 0);
   }
+}
+
+TEST(AlignedKernels, FusionMatchesTheReference) {
+  const AlignedShape s = shape();
+  const int n = kNx * kNy * kNz;
+  const auto& g = golden();
+  const auto decoded = g.at("decoded").floats();
+  const auto ref_p = g.at("prior_3").floats();
+  std::vector<float> prior(static_cast<std::size_t>(n) * kClasses);
+  for (int c = 0; c < kClasses; ++c)
+    for (int v = 0; v < n; ++v)
+      prior[static_cast<std::size_t>(v * kClasses + c)] =
+          ref_p[static_cast<std::size_t>(c * n + v)];
+  const auto w_in = g.at("fusion.in.weight").floats(), b_in = g.at("fusion.in.bias").floats();
+  const auto w_out = g.at("fusion.out.weight").floats(), b_out = g.at("fusion.out.bias").floats();
+  kernels::AlignedFusion f;
+  f.hidden = static_cast<int>(b_in.size());
+  f.w_in = w_in.data();
+  f.b_in = b_in.data();
+  f.w_out = w_out.data();
+  f.b_out = b_out.data();
+  std::vector<float> logits(static_cast<std::size_t>(n) * kClasses);
+  std::vector<std::uint8_t> labels(static_cast<std::size_t>(n), 255);
+  kernels::aligned_finish(decoded.data(), prior.data(), s, kPriorScale, &f, kClasses, logits.data(),
+                          labels.data(), Exec{});
+  const auto ref_l = g.at("logits_fused").floats();
+  double worst = 0.0;
+  for (int c = 0; c < kClasses; ++c)
+    for (int v = 0; v < n; ++v)
+      worst = std::max(worst, static_cast<double>(
+                                  std::fabs(ref_l[static_cast<std::size_t>(c * n + v)] -
+                                            logits[static_cast<std::size_t>(v * kClasses + c)])));
+  EXPECT_LT(worst, 1e-5);
+  const auto ref = g.at("labels_fused_13").values();
+  int differ = 0;
+  for (int v = 0; v < n; ++v)
+    differ +=
+        static_cast<int>(ref[static_cast<std::size_t>(v)]) != labels[static_cast<std::size_t>(v)];
+  EXPECT_EQ(differ, 0);
 }
 
 }  // namespace

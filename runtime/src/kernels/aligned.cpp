@@ -95,6 +95,25 @@ void input_rows(int cx0, int cx1, const GeoSource* src, int count, const Aligned
     }
 }
 
+// l += w_out ReLU(w_in [d, p] + b_in) + b_out (the reference's order: the MLP's output is
+// added to decoded + prior_scale * prior).
+inline void fuse(const AlignedFusion& f, int K, const float* d, const float* p, float* l) {
+  float h[kAlignedMaxFusion];
+  for (int j = 0; j < f.hidden; ++j) {
+    const float* w = f.w_in + static_cast<long>(j) * 2 * K;
+    float a = f.b_in[j];
+    for (int c = 0; c < K; ++c) a += w[c] * d[c];
+    for (int c = 0; c < K; ++c) a += w[K + c] * p[c];
+    h[j] = a > 0.0f ? a : 0.0f;
+  }
+  for (int c = 0; c < K; ++c) {
+    const float* w = f.w_out + static_cast<long>(c) * f.hidden;
+    float a = f.b_out[c];
+    for (int j = 0; j < f.hidden; ++j) a += w[j] * h[j];
+    l[c] += a;
+  }
+}
+
 }  // namespace
 
 void aligned_inputs(const GeoSource* sources, int count, const AlignedShape& s, float empty_scale,
@@ -110,8 +129,9 @@ void aligned_inputs(const GeoSource* sources, int count, const AlignedShape& s, 
 }
 
 void aligned_finish(const float* decoded, const float* prior, const AlignedShape& s,
-                    float prior_scale, int label_classes, float* logits, std::uint8_t* labels,
-                    const Exec& exec) noexcept {
+                    float prior_scale, const AlignedFusion* fusion, int label_classes,
+                    float* logits, std::uint8_t* labels, const Exec& exec) noexcept {
+  if (fusion != nullptr && (fusion->hidden < 1 || fusion->hidden > kAlignedMaxFusion)) return;
   const int K = s.classes, nz = s.nz, p = s.pool;
   const int n = label_classes < 1 || label_classes > K ? K : label_classes;
   const long per_cell = static_cast<long>(p) * p * nz * K;
@@ -128,6 +148,7 @@ void aligned_finish(const float* decoded, const float* prior, const AlignedShape
               const float* d = cell + (static_cast<long>((x % p) * p + (y % p)) * nz + z) * K;
               const float* pr = prior + v * K;
               for (int c = 0; c < K; ++c) l[c] = d[c] + prior_scale * pr[c];
+              if (fusion != nullptr) fuse(*fusion, K, d, pr, l);
               if (logits != nullptr)
                 for (int c = 0; c < K; ++c) logits[v * K + c] = l[c];
               if (labels != nullptr) labels[v] = argmax_lowest(l, n);

@@ -38,12 +38,24 @@ struct AlignedShape {
 void aligned_inputs(const GeoSource* sources, int count, const AlignedShape& s, float empty_scale,
                     float eps, float* features, float* prior, const Exec& exec) noexcept;
 
+// The per-voxel fusion MLP of the voxel head (AlignedConfig.fusion_hidden):
+// f = w_out ReLU(w_in [decoded (K), prior (K)] + b_in) + b_out, row-major weights.
+struct AlignedFusion {
+  int hidden = 0;                // <= kAlignedMaxFusion
+  const float* w_in = nullptr;   // (hidden, 2 K)
+  const float* b_in = nullptr;   // (hidden)
+  const float* w_out = nullptr;  // (K, hidden)
+  const float* b_out = nullptr;  // (K)
+};
+inline constexpr int kAlignedMaxFusion = 64;
+
 // The voxel head's finish: decoded (cells x pool^2 Z K, entry ((px * pool + py) * Z + z) * K + c
 // of a cell the logit of class c at the voxel (cell_x * pool + px, cell_y * pool + py, z)) ->
-// logits[v][c] = decoded + prior_scale * prior[v][c] (logits may be nullptr) and labels[v] =
-// argmax over the first `label_classes` <= K classes (lowest index on ties).
+// logits[v][c] = decoded + prior_scale * prior[v][c] (+ the fusion MLP's output when `fusion`
+// is not nullptr; logits may be nullptr) and labels[v] = argmax over the first
+// `label_classes` <= K classes (lowest index on ties).
 void aligned_finish(const float* decoded, const float* prior, const AlignedShape& s,
-                    float prior_scale, int label_classes, float* logits, std::uint8_t* labels,
-                    const Exec& exec) noexcept;
+                    float prior_scale, const AlignedFusion* fusion, int label_classes,
+                    float* logits, std::uint8_t* labels, const Exec& exec) noexcept;
 
 }  // namespace occwm::kernels

@@ -64,6 +64,19 @@ def tensors() -> dict:
     out["logits"] = logits.contiguous()  # (K, X, Y, Z)
     out["labels_13"] = logits.argmax(0).to(torch.uint8).contiguous()
     out["labels_12"] = logits[:12].argmax(0).to(torch.uint8).contiguous()
+    # The per-voxel fusion MLP (AlignedConfig.fusion_hidden = 4) on the same decoded logits.
+    hidden = 4
+    w_in = torch.randn(hidden, 2 * CLASSES, generator=g) * 0.4
+    b_in = torch.randn(hidden, generator=g) * 0.1
+    w_out = torch.randn(CLASSES, hidden, generator=g) * 0.4
+    b_out = torch.randn(CLASSES, generator=g) * 0.1
+    dec = unpool_cells(u, acfg)
+    x = torch.cat([dec, out["prior_3"]], 0).reshape(2 * CLASSES, -1)
+    f = w_out @ torch.relu(w_in @ x + b_in[:, None]) + b_out[:, None]
+    fused = logits + f.reshape(logits.shape)
+    out.update({"fusion.in.weight": w_in, "fusion.in.bias": b_in, "fusion.out.weight": w_out,
+                "fusion.out.bias": b_out, "logits_fused": fused.contiguous(),
+                "labels_fused_13": fused.argmax(0).to(torch.uint8).contiguous()})
     return out
 
 
