@@ -37,6 +37,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from occwm.model.aligned_inputs import pool_xy
 from occwm.model.geo import source_coords
 from occwm.model.pose import encode_pose
 from occwm.train.data import read_scene, split_files
@@ -78,12 +79,6 @@ def warp_hist(onehot: torch.Tensor, g_src, g_dst, dims, voxel: float) -> torch.T
 
 def to_u8(x: torch.Tensor) -> np.ndarray:
     return (x.clamp(0, 1) * 255.0).round().to(torch.uint8).numpy()
-
-
-def pool_xy(h: torch.Tensor) -> torch.Tensor:
-    """(C, X, Y, Z) -> (C, X/2, Y/2, Z), mean over 2 x 2 in x and y."""
-    c, nx, ny, nz = h.shape
-    return h.view(c, nx // 2, 2, ny // 2, 2, nz).mean((2, 4))
 
 
 def scene_entries(scene, classes: int):

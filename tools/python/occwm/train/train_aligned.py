@@ -150,7 +150,7 @@ def validate(model: AlignedWorld, caches: dict, max_scenes: int = 0, regions: bo
                     "_abl": model(pooled[None], vote[None], pose[None], world=False)[0][:, :k].argmax(1),
                 }
                 v = vote[:, :k].clone()
-                v[:, 0] *= 0.8
+                v[:, 0] *= model.acfg.empty_scale  # history-vote: 0.8, the model's default
                 nosource = v.sum(1) <= 0
                 preds["_vote"] = torch.where(nosource, torch.zeros_like(nosource, dtype=torch.long), v.argmax(1))
                 gt = tgt.clamp_min(0).to(torch.uint8).numpy()
