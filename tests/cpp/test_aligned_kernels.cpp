@@ -81,6 +81,24 @@ Inputs run_inputs(int count, int threads) {
   return out;
 }
 
+// max |ref - got| between a reference (K, voxels) and a runtime (voxels, K) array.
+double worst_channels_last(const std::vector<float>& ref, const std::vector<float>& got, int n) {
+  double worst = 0.0;
+  for (int c = 0; c < kClasses; ++c)
+    for (int v = 0; v < n; ++v)
+      worst = std::max(
+          worst, static_cast<double>(std::fabs(ref[static_cast<std::size_t>(c * n + v)] -
+                                               got[static_cast<std::size_t>(v * kClasses + c)])));
+  return worst;
+}
+
+// Voxels whose label differs from the reference's.
+int labels_differing(const std::vector<double>& ref, const std::vector<std::uint8_t>& got) {
+  int differ = 0;
+  for (std::size_t v = 0; v < got.size(); ++v) differ += static_cast<int>(ref[v]) != got[v];
+  return differ;
+}
+
 TEST(AlignedKernels, InputsMatchTheReference) {
   const AlignedShape s = shape();
   const int codes = s.codes(), cx = s.cells_x(), cy = s.cells_y();
@@ -144,19 +162,9 @@ TEST(AlignedKernels, FinishMatchesTheReference) {
     Exec e;
     kernels::aligned_finish(decoded.data(), prior.data(), s, kPriorScale, nullptr, classes,
                             logits.data(), labels.data(), e);
-    double worst = 0.0;
-    for (int c = 0; c < kClasses; ++c)
-      for (int v = 0; v < n; ++v)
-        worst = std::max(worst, static_cast<double>(
-                                    std::fabs(ref_l[static_cast<std::size_t>(c * n + v)] -
-                                              logits[static_cast<std::size_t>(v * kClasses + c)])));
-    EXPECT_LT(worst, 1e-5);
-    const auto ref = golden().at("labels_" + std::to_string(classes)).values();
-    int differ = 0;
-    for (int v = 0; v < n; ++v)
-      differ +=
-          static_cast<int>(ref[static_cast<std::size_t>(v)]) != labels[static_cast<std::size_t>(v)];
-    EXPECT_EQ(differ, 0);
+    EXPECT_LT(worst_channels_last(ref_l, logits, n), 1e-5);
+    EXPECT_EQ(labels_differing(golden().at("labels_" + std::to_string(classes)).values(), labels),
+              0);
   }
 }
 
@@ -183,20 +191,8 @@ TEST(AlignedKernels, FusionMatchesTheReference) {
   std::vector<std::uint8_t> labels(static_cast<std::size_t>(n), 255);
   kernels::aligned_finish(decoded.data(), prior.data(), s, kPriorScale, &f, kClasses, logits.data(),
                           labels.data(), Exec{});
-  const auto ref_l = g.at("logits_fused").floats();
-  double worst = 0.0;
-  for (int c = 0; c < kClasses; ++c)
-    for (int v = 0; v < n; ++v)
-      worst = std::max(worst, static_cast<double>(
-                                  std::fabs(ref_l[static_cast<std::size_t>(c * n + v)] -
-                                            logits[static_cast<std::size_t>(v * kClasses + c)])));
-  EXPECT_LT(worst, 1e-5);
-  const auto ref = g.at("labels_fused_13").values();
-  int differ = 0;
-  for (int v = 0; v < n; ++v)
-    differ +=
-        static_cast<int>(ref[static_cast<std::size_t>(v)]) != labels[static_cast<std::size_t>(v)];
-  EXPECT_EQ(differ, 0);
+  EXPECT_LT(worst_channels_last(g.at("logits_fused").floats(), logits, n), 1e-5);
+  EXPECT_EQ(labels_differing(g.at("labels_fused_13").values(), labels), 0);
 }
 
 }  // namespace
