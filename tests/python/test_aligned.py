@@ -181,3 +181,15 @@ def test_fusion_starts_as_nothing_and_streams():
         for t in range(pooled.shape[1]):
             y = m.step(state, pooled[:, t], vote[:, t], poses[:, t])
             assert float((y - full[:, t]).abs().max()) < 1e-4
+
+
+def test_export_round_trips(tmp_path):
+    from occwm.export_aligned import export, load_export
+    acfg = AlignedConfig(num_classes=13, grid=(8, 6, 4), fusion_hidden=4)
+    m = AlignedWorld(TINY_WORLD, acfg).eval()
+    randomize(m)
+    export(m, tmp_path / "e", "tiny")
+    back = load_export(tmp_path / "e")
+    pooled, vote, poses = inputs(6, acfg=acfg)
+    with torch.no_grad():
+        assert torch.equal(m(pooled, vote, poses), back(pooled, vote, poses))

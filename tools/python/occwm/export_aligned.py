@@ -74,6 +74,24 @@ def export(model: AlignedWorld, out_dir, name: str = "aligned", provenance: Opti
     return doc
 
 
+def load_export(out_dir) -> AlignedWorld:
+    """The model of an export written by `export` (eval mode)."""
+    from occwm.export import load_safetensors
+    from occwm.model.aligned import AlignedConfig
+    from occwm.model.config import WorldModelConfig
+    d = Path(out_dir)
+    doc = json.loads((d / "model.json").read_text())
+    if doc.get("variant") != VARIANT:
+        raise ValueError(f"{d}: variant {doc.get('variant')!r}, expected {VARIANT!r}")
+    tup = lambda c: {k: tuple(v) if isinstance(v, list) else v for k, v in c.items()}  # noqa: E731
+    model = AlignedWorld(WorldModelConfig(**tup(doc["config"]["world_model"])),
+                         AlignedConfig(**tup(doc["config"]["aligned"])))
+    sd, _ = load_safetensors(d / doc["world_model"]["file"])
+    sd["prior_scale"] = sd["prior_scale"].reshape(())
+    model.load_state_dict(sd)
+    return model.eval()
+
+
 def main(argv=None) -> None:
     from occwm.train.common import torch_load
     from occwm.train.train_aligned import load_model
