@@ -17,7 +17,6 @@ import json
 from pathlib import Path
 from typing import Optional
 
-import torch
 
 from occwm import classes as occ_classes
 from occwm.export import (EXPORT_FORMAT, EXPORT_VERSION, exported_state, pose_encoding_spec,
@@ -78,14 +77,13 @@ def load_export(out_dir) -> AlignedWorld:
     """The model of an export written by `export` (eval mode)."""
     from occwm.export import load_safetensors
     from occwm.model.aligned import AlignedConfig
-    from occwm.model.config import WorldModelConfig
+    from occwm.model.config import WorldModelConfig, config_from_dict
     d = Path(out_dir)
     doc = json.loads((d / "model.json").read_text())
     if doc.get("variant") != VARIANT:
         raise ValueError(f"{d}: variant {doc.get('variant')!r}, expected {VARIANT!r}")
-    tup = lambda c: {k: tuple(v) if isinstance(v, list) else v for k, v in c.items()}  # noqa: E731
-    model = AlignedWorld(WorldModelConfig(**tup(doc["config"]["world_model"])),
-                         AlignedConfig(**tup(doc["config"]["aligned"])))
+    model = AlignedWorld(config_from_dict(WorldModelConfig, doc["config"]["world_model"]),
+                         config_from_dict(AlignedConfig, doc["config"]["aligned"]))
     sd, _ = load_safetensors(d / doc["world_model"]["file"])
     sd["prior_scale"] = sd["prior_scale"].reshape(())
     model.load_state_dict(sd)
@@ -93,16 +91,15 @@ def load_export(out_dir) -> AlignedWorld:
 
 
 def main(argv=None) -> None:
-    from occwm.train.common import torch_load
-    from occwm.train.train_aligned import load_model
+    from occwm.train.common import read_model_file
+    from occwm.train.train_aligned import model_from_file
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--model", required=True, help="aligned.pt (occwm.train.train_aligned)")
     ap.add_argument("--out", required=True)
     ap.add_argument("--name", default="aligned-small")
     a = ap.parse_args(argv)
-    model = load_model(a.model)
-    d = torch_load(a.model, trusted=Path(a.model).name == "ckpt.pt")
-    d = d.get("model_file", d)
+    d = read_model_file(a.model, "aligned_world")  # read once: the model and its provenance
+    model = model_from_file(d)
     extra = json.loads(d.get("extra_json", "{}"))
     prov = {"model_file": str(a.model), "steps": d.get("step"), "train_wall_s": extra.get("train_wall_s")}
     doc = export(model, a.out, a.name, prov)

@@ -191,6 +191,11 @@ class ModelConfig:
         )
 
 
+def config_from_dict(cls, d: dict):
+    """A config dataclass from its JSON form (lists back to the tuples the dataclasses want)."""
+    return cls(**_tuples(d))
+
+
 def _tuples(d: dict) -> dict:
     # JSON round trips turn tuples into lists; the dataclasses want tuples back.
     return {k: tuple(_tuples_any(x) for x in v) if isinstance(v, list) else v for k, v in d.items()}

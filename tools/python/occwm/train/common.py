@@ -275,13 +275,19 @@ def model_file_payload(kind: str, model: nn.Module, mcfg: ModelConfig, step: int
             "state_dict": sd, "step": step, "hash": state_dict_hash(sd, cfg), **extra}
 
 
-def load_model_file(path, expect_kind: Optional[str] = None) -> dict:
-    """Reads tokenizer.pt / world.pt; adds 'config' (a ModelConfig). Also accepts ckpt.pt."""
+def read_model_file(path, expect_kind: Optional[str] = None) -> dict:
+    """A model file as saved (any kind), or the one a training checkpoint (ckpt.pt) embeds."""
     d = torch_load(path, trusted=Path(path).name == CKPT_NAME)
     if "model_file" in d:  # a training checkpoint embeds its model file
         d = d["model_file"]
     if expect_kind and d.get("kind") != expect_kind:
         raise ValueError(f"{path}: is a {d.get('kind')!r} file, expected {expect_kind!r}")
+    return d
+
+
+def load_model_file(path, expect_kind: Optional[str] = None) -> dict:
+    """Reads tokenizer.pt / world.pt; adds 'config' (a ModelConfig). Also accepts ckpt.pt."""
+    d = read_model_file(path, expect_kind)
     d["config"] = ModelConfig.from_dict(json.loads(d["config_json"]))
     return d
 

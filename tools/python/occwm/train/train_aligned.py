@@ -34,10 +34,10 @@ import torch.nn.functional as F
 
 from occwm import metrics
 from occwm.model.aligned import AlignedConfig, AlignedWorld
-from occwm.model.config import WorldModelConfig
+from occwm.model.config import WorldModelConfig, config_from_dict
 from occwm.train.aligned_cache import AR_CONTEXT, NEXT_STEPS
 from occwm.train.common import (Progress, RunDir, TrainConfig, arg, atomic_torch_save, check_resume_config,
-                                config_dict, grad_norm_clip, lr_at, make_optimizer, parse_config, say,
+                                config_dict, grad_norm_clip, lr_at, make_optimizer, parse_config, read_model_file, say,
                                 seed_everything, set_lr, set_threads, torch_load, write_json)
 
 UNKNOWN = 255
@@ -191,8 +191,7 @@ def val_line(v: dict, tracks) -> str:
 def configs(cfg: AlignedTrainConfig):
     w = json.loads(cfg.world) if cfg.world else {}
     a = json.loads(cfg.aligned) if cfg.aligned else {}
-    tup = lambda d: {k: tuple(v) if isinstance(v, list) else v for k, v in d.items()}  # noqa: E731
-    return WorldModelConfig(**tup(w)), AlignedConfig(**tup(a))
+    return config_from_dict(WorldModelConfig, w), config_from_dict(AlignedConfig, a)
 
 
 def model_file(model: AlignedWorld, step: int, extra: dict) -> dict:
@@ -204,17 +203,16 @@ def model_file(model: AlignedWorld, step: int, extra: dict) -> dict:
             "step": step, "extra_json": json.dumps(extra)}
 
 
-def load_model(path) -> AlignedWorld:
-    d = torch_load(path, trusted=Path(path).name == "ckpt.pt")
-    if "model_file" in d:
-        d = d["model_file"]
-    if d.get("kind") != "aligned_world":
-        raise ValueError(f"{path}: is a {d.get('kind')!r} file, expected 'aligned_world'")
-    tup = lambda d: {k: tuple(v) if isinstance(v, list) else v for k, v in d.items()}  # noqa: E731
-    m = AlignedWorld(WorldModelConfig(**tup(json.loads(d["world_json"]))),
-                     AlignedConfig(**tup(json.loads(d["aligned_json"]))))
+def model_from_file(d: dict) -> AlignedWorld:
+    """The model of a read aligned.pt (common.read_model_file), in eval mode."""
+    m = AlignedWorld(config_from_dict(WorldModelConfig, json.loads(d["world_json"])),
+                     config_from_dict(AlignedConfig, json.loads(d["aligned_json"])))
     m.load_state_dict(d["state_dict"])
     return m.eval()
+
+
+def load_model(path) -> AlignedWorld:
+    return model_from_file(read_model_file(path, "aligned_world"))
 
 
 # ---------------------------------------------------------------------------------------------
