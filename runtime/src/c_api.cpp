@@ -318,7 +318,7 @@ occwm_status occwm_session_observe_forecast(occwm_session* session, const int32_
                                             size_t token_count, const uint8_t* labels,
                                             size_t label_count, const occwm_pose* pose) {
   if (session == nullptr) return null_arg("session");
-  if (tokens == nullptr) return null_arg("tokens", session);
+  if (tokens == nullptr && token_count != 0) return null_arg("tokens", session);
   if (labels == nullptr && label_count != 0) return null_arg("labels", session);
   if (pose == nullptr) return null_arg("pose", session);
   return from_status(session->session->observe_forecast({tokens, token_count},

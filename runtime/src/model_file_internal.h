@@ -111,9 +111,16 @@ std::vector<ResBlock2d> read_res_blocks(
 
 // The two graphs (model_file_tokenizer.cpp, model_file_world.cpp).
 TokenizerGraph read_tokenizer(GraphReader& r, const fbm::Tokenizer* t);
+// aligned: the world model of a roboocc-aligned file (no token table, no head_proj, codebook
+// sizes 0; its input and output are the aligned block's).
 WorldModelGraph read_world_model(GraphReader& r, const fbm::WorldModel* w,
-                                 const TokenizerGraph& tok);
+                                 const TokenizerGraph& tok, bool aligned = false);
 // The roboocc-geo head (model_file_geo.cpp); format 1.1.
 GeoHeadGraph read_geo_head(GraphReader& r, const fbm::GeoHead* g, const TokenizerGraph& tok);
+// The roboocc-aligned block (model_file_aligned.cpp); format 1.3. Its grid and classes stand in
+// for the tokenizer's (the model has none); the head needs the world model's width.
+TokenizerGraph read_aligned_grid(GraphReader& r, const fbm::AlignedHead* a);
+AlignedGraph read_aligned_head(GraphReader& r, const fbm::AlignedHead* a,
+                               const TokenizerGraph& grid, int dim);
 
 }  // namespace occwm::detail

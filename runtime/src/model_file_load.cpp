@@ -124,9 +124,31 @@ ModelFile decode(std::span<const std::uint8_t> bytes, std::shared_ptr<const void
   ModelFile out;
   ModelGraph& g = out.graph;
   detail::GraphReader reader(name, layout.tensors);
-  g.tokenizer = detail::read_tokenizer(reader, m.tokenizer());
-  g.has_world_model = m.world_model() != nullptr;
-  if (g.has_world_model) g.world = detail::read_world_model(reader, m.world_model(), g.tokenizer);
+  g.has_aligned = m.aligned() != nullptr;
+  if (g.has_aligned) {
+    if (layout.version_major == 1 && layout.version_minor < 3) {
+      throw FormatError(name + ": an aligned world model needs model format 1.3, the file says " +
+                        std::to_string(layout.version_major) + "." +
+                        std::to_string(layout.version_minor));
+    }
+    if (layout.version_major == kModelFormatMajor && layout.version_minor > kModelFormatMinor) {
+      throw FormatError(name + ": its aligned world model is of model format 1." +
+                        std::to_string(layout.version_minor) + ", this reader knows up to 1." +
+                        std::to_string(kModelFormatMinor) + " (update occwm)");
+    }
+    if (m.tokenizer() != nullptr) fail(name, "an aligned world model has no tokenizer block");
+    if (m.world_model() == nullptr) fail(name, "the aligned block needs a world model");
+    if (m.geo_head() != nullptr) fail(name, "an aligned model has no geometry head");
+    g.has_tokenizer = false;
+    g.tokenizer = detail::read_aligned_grid(reader, m.aligned());
+    g.has_world_model = true;
+    g.world = detail::read_world_model(reader, m.world_model(), g.tokenizer, true);
+    g.aligned = detail::read_aligned_head(reader, m.aligned(), g.tokenizer, g.world.dim);
+  } else {
+    g.tokenizer = detail::read_tokenizer(reader, m.tokenizer());
+    g.has_world_model = m.world_model() != nullptr;
+    if (g.has_world_model) g.world = detail::read_world_model(reader, m.world_model(), g.tokenizer);
+  }
   g.has_geo_head = m.geo_head() != nullptr;
   if (g.has_geo_head) {
     if (layout.version_major == 1 && layout.version_minor < 1) {

@@ -174,7 +174,7 @@ std::string str(const flatbuffers::String* s) { return s == nullptr ? std::strin
 }  // namespace
 
 WorldModelGraph read_world_model(GraphReader& r, const fbm::WorldModel* p,
-                                 const TokenizerGraph& tok) {
+                                 const TokenizerGraph& tok, bool aligned) {
   const std::string w = "world_model";
   const auto& m = r.need(p, w);
   WorldModelGraph g;
@@ -191,10 +191,19 @@ WorldModelGraph read_world_model(GraphReader& r, const fbm::WorldModel* p,
     r.fail(w, "uses_hsta / uses_ccsa / uses_pose disagree with variant \"" + g.variant + "\"");
   }
   g.dim = r.in_range(w, "dim", m.dim(), 1, kMaxChannels);
-  g.codebook_size = r.in_range(w, "codebook_size", m.codebook_size(), 1, 65536);
-  r.expect(w, "codebook_size", g.codebook_size, tok.codebook_size, "the tokenizer's codebook");
-  g.code_dim = r.in_range(w, "code_dim", m.code_dim(), 1, 4096);
-  r.expect(w, "code_dim", g.code_dim, tok.code_dim, "the tokenizer's codebook");
+  if (aligned) {
+    // The aligned block embeds the warped history and decodes the cells: no tokens.
+    r.expect(w, "codebook_size", m.codebook_size(), 0, "an aligned model has no tokens");
+    r.expect(w, "code_dim", m.code_dim(), 0, "an aligned model has no tokens");
+    if (m.token_table() >= 0) r.fail(w, "token_table is set in an aligned model");
+    if (m.head_proj() != nullptr) r.fail(w, "head_proj is set in an aligned model");
+    g.codebook_size = g.code_dim = 0;
+  } else {
+    g.codebook_size = r.in_range(w, "codebook_size", m.codebook_size(), 1, 65536);
+    r.expect(w, "codebook_size", g.codebook_size, tok.codebook_size, "the tokenizer's codebook");
+    g.code_dim = r.in_range(w, "code_dim", m.code_dim(), 1, 4096);
+    r.expect(w, "code_dim", g.code_dim, tok.code_dim, "the tokenizer's codebook");
+  }
   g.pose_dim = r.in_range(w, "pose_dim", m.pose_dim(), 1, 1024);
   g.pose_encoding = str(m.pose_encoding());
   if (g.uses_pose && g.pose_encoding.empty()) r.fail(w, "pose_encoding is missing");
@@ -219,7 +228,8 @@ WorldModelGraph read_world_model(GraphReader& r, const fbm::WorldModel* p,
   const int mid_groups = r.in_range(w, "mid_groups", m.mid_groups(), 1, g.dim);
   d.norm_eps = r.eps(w, "norm_eps", m.norm_eps());
 
-  g.token_table = r.tensor(w, "token_table", m.token_table(), {g.codebook_size, g.dim});
+  if (!aligned)
+    g.token_table = r.tensor(w, "token_table", m.token_table(), {g.codebook_size, g.dim});
   g.encoder = read_layers(r, m.encoder(), w + ".encoder", d, g.uses_hsta, g.uses_ccsa);
   g.middle = read_res_blocks(r, m.middle(), w + ".middle", g.dim);
   for (std::size_t i = 0; i < g.middle.size(); ++i) {
@@ -231,7 +241,8 @@ WorldModelGraph read_world_model(GraphReader& r, const fbm::WorldModel* p,
   }
   g.decoder = read_layers(r, m.decoder(), w + ".decoder", d, g.uses_hsta, g.uses_ccsa);
   g.head_norm = read_layer_norm(r, m.head_norm(), w + ".head_norm", g.dim, true);
-  g.head_proj = read_linear(r, m.head_proj(), w + ".head_proj", g.dim, g.codebook_size);
+  if (!aligned)
+    g.head_proj = read_linear(r, m.head_proj(), w + ".head_proj", g.dim, g.codebook_size);
   same_eps(r, w + ".head_norm", g.head_norm.eps, d);
   return g;
 }

@@ -69,6 +69,7 @@ occwm_model_file_gtest(test_model_file
   ${CMAKE_CURRENT_LIST_DIR}/test_model_file_roundtrip.cpp
   ${CMAKE_CURRENT_LIST_DIR}/test_model_file_malformed.cpp
   ${CMAKE_CURRENT_LIST_DIR}/test_model_file_geo.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/test_model_file_aligned.cpp
   ${CMAKE_CURRENT_LIST_DIR}/test_model_file_helpers.cpp)
 target_compile_definitions(test_model_file PRIVATE OCCWM_REPO_DIR="${_mf_repo}")
 occwm_model_file_gtest(test_convert

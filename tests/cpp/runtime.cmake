@@ -57,4 +57,5 @@ endif()
 # The roboocc-geo head: kernels vs reference, sessions.
 occwm_runtime_test(test_geo test_geo.cpp)
 occwm_runtime_test(test_geo_history test_geo_history.cpp)
+occwm_runtime_test(test_aligned_session test_aligned_session.cpp)
 occwm_runtime_test(test_aligned_kernels test_aligned_kernels.cpp)

@@ -47,7 +47,7 @@ AlignedShape shape() {
 }
 
 struct Inputs {
-  std::vector<float> features, prior;
+  std::vector<float> features, prior, known;
 };
 
 const std::vector<std::uint8_t>& source_labels() {  // (3, X, Y, Z), frame 0 the newest
@@ -60,7 +60,7 @@ const std::vector<std::uint8_t>& source_labels() {  // (3, X, Y, Z), frame 0 the
   return lab;
 }
 
-Inputs run_inputs(int count, int threads) {
+Inputs run_inputs(int count, int threads, bool prior_known = false) {
   const auto& g = golden();
   const auto& lab = source_labels();
   const auto poses = g.at("grid_to_world").floats();
@@ -74,10 +74,12 @@ Inputs run_inputs(int count, int threads) {
   Inputs out;
   out.features.assign(static_cast<std::size_t>(s.cells_x()) * s.cells_y() * s.features(), -1.0f);
   out.prior.assign(static_cast<std::size_t>(n) * kClasses, -1.0f);
+  out.known.assign(static_cast<std::size_t>(n), -1.0f);
   Exec e;
   e.threads = threads;
-  kernels::aligned_inputs(src.data(), count, s, kEmptyScale, kEps, out.features.data(),
-                          out.prior.data(), e);
+  const kernels::AlignedPrior rule{kEmptyScale, kEps, prior_known};
+  kernels::aligned_inputs(src.data(), count, s, rule, out.features.data(), out.prior.data(),
+                          out.known.data(), e);
   return out;
 }
 
@@ -134,11 +136,26 @@ TEST(AlignedKernels, InputsMatchTheReference) {
   }
 }
 
+TEST(AlignedKernels, KnownPriorMatchesTheReference) {
+  const int n = kNx * kNy * kNz;
+  const Inputs got = run_inputs(3, 1, true);
+  EXPECT_LT(worst_channels_last(golden().at("prior_known_3").floats(), got.prior, n), 1e-5);
+  const auto ref_m = golden().at("known_3").floats();
+  ASSERT_EQ(ref_m.size(), got.known.size());
+  double worst = 0.0;
+  for (std::size_t v = 0; v < ref_m.size(); ++v)
+    worst = std::max(worst, static_cast<double>(std::fabs(ref_m[v] - got.known[v])));
+  EXPECT_LT(worst, 1e-6);
+}
+
 TEST(AlignedKernels, InputsDoNotDependOnTheThreadCount) {
-  const Inputs one = run_inputs(3, 1);
-  const Inputs two = run_inputs(3, 2);
-  EXPECT_EQ(one.features, two.features);
-  EXPECT_EQ(one.prior, two.prior);
+  for (bool known : {false, true}) {
+    const Inputs one = run_inputs(3, 1, known);
+    const Inputs two = run_inputs(3, 2, known);
+    EXPECT_EQ(one.features, two.features);
+    EXPECT_EQ(one.prior, two.prior);
+    EXPECT_EQ(one.known, two.known);
+  }
 }
 
 TEST(AlignedKernels, FinishMatchesTheReference) {
@@ -160,7 +177,7 @@ TEST(AlignedKernels, FinishMatchesTheReference) {
     std::vector<float> logits(static_cast<std::size_t>(n) * kClasses);
     std::vector<std::uint8_t> labels(static_cast<std::size_t>(n), 255);
     Exec e;
-    kernels::aligned_finish(decoded.data(), prior.data(), s, kPriorScale, nullptr, classes,
+    kernels::aligned_finish(decoded.data(), prior.data(), nullptr, s, kPriorScale, nullptr, classes,
                             logits.data(), labels.data(), e);
     EXPECT_LT(worst_channels_last(ref_l, logits, n), 1e-5);
     EXPECT_EQ(labels_differing(golden().at("labels_" + std::to_string(classes)).values(), labels),
@@ -189,10 +206,31 @@ TEST(AlignedKernels, FusionMatchesTheReference) {
   f.b_out = b_out.data();
   std::vector<float> logits(static_cast<std::size_t>(n) * kClasses);
   std::vector<std::uint8_t> labels(static_cast<std::size_t>(n), 255);
-  kernels::aligned_finish(decoded.data(), prior.data(), s, kPriorScale, &f, kClasses, logits.data(),
-                          labels.data(), Exec{});
+  kernels::aligned_finish(decoded.data(), prior.data(), nullptr, s, kPriorScale, &f, kClasses,
+                          logits.data(), labels.data(), Exec{});
   EXPECT_LT(worst_channels_last(g.at("logits_fused").floats(), logits, n), 1e-5);
   EXPECT_EQ(labels_differing(g.at("labels_fused_13").values(), labels), 0);
+
+  // prior_known: the runtime's own known prior and class mass, the mass as the last input.
+  const Inputs in = run_inputs(3, 1, true);
+  const auto w_k = g.at("fusion_known.in.weight").floats();
+  f.known_input = true;
+  f.w_in = w_k.data();
+  kernels::aligned_finish(decoded.data(), in.prior.data(), in.known.data(), s, kPriorScale, &f,
+                          kClasses, logits.data(), labels.data(), Exec{});
+  EXPECT_LT(worst_channels_last(g.at("logits_fused_known").floats(), logits, n), 1e-4);
+  EXPECT_EQ(labels_differing(g.at("labels_fused_known_13").values(), labels), 0);
+}
+
+TEST(AlignedKernels, AblationIsThePriorAlone) {
+  const AlignedShape s = shape();
+  const int n = kNx * kNy * kNz;
+  const Inputs in = run_inputs(3, 1, true);
+  std::vector<float> logits(static_cast<std::size_t>(n) * kClasses);
+  std::vector<std::uint8_t> labels(static_cast<std::size_t>(n), 255);
+  kernels::aligned_finish(nullptr, in.prior.data(), in.known.data(), s, kPriorScale, nullptr,
+                          kClasses, logits.data(), labels.data(), Exec{});
+  for (std::size_t i = 0; i < logits.size(); ++i) ASSERT_EQ(logits[i], kPriorScale * in.prior[i]);
 }
 
 }  // namespace

@@ -136,8 +136,8 @@ TEST(ModelFileGeo, BadHistoryFieldsAreRefusedByName) {
   }
   {
     auto e = history_head();
-    e.root["version_minor"] = 3;
-    expect_refused(e.build(), "this reader knows up to 1.2");
+    e.root["version_minor"] = 4;
+    expect_refused(e.build(), "this reader knows up to 1.3");
   }
   {
     auto e = history_head();

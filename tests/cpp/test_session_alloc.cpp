@@ -5,6 +5,7 @@
 
 #include <vector>
 
+#include "test_aligned_model.h"
 #include "test_alloc_counter.h"
 #include "test_geo_model.h"
 #include "test_session_util.h"
@@ -103,6 +104,41 @@ TEST(NoAllocation, GeometryHeadStepsAllocateNothing) {
     }
     EXPECT_EQ(n, 0) << "head kind " << kind << " (token_input " << token_input
                     << "): heap allocations on the step path";
+  }
+}
+
+TEST(NoAllocation, AlignedModelStepsAllocateNothing) {
+  for (bool world : {true, false}) {
+    const auto m = aligned_model();
+    SessionParams p;
+    p.threads = 2;
+    p.world_model = world;
+    Session s(m, p);
+    const auto labels = stream_labels(0);
+    const auto labels1 = stream_labels(1);
+    const std::vector<FramePose> future = {stream_pose(2), stream_pose(3), stream_pose(4)};
+    std::vector<std::uint8_t> one(static_cast<std::size_t>(m->voxel_count()));
+    std::vector<std::uint8_t> three(3 * one.size());
+    std::vector<float> probs(one.size() * static_cast<std::size_t>(m->num_classes()));
+    std::vector<std::int32_t> tokens(static_cast<std::size_t>(m->token_count()));
+    auto steps = [&] {
+      EXPECT_TRUE(s.observe(labels, stream_pose(0)));
+      EXPECT_TRUE(s.observe(labels1, stream_pose(1)));
+      EXPECT_TRUE(s.predict(stream_pose(2), {one, probs, {}, {}}));
+      EXPECT_TRUE(s.observe_forecast({}, one, stream_pose(2)));
+      EXPECT_TRUE(s.rollout(future, {three, {}, {}, {}}));
+      EXPECT_FALSE(s.encode(labels, tokens));
+      EXPECT_FALSE(s.predict(stream_pose(3), {one, {}, tokens, {}}));
+      s.reset();
+    };
+    steps();
+    long n = 0;
+    {
+      Counting c;
+      steps();
+      n = c.count();
+    }
+    EXPECT_EQ(n, 0) << "aligned model (world model " << world << "): heap allocations";
   }
 }
 

@@ -167,11 +167,14 @@ def test_kernel_golden_vectors_regenerate_identically(tmp_path):
     assert write(tmp_path).read_bytes() == (repo / "tests" / "golden" / "aligned" / "kernels.safetensors").read_bytes()
 
 
-def test_fusion_starts_as_nothing_and_streams():
-    acfg = AlignedConfig(num_classes=13, grid=(8, 6, 4), fusion_hidden=4)
+@pytest.mark.parametrize("prior_known", [False, True])
+def test_fusion_starts_as_nothing_and_streams(prior_known):
+    acfg = AlignedConfig(num_classes=13, grid=(8, 6, 4), fusion_hidden=4, prior_known=prior_known)
     torch.manual_seed(0)
     m = AlignedWorld(TINY_WORLD, acfg).eval()
     pooled, vote, poses = inputs(4, acfg=acfg)
+    # Partly known voxels: the class mass is the share of frames that knew the voxel (0 = none).
+    vote = vote * (torch.randint(0, 17, vote[:, :, :1].shape, generator=torch.Generator().manual_seed(9)) / 16.0)
     with torch.no_grad():
         assert torch.equal(m(pooled, vote, poses).argmax(2), vote_rule(vote))
     randomize(m)
@@ -183,9 +186,10 @@ def test_fusion_starts_as_nothing_and_streams():
             assert float((y - full[:, t]).abs().max()) < 1e-4
 
 
-def test_export_round_trips(tmp_path):
+@pytest.mark.parametrize("prior_known", [False, True])
+def test_export_round_trips(tmp_path, prior_known):
     from occwm.export_aligned import export, load_export
-    acfg = AlignedConfig(num_classes=13, grid=(8, 6, 4), fusion_hidden=4)
+    acfg = AlignedConfig(num_classes=13, grid=(8, 6, 4), fusion_hidden=4, prior_known=prior_known)
     m = AlignedWorld(TINY_WORLD, acfg).eval()
     randomize(m)
     export(m, tmp_path / "e", "tiny")

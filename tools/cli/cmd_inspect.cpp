@@ -93,8 +93,44 @@ void world_layers(std::vector<Block>& out, const std::string& name,
   }
 }
 
+// The roboocc-aligned model: its input (the history warp, the embed) and its voxel head.
+void aligned_blocks(std::vector<Block>& out, const ModelGraph& g) {
+  const AlignedGraph& a = g.aligned;
+  const WorldModelGraph& w = g.world;
+  const std::string ap = "aligned.";
+  out.push_back({ap + "warp",
+                 "AlignedWarp",
+                 {{"classes", a.num_classes},
+                  {"codes", a.num_classes + 2},
+                  {"history", a.history},
+                  {"pool", a.pool},
+                  {"features", "vote and newest frame code histograms, pooled"}}});
+  out.push_back({ap + "embed", "Linear", linear(a.embed)});
+  world_layers(out, "world_model.encoder", w.encoder, false);
+  res_blocks(out, "world_model.middle", w.middle);
+  world_layers(out, "world_model.decoder", w.decoder, true);
+  out.push_back({"world_model.head_norm",
+                 "LayerNorm",
+                 {{"channels", w.head_norm.channels}, {"eps", num(w.head_norm.eps)}}});
+  out.push_back({ap + "unpool", "Linear", linear(a.unpool)});
+  out.push_back({ap + "prior",
+                 "AlignedPrior",
+                 {{"empty_scale", num(a.empty_scale)},
+                  {"eps", num(a.prior_eps)},
+                  {"over_known_mass", a.prior_known},
+                  {"prior_scale", num(a.prior_scale)}}});
+  if (a.has_fusion) {
+    out.push_back({ap + "fusion_in", "Linear", linear(a.fusion_in)});
+    out.push_back({ap + "fusion_out", "Linear", linear(a.fusion_out)});
+  }
+}
+
 std::vector<Block> blocks_of(const ModelGraph& g) {
   std::vector<Block> out;
+  if (g.has_aligned) {
+    aligned_blocks(out, g);
+    return out;
+  }
   const TokenizerGraph& t = g.tokenizer;
   const std::string tp = "tokenizer.";
   out.push_back({tp + "class_embed",
@@ -196,6 +232,7 @@ json describe(const std::string& path, const ModelFile& f) {
   j["world_model"] = f.graph.has_world_model ? json(f.graph.world.variant) : json(nullptr);
   j["variant"] = !f.graph.has_world_model ? json(nullptr)
                  : f.graph.has_geo_head   ? json(f.graph.world.variant + "-geo")
+                 : f.graph.has_aligned    ? json(f.graph.world.variant + "-aligned")
                                           : json(f.graph.world.variant);
   j["blocks"] = json::array();
   for (const auto& b : blocks_of(f.graph)) {

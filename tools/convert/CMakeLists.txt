@@ -2,6 +2,7 @@
 # sha256 of the exported tensors (tensor_checks.cpp): Debian's libssl-dev.
 find_package(OpenSSL REQUIRED COMPONENTS Crypto)
 add_library(occwm_convert
+  aligned_builder.cpp
   block_builder.cpp
   config.cpp
   convert.cpp

@@ -53,13 +53,20 @@ class BlockBuilder {
 struct TokenizerConfig;
 struct WorldConfig;
 struct GeoConfig;
+struct AlignedConfig;
 
 // The tokenizer graph; `codebook` receives the codebook's values for the world model.
 Offset<fbm::Tokenizer> build_tokenizer(BlockBuilder& b, const TokenizerConfig& c,
                                        std::vector<float>& codebook);
 // The world model graph; `codebook` is the tokenizer's, which input_embed.codebook must equal.
+// aligned: the world model of an aligned model (no token table, no head_proj, no codebook; its
+// head norm is "norm"); `codebook` is then unused.
 Offset<fbm::WorldModel> build_world_model(BlockBuilder& b, const WorldConfig& c,
-                                          const std::vector<float>& codebook);
+                                          const std::vector<float>& codebook, bool aligned = false);
+// The roboocc-aligned block (aligned_builder.cpp) from the world model's part: embed, unpool,
+// prior_scale, fuse_in / fuse_out; `dim` is the world model's width.
+Offset<fbm::AlignedHead> build_aligned_head(BlockBuilder& b, const AlignedConfig& c, int dim,
+                                            int unknown_label);
 // The roboocc-geo head (geo_builder.cpp); `num_classes` is the tokenizer's.
 Offset<fbm::GeoHead> build_geo_head(BlockBuilder& b, const GeoConfig& c, int num_classes);
 

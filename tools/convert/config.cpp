@@ -120,6 +120,29 @@ WorldConfig read_world_config(const json& j, const std::string& where) {
   return c;
 }
 
+AlignedConfig read_aligned_config(const json& j, const std::string& where) {
+  AlignedConfig c;
+  c.grid = int_list<3>(j, "grid", where, 1, 1024);
+  c.num_classes = json_int(j, "num_classes", where, 2, 32);
+  c.pool = json_int(j, "pool", where, 1, 16);
+  if (c.grid[0] % c.pool != 0 || c.grid[1] % c.pool != 0)
+    throw FormatError(where + ": grid X and Y must be multiples of 'pool'");
+  c.history = json_int(j, "history", where, 1, 64);
+  c.empty_scale = json_number(j, "empty_scale", where);
+  if (!(c.empty_scale > 0.0 && c.empty_scale <= 1.0))
+    throw FormatError(where + ": 'empty_scale' must be in (0, 1]");
+  c.prior_eps = json_number(j, "prior_eps", where);
+  if (!(c.prior_eps > 0.0 && c.prior_eps <= 1.0))
+    throw FormatError(where + ": 'prior_eps' must be in (0, 1]");
+  c.fusion_hidden = json_int(j, "fusion_hidden", where, 0, 64);
+  if (j.contains("prior_known")) {
+    const json& k = json_member(j, "prior_known", where);
+    if (!k.is_boolean()) throw FormatError(where + ": 'prior_known' is not a boolean");
+    c.prior_known = k.get<bool>();
+  }
+  return c;
+}
+
 GeoConfig read_geo_config(const json& j, const std::string& where) {
   GeoConfig c;
   c.embed_dim = json_int(j, "embed_dim", where, 1, 1024);

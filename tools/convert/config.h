@@ -42,11 +42,20 @@ struct GeoConfig {
   }
 };
 
+// The roboocc-aligned block (occwm/model/aligned.py AlignedConfig).
+struct AlignedConfig {
+  std::array<int, 3> grid{};
+  int num_classes = 0, pool = 2, history = 16, fusion_hidden = 0;
+  double empty_scale = 0.8, prior_eps = 0.01;
+  bool prior_known = false;  // absent from the first exports: false
+};
+
 // `where` names the JSON object for messages (e.g. "model.json: config.tokenizer").
 TokenizerConfig read_tokenizer_config(const nlohmann::json& j, const std::string& where);
 WorldConfig read_world_config(const nlohmann::json& j, const std::string& where);
 // Refuses a head the runtime cannot run (block other than "separable").
 GeoConfig read_geo_config(const nlohmann::json& j, const std::string& where);
+AlignedConfig read_aligned_config(const nlohmann::json& j, const std::string& where);
 
 // Checked accessors: a missing key or a value of the wrong type throws FormatError.
 int json_int(const nlohmann::json& j, const char* key, const std::string& where, int lo, int hi);

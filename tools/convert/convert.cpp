@@ -46,8 +46,9 @@ std::vector<std::uint8_t> lay_out(flatbuffers::FlatBufferBuilder& fb,
                                   flatbuffers::Offset<fbm::Metadata> meta,
                                   flatbuffers::Offset<fbm::Tokenizer> tok,
                                   flatbuffers::Offset<fbm::WorldModel> world,
-                                  flatbuffers::Offset<fbm::GeoHead> geo, std::uint16_t minor,
-                                  const std::vector<OutTensor>& outs) {
+                                  flatbuffers::Offset<fbm::GeoHead> geo,
+                                  flatbuffers::Offset<fbm::AlignedHead> aligned,
+                                  std::uint16_t minor, const std::vector<OutTensor>& outs) {
   std::vector<fbm::Buffer> buffers;
   std::vector<flatbuffers::Offset<fbm::Tensor>> tensors;
   std::uint64_t at = 0;
@@ -68,11 +69,11 @@ std::vector<std::uint8_t> lay_out(flatbuffers::FlatBufferBuilder& fb,
   // weights_offset is patched below, once the FlatBuffer's size is known; a non-default
   // placeholder makes sure the field is stored.
   // A file says the oldest minor whose readers run it right (`minor`: 1.0 without a geometry
-  // head, 1.1 for a head without history or soft prior, else 1.2), so that older readers keep
-  // loading what they can.
+  // head, 1.1 for a head without history or soft prior, 1.2 with them, 1.3 for an aligned
+  // model), so that older readers keep loading what they can.
   const auto root = fbm::CreateModel(fb, kModelFormatMajor, minor, meta, tok, world, tensors_v,
                                      buffers_v, /*weights_offset=*/1,
-                                     /*weights_size=*/at, geo);
+                                     /*weights_size=*/at, geo, aligned);
   fbm::FinishModelBuffer(fb, root);
 
   const std::uint64_t w = align_up(fb.GetSize());
@@ -91,12 +92,56 @@ std::vector<std::uint8_t> lay_out(flatbuffers::FlatBufferBuilder& fb,
   return out;
 }
 
+void check_loads(const std::filesystem::path& export_dir, const std::vector<std::uint8_t>& out) {
+  try {
+    (void)load_model_from_memory(out);
+  } catch (const FormatError& e) {
+    throw FormatError(export_dir.string() +
+                      ": the converted model does not pass the loader's "
+                      "checks: " +
+                      e.what());
+  }
+}
+
+// An aligned model (config.aligned): the world model and the aligned block, no tokenizer,
+// format 1.3.
+std::vector<std::uint8_t> convert_aligned(const std::filesystem::path& export_dir,
+                                          const ExportInput& in, const ConvertOptions& options) {
+  const json& cfg = in.doc.at("config");
+  const WorldConfig wc = read_world_config(json_member(cfg, "world_model", "model.json: config"),
+                                           "model.json: config.world_model");
+  const AlignedConfig ac = read_aligned_config(json_member(cfg, "aligned", "model.json: config"),
+                                               "model.json: config.aligned");
+  const json& s = in.doc.at("world_model");
+  const std::string where = "model.json: world_model";
+  if (json_string(s, "variant", where) != wc.variant)
+    throw FormatError(where + ": variant disagrees with config.world_model's");
+  const int unknown = json_int(json_member(in.doc, "unknown", "model.json"), "label",
+                               "model.json: unknown", 0, 255);
+  TensorPool pool;
+  pool.add_part("world_model", *in.world);
+  flatbuffers::FlatBufferBuilder fb(1 << 16);
+  BlockBuilder wb(fb, pool, "world_model");
+  const auto world = build_world_model(wb, wc, {}, true);
+  const auto aligned = build_aligned_head(wb, ac, wc.dim, unknown);
+  try {
+    pool.finish();
+  } catch (const FormatError& e) {
+    throw FormatError(export_dir.string() + ": " + e.what());
+  }
+  const auto meta = build_metadata(fb, in.doc, options, wc.attn_window);
+  auto out = lay_out(fb, meta, {}, world, {}, aligned, 3, pool.outputs());
+  check_loads(export_dir, out);
+  return out;
+}
+
 }  // namespace
 
 std::vector<std::uint8_t> convert_export(const std::filesystem::path& export_dir,
                                          const ConvertOptions& options) {
   const ExportInput in = read_export(export_dir);
   const json& cfg = in.doc.at("config");
+  if (!in.tokenizer) return convert_aligned(export_dir, in, options);
   const TokenizerConfig tc = read_tokenizer_config(
       json_member(cfg, "tokenizer", "model.json: config"), "model.json: config.tokenizer");
   std::optional<WorldConfig> wc;
@@ -113,7 +158,7 @@ std::vector<std::uint8_t> convert_export(const std::filesystem::path& export_dir
   }
 
   TensorPool pool;
-  pool.add_part("tokenizer", in.tokenizer);
+  pool.add_part("tokenizer", *in.tokenizer);
   if (in.world) pool.add_part("world_model", *in.world);
   if (in.geo) pool.add_part("geo_head", *in.geo);
   flatbuffers::FlatBufferBuilder fb(1 << 16);
@@ -137,15 +182,8 @@ std::vector<std::uint8_t> convert_export(const std::filesystem::path& export_dir
   }
   const auto meta = build_metadata(fb, in.doc, options, wc ? wc->attn_window : 0);
   const std::uint16_t minor = !gc ? 0 : gc->uses_format_1_2() ? 2 : 1;
-  auto out = lay_out(fb, meta, tok, world, geo, minor, pool.outputs());
-  try {
-    (void)load_model_from_memory(out);
-  } catch (const FormatError& e) {
-    throw FormatError(export_dir.string() +
-                      ": the converted model does not pass the loader's "
-                      "checks: " +
-                      e.what());
-  }
+  auto out = lay_out(fb, meta, tok, world, geo, {}, minor, pool.outputs());
+  check_loads(export_dir, out);
   return out;
 }
 

@@ -131,10 +131,20 @@ ExportInput read_export(const fs::path& dir) {
     throw FormatError(where + ": 'config' is not an object");
   }
   const json& tok = json_member(in.doc, "tokenizer", where);
-  in.tokenizer = read_safetensors(part_file(dir, tok, where + ": tokenizer"));
-  check_file_metadata(in.tokenizer, in.doc, "tokenizer");
-  check_tensor_table(tok, in.tokenizer, where + ": tokenizer");
+  const bool aligned = in.doc.at("config").contains("aligned");
+  if (tok.is_null()) {
+    // Only the aligned world model has no tokenizer: it reads labels through its history warp.
+    if (!aligned)
+      throw FormatError(where + ": 'tokenizer' is null (only an aligned model has none)");
+  } else {
+    if (aligned) throw FormatError(where + ": an aligned model (config.aligned) has no tokenizer");
+    in.tokenizer = read_safetensors(part_file(dir, tok, where + ": tokenizer"));
+    check_file_metadata(*in.tokenizer, in.doc, "tokenizer");
+    check_tensor_table(tok, *in.tokenizer, where + ": tokenizer");
+  }
   const json& world = json_member(in.doc, "world_model", where);
+  if (aligned && world.is_null())
+    throw FormatError(where + ": an aligned model needs its world_model");
   if (!world.is_null()) {
     in.world = read_safetensors(part_file(dir, world, where + ": world_model"));
     check_file_metadata(*in.world, in.doc, "world_model");

@@ -13,8 +13,8 @@ inline constexpr int kExportFormatVersion = 1;
 
 struct ExportInput {
   std::filesystem::path dir;
-  nlohmann::json doc;  // model.json
-  SafetensorsFile tokenizer;
+  nlohmann::json doc;                        // model.json
+  std::optional<SafetensorsFile> tokenizer;  // absent for an aligned model (config.aligned)
   std::optional<SafetensorsFile> world;
   std::optional<SafetensorsFile> geo;  // the roboocc-geo head, when model.json has "geo_head"
 };

@@ -79,8 +79,13 @@ flatbuffers::Offset<fbm::Metadata> build_metadata(flatbuffers::FlatBufferBuilder
   const std::string w = "model.json";
   const std::string preset = json_string(doc, "preset", w);
   const json& world = doc.at("world_model");
-  const std::string variant =
-      world.is_null() ? "" : json_string(world, "variant", w + ": world_model");
+  // An aligned export's own variant (roboocc-aligned) names it better than its world model's
+  // layers (roboocc).
+  const bool aligned = doc.contains("config") && doc.at("config").contains("aligned");
+  const std::string variant = aligned && doc.contains("variant") ? json_string(doc, "variant", w)
+                              : world.is_null()
+                                  ? ""
+                                  : json_string(world, "variant", w + ": world_model");
   std::string name = options.name;
   if (name.empty()) name = preset + "-" + (variant.empty() ? "tokenizer" : variant);
   std::string description = options.description;

@@ -147,16 +147,18 @@ class WorldBuilder {
 }  // namespace
 
 Offset<fbm::WorldModel> build_world_model(BlockBuilder& b, const WorldConfig& c,
-                                          const std::vector<float>& codebook) {
+                                          const std::vector<float>& codebook, bool aligned) {
   auto& fb = b.fb();
   WorldBuilder w(b, c);
-  const int table = w.token_table(codebook);
+  const int table = aligned ? -1 : w.token_table(codebook);
   const auto encoder = w.stack("encoder.layers", c.enc_layers);
   const auto middle = b.res_blocks("middle.blocks", c.mid_blocks, c.dim, c.mid_groups,
                                    static_cast<float>(c.norm_eps));
   const auto decoder = w.stack("decoder.layers", c.dec_layers);
-  const auto head_norm = b.layer_norm("head.norm", c.dim, static_cast<float>(c.norm_eps), true);
-  const auto head_proj = b.linear("head.proj", c.dim, c.codebook_size);
+  const auto head_norm =
+      b.layer_norm(aligned ? "norm" : "head.norm", c.dim, static_cast<float>(c.norm_eps), true);
+  const Offset<fbm::Linear> head_proj =
+      aligned ? Offset<fbm::Linear>() : b.linear("head.proj", c.dim, c.codebook_size);
   const auto variant = fb.CreateString(c.variant);
   const auto pose_encoding = fb.CreateString(c.pose_encoding);
   const auto bias = fb.CreateString(c.temporal_bias);
@@ -164,8 +166,8 @@ Offset<fbm::WorldModel> build_world_model(BlockBuilder& b, const WorldConfig& c,
   fbm::WorldModelBuilder m(fb);
   m.add_variant(variant);
   m.add_dim(c.dim);
-  m.add_codebook_size(c.codebook_size);
-  m.add_code_dim(c.code_dim);
+  m.add_codebook_size(aligned ? 0 : c.codebook_size);
+  m.add_code_dim(aligned ? 0 : c.code_dim);
   m.add_pose_dim(c.pose_dim);
   m.add_pose_encoding(pose_encoding);
   m.add_attn_window(c.attn_window);
@@ -183,7 +185,7 @@ Offset<fbm::WorldModel> build_world_model(BlockBuilder& b, const WorldConfig& c,
   m.add_middle(middle);
   m.add_decoder(decoder);
   m.add_head_norm(head_norm);
-  m.add_head_proj(head_proj);
+  if (!aligned) m.add_head_proj(head_proj);
   return m.Finish();
 }
 

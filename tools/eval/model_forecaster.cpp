@@ -29,7 +29,8 @@ ModelForecaster::ModelForecaster(std::shared_ptr<const Model> model, std::string
     : model_(std::move(model)),
       name_(std::move(name)),
       session_(model_, params_for(threads)),
-      forecast_tokens_(static_cast<size_t>(model_->token_count())) {
+      forecast_tokens_(model_->graph().has_tokenizer ? static_cast<size_t>(model_->token_count())
+                                                     : 0) {
   if (!model_->has_world_model())
     throw std::invalid_argument(name_ + ": the model has no world model to forecast with");
 }
@@ -44,9 +45,17 @@ std::string table_text(const std::vector<ClassInfo>& classes) {
 
 void ModelForecaster::use_classes(const std::vector<ClassInfo>& classes) {
   const auto& mine = model_->info().classes;
-  bool same = mine.size() == classes.size();
-  for (std::size_t i = 0; same && i < mine.size(); ++i) {
+  // The same table, or (an aligned model) the data's table followed by classes of the model's.
+  const bool extends = !model_->graph().has_tokenizer && mine.size() > classes.size();
+  bool same = mine.size() == classes.size() || extends;
+  for (std::size_t i = 0; same && i < classes.size(); ++i) {
     same = mine[i].id == classes[i].id && mine[i].name == classes[i].name;
+  }
+  data_classes_ = 0;
+  probs_.clear();
+  if (same && extends) {
+    data_classes_ = static_cast<int>(classes.size());
+    probs_.resize(static_cast<std::size_t>(model_->voxel_count()) * mine.size());
   }
   if (!same) {
     throw std::invalid_argument(name_ + ": the data's class table (" + table_text(classes) +
@@ -83,9 +92,24 @@ void ModelForecaster::observe(const Observation& obs) {
 
 void ModelForecaster::forecast(const Pose& next, std::span<std::uint8_t> out) {
   ForecastBuffers buf;
-  buf.labels = out;
+  if (data_classes_ > 0) {
+    buf.class_probs = probs_;
+  } else {
+    buf.labels = out;
+  }
   buf.tokens = forecast_tokens_;
   check(session_.predict(frame_pose(next), buf), "predict");
+  if (data_classes_ > 0) {
+    // The argmax over the data's classes (lowest index on ties).
+    const std::size_t k = probs_.size() / out.size();
+    for (std::size_t v = 0; v < out.size(); ++v) {
+      const float* p = probs_.data() + v * k;
+      int best = 0;
+      for (int c = 1; c < data_classes_; ++c)
+        if (p[c] > p[best]) best = c;
+      out[v] = static_cast<std::uint8_t>(best);
+    }
+  }
   have_forecast_ = true;
 }
 

@@ -232,6 +232,32 @@ struct GeoHeadGraph {
   }
 };
 
+// The aligned world model (variant roboocc-aligned, format 1.3; docs/model.md
+// "roboocc-aligned"). Each step: the last `history` observed frames warped into the next grid
+// give per voxel the vote's and the newest frame's code histograms (K classes, unknown,
+// outside); pooled pool x pool in x, y they are the cell features [vote, newest] x codes x z,
+// embedded by `embed` into the world model's stream (instead of a token table). The world
+// model's output cells, after head_norm, are decoded by `unpool` to pool^2 Z K logits per cell
+// and finished per voxel: logits = unpool + prior_scale * log(p + prior_eps) (+ the fusion
+// MLP), p the vote's classes with the empty share scaled by empty_scale (over the vote's class
+// mass m with prior_known). The model has no tokenizer: TokenizerGraph then holds only its grid,
+// classes and unknown label.
+struct AlignedGraph {
+  static constexpr int kMaxHistory = 64;
+  static constexpr int kMaxClasses = 32;
+  static constexpr int kMaxFusion = 64;
+  int num_classes = 13;
+  int pool = 2, history = 16;
+  float empty_scale = 0.8f, prior_eps = 0.01f;
+  bool prior_known = false;
+  Linear embed;   // (C, 2 (K + 2) Z)
+  Linear unpool;  // (pool^2 Z K, C)
+  float prior_scale = 0.0f;
+  bool has_fusion = false;
+  Linear fusion_in;   // (H, 2 K [+ 1])
+  Linear fusion_out;  // (K, H)
+};
+
 struct ModelInfo {
   uint32_t format_major = 0, format_minor = 0;
   std::string name, description, licence, preset;
@@ -245,11 +271,14 @@ struct ModelInfo {
 // A loaded, verified model. Immutable after loading.
 struct ModelGraph {
   ModelInfo info;
+  bool has_tokenizer = true;  // false with an aligned head (its grid and classes only)
   TokenizerGraph tokenizer;
   bool has_world_model = false;
   WorldModelGraph world;
   bool has_geo_head = false;  // roboocc-geo (needs the world model)
   GeoHeadGraph geo;
+  bool has_aligned = false;  // roboocc-aligned (needs the world model, has no tokenizer)
+  AlignedGraph aligned;
   std::shared_ptr<const void> storage;  // owns the bytes every TensorView points into
 };
 

@@ -137,7 +137,9 @@ occwm_status occwm_session_observe_tokens(occwm_session* session, const int32_t*
 /* A forecast fed back as the next frame (as a rollout does): its tokens drive the world model,
  * its labels (voxel count, 0..11) are what a geometry head (variant roboocc-geo) warps next
  * (a head with a history of observed frames keeps that history: the labels are checked only);
- * without a geometry head the labels are not read (observe_tokens). */
+ * without a geometry head the labels are not read (observe_tokens). An aligned model
+ * (roboocc-aligned, no tokenizer) takes no tokens (NULL, 0) and keeps its history of observed
+ * frames. */
 occwm_status occwm_session_observe_forecast(occwm_session* session, const int32_t* tokens,
                                             size_t token_count, const uint8_t* labels,
                                             size_t label_count, const occwm_pose* pose);

@@ -116,7 +116,9 @@ class Session {
   // argmax codes) drive the world model, its labels (0..11) are what a geometry head
   // (roboocc-geo) warps next. A head with a history of observed frames (format 1.2, no rollout
   // feedback) keeps that history as it is: its rollouts fuse observations only. For models
-  // without a geometry head this is observe_tokens.
+  // without a geometry head this is observe_tokens. An aligned model (roboocc-aligned, no
+  // tokenizer) takes no tokens (an empty span) and likewise keeps its history of observed
+  // frames: the forecast only advances its world model to `pose`.
   Status observe_forecast(std::span<const std::int32_t> tokens,
                           std::span<const std::uint8_t> labels, const FramePose& pose) noexcept;
   // Forecast of the next frame at `next_pose` (speculative).

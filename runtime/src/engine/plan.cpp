@@ -107,7 +107,7 @@ void plan_world(Bump& b, const WorldP& w, int hx, int hy, WorldBufs& o) {
   o.hid = b.take<float>(cells * static_cast<std::size_t>(w.ffn));
   o.mid_pad = b.take<float>(static_cast<std::size_t>(kernels::map_floats(hx, hy, 1, w.dim)));
   o.mid_t = b.take<float>(cells * c);
-  o.logits = b.take<float>(cells * static_cast<std::size_t>(w.codes));
+  o.logits = w.codes > 0 ? b.take<float>(cells * static_cast<std::size_t>(w.codes)) : nullptr;
   o.cond = b.take<float>((w.encoder.size() + w.decoder.size()) * 8 * c);
   o.pose_tmp = b.take<float>(2 * static_cast<std::size_t>(std::max(1, w.max_pose_hidden)));
   o.gn = b.take<double>(static_cast<std::size_t>(2) * hx * w.max_groups);
@@ -121,6 +121,18 @@ void plan_geo(Bump& b, const GeoP& g, std::size_t voxels, GeoBufs& o) {
   o.u = b.take<float>(voxels * std::max(c, static_cast<std::size_t>(g.classes)));
   o.prior =
       g.history_path() ? b.take<float>(voxels * static_cast<std::size_t>(g.classes)) : nullptr;
+}
+
+void plan_aligned(Bump& b, const AlignedP& a, AlignedBufs& o) {
+  const kernels::AlignedShape& s = a.shape;
+  const std::size_t cells = static_cast<std::size_t>(s.cells_x()) * s.cells_y();
+  const std::size_t voxels = static_cast<std::size_t>(s.nx) * s.ny * s.nz;
+  const std::size_t k = static_cast<std::size_t>(s.classes);
+  o.features = b.take<float>(cells * static_cast<std::size_t>(s.features()));
+  o.prior = b.take<float>(voxels * k);
+  o.known = b.take<float>(voxels);
+  o.decoded = b.take<float>(cells * static_cast<std::size_t>(s.pool * s.pool) * s.nz * k);
+  o.logits = b.take<float>(voxels * k);
 }
 
 // The largest input of a conv with more than one tap, all its frames (kernels/conv.cpp rounds
@@ -157,9 +169,11 @@ std::size_t plan_buffers(std::byte* base, const Prepared& p, int max_rollout, bo
       o.world.dec.push_back(layer_state(b, l, p.world, t.hx, t.hy));
   }
   const std::size_t voxels = static_cast<std::size_t>(t.gx) * t.gy * t.gz;
-  const std::size_t history = p.has_geo ? static_cast<std::size_t>(p.geo.history) : 0;
-  o.geo_hist = p.has_geo ? b.take<std::uint8_t>(voxels * history) : nullptr;
-  o.geo_pose = p.has_geo ? b.take<FramePose>(history) : nullptr;
+  const std::size_t history = p.has_geo       ? static_cast<std::size_t>(p.geo.history)
+                              : p.has_aligned ? static_cast<std::size_t>(p.aligned.history)
+                                              : 0;
+  o.hist_labels = history > 0 ? b.take<std::uint8_t>(voxels * history) : nullptr;
+  o.hist_pose = history > 0 ? b.take<FramePose>(history) : nullptr;
   o.state_end = b.offset();
   o.rollout_begin = o.state_end;
   for (auto* v : {&o.world.enc, &o.world.dec})
@@ -171,13 +185,18 @@ std::size_t plan_buffers(std::byte* base, const Prepared& p, int max_rollout, bo
   o.feed_tokens = b.take<std::int32_t>(cells);
   o.geo_prev = p.has_geo ? b.take<std::uint8_t>(voxels) : nullptr;
   o.geo_tok = p.has_geo && p.geo.token_input ? b.take<std::uint8_t>(voxels) : nullptr;
+  o.aligned = {};
+  if (p.has_aligned) plan_aligned(b, p.aligned, o.aligned);
 
   o.scratch_begin = b.offset();
-  plan_encoder(b, t, o.tok);
-  o.encode_bytes = b.offset() - o.scratch_begin;
-  b.seek(o.scratch_begin);
-  plan_decoder(b, t, o.tok);
-  o.decode_bytes = b.offset() - o.scratch_begin;
+  o.encode_bytes = o.decode_bytes = 0;
+  if (p.has_tok) {
+    plan_encoder(b, t, o.tok);
+    o.encode_bytes = b.offset() - o.scratch_begin;
+    b.seek(o.scratch_begin);
+    plan_decoder(b, t, o.tok);
+    o.decode_bytes = b.offset() - o.scratch_begin;
+  }
   o.world_bytes = 0;
   if (world) {
     b.seek(o.scratch_begin);

@@ -290,13 +290,73 @@ LayerP layer(const WorldLayer& l, const WorldModelGraph& g, const std::string& p
   return p;
 }
 
-WorldP prepare_world(const WorldModelGraph& g, const TokenizerP& tok) {
+// The grid, classes and unknown label of an aligned model (it has no tokenizer).
+TokenizerP aligned_grid(const TokenizerGraph& g, int pool) {
+  TokenizerP t;
+  const std::string w = "aligned";
+  t.gx = g.grid[0];
+  t.gy = g.grid[1];
+  t.gz = g.grid[2];
+  need(t.gx > 0 && t.gy > 0 && t.gz > 0 && pool >= 1 && t.gx % pool == 0 && t.gy % pool == 0, w,
+       "bad grid");
+  t.hx = g.token_hw[0];
+  t.hy = g.token_hw[1];
+  need(t.hx * pool == t.gx && t.hy * pool == t.gy, w, "cell grid must be the grid / pool");
+  t.classes = g.num_classes;
+  t.unknown_label = g.unknown_label;
+  need(t.classes >= 2 && t.classes <= kernels::kAlignedMaxClasses, w, "unsupported class count");
+  need(t.unknown_label == 255, w, "the unknown label must be 255");
+  return t;
+}
+
+AlignedP prepare_aligned(const AlignedGraph& g, const TokenizerP& t, const WorldP& w,
+                         float voxel_size) {
+  AlignedP a;
+  const std::string n = "aligned";
+  a.shape.nx = t.gx;
+  a.shape.ny = t.gy;
+  a.shape.nz = t.gz;
+  a.shape.classes = g.num_classes;
+  a.shape.unknown = t.unknown_label;
+  a.shape.pool = g.pool;
+  need(g.num_classes == t.classes, n, "class count differs from the grid's");
+  need(g.history >= 1 && g.history <= AlignedGraph::kMaxHistory, n, "history out of range");
+  a.history = g.history;
+  need(g.empty_scale > 0.0f && g.empty_scale <= 1.0f && g.prior_eps > 0.0f && g.prior_eps <= 1.0f,
+       n, "empty_scale or prior_eps out of range");
+  a.prior = {g.empty_scale, g.prior_eps, g.prior_known};
+  a.voxel_size = voxel_size;
+  need(std::isfinite(voxel_size) && voxel_size > 0.0f, n, "the grid's voxel size is not positive");
+  a.embed = pack_linear(g.embed, a.shape.features(), w.dim, n + ".embed");
+  const int per_cell = g.pool * g.pool * t.gz * g.num_classes;
+  a.unpool = pack_linear(g.unpool, w.dim, per_cell, n + ".unpool");
+  need(std::isfinite(g.prior_scale), n, "prior_scale is not finite");
+  a.prior_scale = g.prior_scale;
+  a.has_fusion = g.has_fusion;
+  if (a.has_fusion) {
+    const int k = g.num_classes, in = 2 * k + (g.prior_known ? 1 : 0);
+    const int hidden = g.fusion_in.out;
+    need(hidden >= 1 && hidden <= kernels::kAlignedMaxFusion, n, "fusion width out of range");
+    check_linear(g.fusion_in, in, hidden, n + ".fusion_in");
+    check_linear(g.fusion_out, hidden, k, n + ".fusion_out");
+    a.fusion.hidden = hidden;
+    a.fusion.known_input = g.prior_known;
+    a.fusion.w_in = g.fusion_in.weight.data;
+    a.fusion.b_in = g.fusion_in.bias.data;
+    a.fusion.w_out = g.fusion_out.weight.data;
+    a.fusion.b_out = g.fusion_out.bias.data;
+  }
+  return a;
+}
+
+WorldP prepare_world(const WorldModelGraph& g, const TokenizerP& tok, bool aligned) {
   WorldP w;
   const std::string n = "world_model";
   w.dim = g.dim;
   need(w.dim >= 1 && w.dim <= kMaxNormChannels, n, "unsupported width");
   w.codes = g.codebook_size;
   need(w.codes == tok.codes, n, "codebook size differs from the tokenizer's");
+  need(aligned == (w.codes == 0), n, aligned ? "an aligned model has no codebook" : "no codebook");
   w.pose_dim = g.pose_dim;
   need(!g.uses_pose || w.pose_dim == 18, n, "pose_dim must be 18 (rel_cam_grid_9d_x2)");
   need(!g.uses_pose || g.pose_encoding == "rel_cam_grid_9d_x2", n,
@@ -305,7 +365,8 @@ WorldP prepare_world(const WorldModelGraph& g, const TokenizerP& tok) {
   w.uses_pose = g.uses_pose;
   w.window = g.attn_window;
   need(!g.encoder.empty() && !g.decoder.empty(), n, "needs encoder and decoder layers");
-  w.token_table = values(g.token_table, int64_t{w.codes} * w.dim, n + ".token_table").data();
+  if (!aligned)
+    w.token_table = values(g.token_table, int64_t{w.codes} * w.dim, n + ".token_table").data();
   for (size_t i = 0; i < g.encoder.size(); ++i)
     w.encoder.push_back(layer(g.encoder[i], g, "encoder.layers." + std::to_string(i), false, w));
   w.middle = res_blocks(g.middle, w.dim, "middle.blocks", &w.max_groups);
@@ -320,7 +381,7 @@ WorldP prepare_world(const WorldModelGraph& g, const TokenizerP& tok) {
   w.head_w = values(g.head_norm.weight, w.dim, "head.norm").data();
   w.head_b = values(g.head_norm.bias, w.dim, "head.norm").data();
   w.head_eps = g.head_norm.eps;
-  w.head = pack_linear(g.head_proj, w.dim, w.codes, "head.proj");
+  if (!aligned) w.head = pack_linear(g.head_proj, w.dim, w.codes, "head.proj");
   return w;
 }
 
@@ -397,9 +458,18 @@ GeoP prepare_geo(const GeoHeadGraph& g, const TokenizerP& t) {
 
 Prepared prepare(const ModelGraph& graph) {
   Prepared p;
-  p.tok = prepare_tokenizer(graph.tokenizer);
+  p.has_aligned = graph.has_aligned;
+  p.has_tok = graph.has_tokenizer;
+  need(p.has_tok != p.has_aligned, "model", "exactly one of a tokenizer and an aligned block");
+  p.tok = p.has_tok ? prepare_tokenizer(graph.tokenizer)
+                    : aligned_grid(graph.tokenizer, graph.aligned.pool);
   p.has_world = graph.has_world_model;
-  if (p.has_world) p.world = prepare_world(graph.world, p.tok);
+  need(p.has_world || !p.has_aligned, "aligned", "the aligned block needs the world model");
+  if (p.has_world) p.world = prepare_world(graph.world, p.tok, p.has_aligned);
+  if (p.has_aligned) {
+    need(!graph.has_geo_head, "aligned", "an aligned model has no geometry head");
+    p.aligned = prepare_aligned(graph.aligned, p.tok, p.world, graph.info.voxel_size);
+  }
   p.has_geo = graph.has_geo_head;
   if (p.has_geo) {
     need(p.has_world, "geo_head", "a geometry head needs the world model");

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "kernels/aligned.h"
 #include "kernels/conv.h"
 #include "kernels/label_conv.h"
 #include "occwm/model_graph.h"
@@ -146,12 +147,30 @@ struct GeoP {
   bool history_path() const noexcept { return history > 1 || soft_prior || unknown_only; }
 };
 
+// The roboocc-aligned input embedding and voxel head (AlignedGraph): the embed and unpool
+// linears packed for the GEMM, the fusion MLP's weights in place.
+struct AlignedP {
+  kernels::AlignedShape shape;  // grid, K, pool
+  kernels::AlignedPrior prior;
+  int history = 16;
+  float voxel_size = 0.08f;
+  PackedWeights embed;   // (C, 2 (K + 2) Z)
+  PackedWeights unpool;  // (pool^2 Z K, C)
+  float prior_scale = 0.0f;
+  bool has_fusion = false;
+  kernels::AlignedFusion fusion;
+};
+
 struct Prepared {
+  // false for an aligned model: `tok` then holds only the grid, classes and unknown label.
+  bool has_tok = true;
   TokenizerP tok;
   bool has_world = false;
   WorldP world;
   bool has_geo = false;
   GeoP geo;
+  bool has_aligned = false;
+  AlignedP aligned;
 };
 
 // Throws std::invalid_argument when the graph is inconsistent or outside the kernels' limits.

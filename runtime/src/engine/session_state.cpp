@@ -13,6 +13,7 @@
 #include "engine/pose.h"
 #include "engine/tokenizer_exec.h"
 #include "engine/world_exec.h"
+#include "kernels/aligned.h"
 #include "kernels/gemm.h"
 #include "kernels/isa.h"
 #include "kernels/thread_pool.h"
@@ -46,6 +47,8 @@ double mib(std::size_t bytes) { return static_cast<double>(bytes) / (1024.0 * 10
 // Whether the session runs the world model (SessionParams::world_model).
 bool session_world(const Prepared& p, const SessionParams& params) {
   if (params.world_model || !p.has_world) return p.has_world;
+  // An aligned model without its world model is its ablation: the vote through its prior.
+  if (p.has_aligned) return false;
   if (!p.has_geo || p.geo.token_input) {
     throw std::invalid_argument(
         "SessionParams.world_model = false: this model forecasts through its world model (only "
@@ -184,7 +187,7 @@ Precision SessionState::precision() const noexcept {
 }
 
 std::span<const std::int32_t> SessionState::last_tokens() const noexcept {
-  if (frames_ == 0 || !world_) return {};
+  if (frames_ == 0 || !world_ || !p_->has_tok) return {};
   return {b_.pending_tokens, static_cast<std::size_t>(cells_)};
 }
 
@@ -268,6 +271,15 @@ void SessionState::commit_pending(const FramePose& next) noexcept {
   if (!world_ || frames_ == 0) return;
   float cond[kPoseDim];
   encode_pose(pending_pose_, next, cond);
+  if (p_->has_aligned) {
+    // The step's input is the history warped into the next grid: reused only for the very
+    // pose the speculative step forecast.
+    const bool same = head_valid_ && std::memcmp(&next, &head_pose_, sizeof next) == 0;
+    if (!same) aligned_step(next, cond, committed_);
+    ++committed_;
+    head_valid_ = false;
+    return;
+  }
   const bool reuse =
       head_valid_ && (!p_->world.uses_pose || std::memcmp(cond, head_cond_, sizeof cond) == 0);
   if (!reuse) world_step(b_.pending_tokens, cond, committed_, b_.feed_tokens);
@@ -285,21 +297,30 @@ Status SessionState::observe(std::span<const std::uint8_t> labels, const FramePo
   if (Status s = check_pose(pose, "observe: pose"); !s) return s;
   commit_pending(pose);
   // Tokens feed the world model only: a session without it keeps the frame and nothing else.
-  if (world_) encode_into(labels.data(), b_.pending_tokens);
-  // The geometry head warps the observed frames themselves (unknown voxels included).
-  if (p_->has_geo) std::memcpy(geo_push(pose), labels.data(), labels.size());
+  if (world_ && p_->has_tok) encode_into(labels.data(), b_.pending_tokens);
+  // The geometry head and the aligned model warp the observed frames themselves (unknown
+  // voxels included).
+  if (p_->has_geo || p_->has_aligned) std::memcpy(history_push(pose), labels.data(), labels.size());
   append(pose);
   return Status::ok();
 }
 
+namespace {
+Status no_tokenizer(const char* what) {
+  return Status::error(StatusCode::kUnsupported,
+                       "%s: the model has no tokenizer (an aligned model observes labels)", what);
+}
+}  // namespace
+
 Status SessionState::observe_tokens(std::span<const std::int32_t> tokens,
                                     const FramePose& pose) noexcept {
+  if (!p_->has_tok) return no_tokenizer("observe_tokens");
   if (Status s = check_tokens(tokens, "observe_tokens"); !s) return s;
   if (Status s = check_pose(pose, "observe_tokens: pose"); !s) return s;
   commit_pending(pose);
   std::memmove(b_.pending_tokens, tokens.data(), tokens.size() * sizeof(std::int32_t));
   // Without labels, the geometry head warps the tokenizer's reconstruction of the tokens.
-  if (p_->has_geo) decode_into(b_.pending_tokens, geo_push(pose), nullptr, nullptr);
+  if (p_->has_geo) decode_into(b_.pending_tokens, history_push(pose), nullptr, nullptr);
   append(pose);
   return Status::ok();
 }
@@ -307,6 +328,16 @@ Status SessionState::observe_tokens(std::span<const std::int32_t> tokens,
 Status SessionState::observe_forecast(std::span<const std::int32_t> tokens,
                                       std::span<const std::uint8_t> labels,
                                       const FramePose& pose) noexcept {
+  if (!p_->has_tok) {
+    // An aligned model fuses observed frames only (as its rollouts do): the forecast advances
+    // the world model's pose stream and is not added to the history.
+    if (!tokens.empty()) return no_tokenizer("observe_forecast (pass no tokens)");
+    if (Status s = check_labels(labels); !s) return s;
+    if (Status s = check_pose(pose, "observe_forecast: pose"); !s) return s;
+    commit_pending(pose);
+    append(pose);
+    return Status::ok();
+  }
   if (!p_->has_geo) return observe_tokens(tokens, pose);
   if (Status s = check_tokens(tokens, "observe_forecast"); !s) return s;
   if (Status s = check_labels(labels); !s) return s;
@@ -315,7 +346,7 @@ Status SessionState::observe_forecast(std::span<const std::int32_t> tokens,
   std::memmove(b_.pending_tokens, tokens.data(), tokens.size() * sizeof(std::int32_t));
   // A head that fuses observations only (no rollout feedback) keeps its history of observed
   // frames: the forecast goes to the world model alone, as in a rollout.
-  if (p_->geo.rollout_feedback) std::memcpy(geo_push(pose), labels.data(), labels.size());
+  if (p_->geo.rollout_feedback) std::memcpy(history_push(pose), labels.data(), labels.size());
   append(pose);
   return Status::ok();
 }
@@ -327,6 +358,11 @@ Status SessionState::rollout(std::span<const FramePose> poses,
   if (frames_ == 0) {
     return Status::error(StatusCode::kFailedPrecondition,
                          "forecast: no frame observed yet (call observe first)");
+  }
+  if (!p_->has_tok && (!out.tokens.empty() || !out.token_logits.empty())) {
+    return Status::error(StatusCode::kUnsupported,
+                         "forecast: the model has no tokens (an aligned model forecasts labels "
+                         "and class probabilities)");
   }
   if (!world_ && (!out.tokens.empty() || !out.token_logits.empty())) {
     return Status::error(StatusCode::kFailedPrecondition,
@@ -350,6 +386,26 @@ Status SessionState::rollout(std::span<const FramePose> poses,
   const std::size_t classes = static_cast<std::size_t>(p_->tok.classes);
   const std::size_t codes = static_cast<std::size_t>(p_->tok.codes);
   const bool decode = !out.labels.empty() || !out.class_probs.empty();
+  if (p_->has_aligned) {
+    // Every step forecasts from the observed history warped into its grid; the world model's
+    // state runs on through the rollout's poses (speculatively: scratch rings).
+    const FramePose* from = &pending_pose_;
+    for (std::size_t j = 0; j < k; ++j) {
+      float cond[kPoseDim];
+      encode_pose(*from, poses[j], cond);
+      aligned_step(poses[j], cond, committed_ + static_cast<long>(j));
+      if (j == 0 && world_) {
+        head_valid_ = true;
+        head_pose_ = poses[0];
+      }
+      if (decode)
+        aligned_finish(
+            out.labels.empty() ? nullptr : out.labels.data() + j * v,
+            out.class_probs.empty() ? nullptr : out.class_probs.data() + j * v * classes);
+      from = &poses[j];
+    }
+    return Status::ok();
+  }
   const bool geo = p_->has_geo && decode;
   const std::int32_t* in = b_.pending_tokens;
   const FramePose* prev = &pending_pose_;
@@ -387,12 +443,60 @@ Status SessionState::rollout(std::span<const FramePose> poses,
   return Status::ok();
 }
 
-std::uint8_t* SessionState::geo_push(const FramePose& pose) noexcept {
-  const int h = p_->geo.history;
-  geo_newest_ = geo_count_ == 0 ? 0 : (geo_newest_ + 1) % h;
-  if (geo_count_ < h) ++geo_count_;
-  b_.geo_pose[geo_newest_] = pose;
-  return b_.geo_hist + static_cast<std::size_t>(geo_newest_) * static_cast<std::size_t>(voxels_);
+int SessionState::history_len() const noexcept {
+  return p_->has_geo ? p_->geo.history : p_->has_aligned ? p_->aligned.history : 0;
+}
+
+void SessionState::aligned_step(const FramePose& to, const float* cond, long f) noexcept {
+  const AlignedP& a = p_->aligned;
+  const int h = a.history;
+  kernels::GeoSource src[kMaxHistory];
+  int count = 0;
+  for (int i = 0; i < hist_count_ && i < kMaxHistory; ++i) {  // newest first
+    const int slot = (hist_newest_ - i + h) % h;
+    src[count++] = {
+        b_.hist_labels + static_cast<std::size_t>(slot) * static_cast<std::size_t>(voxels_),
+        geo_warp(b_.hist_pose[slot], to, a.voxel_size)};
+  }
+  const AlignedBufs& ab = b_.aligned;
+  auto stage = [&]() noexcept {
+    kernels::aligned_inputs(src, count, a.shape, a.prior, ab.features, ab.prior, ab.known, exec_);
+    trace_map(trace_, "aligned.features", true, f,
+              {ab.features, a.shape.cells_x(), a.shape.cells_y(), 0, a.shape.features(),
+               a.shape.features()});
+    if (world_) {
+      const StepInput in{nullptr, cond, f, committed_, &a, &ab};
+      run_world_step(p_->world, b_.world, b_.world.enc, b_.world.dec, in, p_->tok.hx, p_->tok.hy,
+                     nullptr, exec_, trace_);
+    }
+  };
+  pool_->run(stage);
+}
+
+void SessionState::aligned_finish(std::uint8_t* labels, float* probs) noexcept {
+  const AlignedP& a = p_->aligned;
+  const AlignedBufs& ab = b_.aligned;
+  const int k = a.shape.classes;
+  auto stage = [&]() noexcept {
+    kernels::aligned_finish(world_ ? ab.decoded : nullptr, ab.prior, ab.known, a.shape,
+                            a.prior_scale, a.has_fusion ? &a.fusion : nullptr, k,
+                            probs != nullptr ? ab.logits : nullptr, labels, exec_);
+    if (probs != nullptr) kernels::softmax_rows(voxels_, k, ab.logits, probs, exec_);
+    const int row = a.shape.nz * k;
+    if (probs != nullptr)
+      trace_map(trace_, "aligned.logits", true, committed_,
+                {ab.logits, a.shape.nx, a.shape.ny, 0, row, row});
+  };
+  pool_->run(stage);
+}
+
+std::uint8_t* SessionState::history_push(const FramePose& pose) noexcept {
+  const int h = history_len();
+  hist_newest_ = hist_count_ == 0 ? 0 : (hist_newest_ + 1) % h;
+  if (hist_count_ < h) ++hist_count_;
+  b_.hist_pose[hist_newest_] = pose;
+  return b_.hist_labels +
+         static_cast<std::size_t>(hist_newest_) * static_cast<std::size_t>(voxels_);
 }
 
 void SessionState::geo_forecast(std::size_t step, std::span<const FramePose> poses,
@@ -404,18 +508,18 @@ void SessionState::geo_forecast(std::size_t step, std::span<const FramePose> pos
   }
   const FramePose& to = poses[step];
   const int h = p_->geo.history;
-  kernels::GeoSource src[kMaxGeoHistory];
+  kernels::GeoSource src[kMaxHistory];
   int count = 0;
   if (p_->geo.rollout_feedback && step > 0) {
     // A feedback rollout warps its previous forecast (history 1: prepare() checks).
     src[count++] = {b_.geo_prev, geo_warp(poses[step - 1], to, p_->geo.voxel_size)};
   } else {
     // The observed frames, newest first, each warped from its own pose.
-    for (int a = 0; a < geo_count_ && a < kMaxGeoHistory; ++a) {
-      const int slot = (geo_newest_ - a + h) % h;
+    for (int a = 0; a < hist_count_ && a < kMaxHistory; ++a) {
+      const int slot = (hist_newest_ - a + h) % h;
       src[count++] = {
-          b_.geo_hist + static_cast<std::size_t>(slot) * static_cast<std::size_t>(voxels_),
-          geo_warp(b_.geo_pose[slot], to, p_->geo.voxel_size)};
+          b_.hist_labels + static_cast<std::size_t>(slot) * static_cast<std::size_t>(voxels_),
+          geo_warp(b_.hist_pose[slot], to, p_->geo.voxel_size)};
     }
   }
   // The forecast's classes always land in geo_prev: a feedback rollout's next step warps them.
@@ -431,6 +535,7 @@ void SessionState::geo_forecast(std::size_t step, std::span<const FramePose> pos
 
 Status SessionState::encode(std::span<const std::uint8_t> labels,
                             std::span<std::int32_t> tokens) noexcept {
+  if (!p_->has_tok) return no_tokenizer("encode");
   if (Status s = check_labels(labels); !s) return s;
   if (tokens.size() != static_cast<std::size_t>(cells_)) {
     return Status::error(StatusCode::kInvalidArgument, "encode: tokens buffer has %zu, expected %d",
@@ -442,6 +547,7 @@ Status SessionState::encode(std::span<const std::uint8_t> labels,
 
 Status SessionState::decode(std::span<const std::int32_t> tokens, std::span<std::uint8_t> labels,
                             std::span<float> probs, std::span<float> logits) noexcept {
+  if (!p_->has_tok) return no_tokenizer("decode");
   if (Status s = check_tokens(tokens, "decode"); !s) return s;
   const std::size_t v = static_cast<std::size_t>(voxels_);
   const std::size_t vc = v * static_cast<std::size_t>(p_->tok.classes);
@@ -466,8 +572,8 @@ void SessionState::reset() noexcept {
   frames_ = 0;
   committed_ = 0;
   head_valid_ = false;
-  geo_count_ = 0;
-  geo_newest_ = 0;
+  hist_count_ = 0;
+  hist_newest_ = 0;
   std::memset(arena_ + b_.state_begin, 0, b_.state_end - b_.state_begin);
 }
 

@@ -60,6 +60,13 @@ class SessionState {
   Status check_forecast(const ForecastBuffers& out, std::size_t frames) const noexcept;
   // The world step of the pending frame with the condition pending pose -> next (observe).
   void commit_pending(const FramePose& next) noexcept;
+  // The aligned model's inputs for a forecast at `to` (the observed history warped into its
+  // grid: Buffers::aligned features, prior, class mass), then, when the session runs the world
+  // model, the world step of frame f with the condition `cond` (its decoded cells).
+  void aligned_step(const FramePose& to, const float* cond, long f) noexcept;
+  // The aligned model's voxel finish of the last aligned_step into the optional outputs.
+  void aligned_finish(std::uint8_t* labels, float* probs) noexcept;
+  int history_len() const noexcept;
   void append(const FramePose& pose) noexcept;
   // Each of these is one stage, run by the session's thread pool.
   void world_step(const std::int32_t* tokens, const float* cond, long f,
@@ -68,7 +75,7 @@ class SessionState {
   void decode_into(const std::int32_t* tokens, std::uint8_t* labels, float* probs,
                    float* logits) noexcept;
   // The next slot of the geometry head's history (its pose recorded); the caller fills it.
-  std::uint8_t* geo_push(const FramePose& pose) noexcept;
+  std::uint8_t* history_push(const FramePose& pose) noexcept;
   // The geometry head's forecast of rollout step `step` at poses[step] (from the observed
   // history, or a feedback rollout's previous forecast), into geo_prev and the optional outputs.
   void geo_forecast(std::size_t step, std::span<const FramePose> poses, std::uint8_t* labels,
@@ -99,10 +106,12 @@ class SessionState {
   bool head_valid_ = false;
   bool world_ = false;  // the session runs the world model (SessionParams::world_model)
   float head_cond_[18] = {};
-  // The geometry head's history ring (Buffers::geo_hist): geo_count_ frames held, the newest in
-  // slot geo_newest_.
-  static constexpr int kMaxGeoHistory = GeoHeadGraph::kMaxHistory;
-  int geo_count_ = 0, geo_newest_ = 0;
+  FramePose head_pose_;  // an aligned model's speculative step: the pose it forecast
+  // The history ring of the geometry head or the aligned model (Buffers::hist_labels):
+  // hist_count_ frames held, the newest in
+  // slot hist_newest_.
+  static constexpr int kMaxHistory = GeoHeadGraph::kMaxHistory;
+  int hist_count_ = 0, hist_newest_ = 0;
   BlockTrace* trace_ = nullptr;
 };
 

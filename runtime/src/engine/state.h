@@ -78,14 +78,26 @@ struct GeoBufs {
   float* prior = nullptr;  // [voxels][classes] the history head's soft prior (history_path)
 };
 
+// The roboocc-aligned model's step buffers, outside the activation union (the prior and class
+// mass outlive the world step that runs between aligned_inputs and aligned_finish).
+struct AlignedBufs {
+  float* features = nullptr;  // [cells][2 (K + 2) Z]
+  float* prior = nullptr;     // [voxels][K]
+  float* known = nullptr;     // [voxels] the vote's class mass
+  float* decoded = nullptr;   // [cells][pool^2 Z K]
+  float* logits = nullptr;    // [voxels][K] (class probabilities asked for)
+};
+
 struct Buffers {
   TokBufs tok;
   WorldBufs world;
   GeoBufs geo;
+  AlignedBufs aligned;
   // committed state: the last `history` observed frames' labels ([history][voxels], a ring) and
-  // poses; SessionState knows which slots hold frames
-  std::uint8_t* geo_hist = nullptr;
-  FramePose* geo_pose = nullptr;
+  // poses, for the geometry head or the aligned model; SessionState knows which slots hold
+  // frames
+  std::uint8_t* hist_labels = nullptr;
+  FramePose* hist_pose = nullptr;
   std::uint8_t* geo_prev = nullptr;        // a rollout's previous forecast (the next warp source)
   std::uint8_t* geo_tok = nullptr;         // the token model's decoded forecast (token_input only)
   std::int32_t* pending_tokens = nullptr;  // the latest observed frame's tokens

@@ -122,8 +122,15 @@ void run_world_step(const WorldP& w, const WorldBufs& b, std::vector<LayerState>
   const int ch = w.dim;
   FeatureMap cur = dense(b.x0, hx, hy, ch, ch);
   FeatureMap other = dense(b.x1, hx, hy, ch, ch);
-  kernels::embed_tokens(in.tokens, w.token_table, cur, e);
-  trace_map(trace, "input_embed", true, in.f, cur);
+  if (in.aligned != nullptr) {
+    const int features = in.aligned->shape.features();
+    kernels::linear(in.aligned->embed.view(), c.cells, in.ab->features, features, cur.data, ch,
+                    Act::kNone, e);
+    trace_map(trace, "aligned.embed", true, in.f, cur);
+  } else {
+    kernels::embed_tokens(in.tokens, w.token_table, cur, e);
+    trace_map(trace, "input_embed", true, in.f, cur);
+  }
   float* cond = b.cond;
   for (size_t i = 0; i < w.encoder.size(); ++i, cond += 8 * ch) {
     spatio(c, w.encoder[i].spatio, enc[i], cur, other);
@@ -146,6 +153,15 @@ void run_world_step(const WorldP& w, const WorldBufs& b, std::vector<LayerState>
   }
   kernels::residual_layer_norm(c.cells, ch, cur.data, nullptr, nullptr, w.head_eps, w.head_w,
                                w.head_b, b.tmp, e);
+  if (in.aligned != nullptr) {
+    const kernels::AlignedShape& s = in.aligned->shape;
+    const int per_cell = s.pool * s.pool * s.nz * s.classes;
+    kernels::linear(in.aligned->unpool.view(), c.cells, b.tmp, ch, in.ab->decoded, per_cell,
+                    Act::kNone, e);
+    trace_map(trace, "aligned.unpool", true, in.f,
+              dense(in.ab->decoded, hx, hy, per_cell, per_cell));
+    return;
+  }
   kernels::linear(w.head.view(), c.cells, b.tmp, ch, b.logits, w.codes, Act::kNone, e);
   trace_map(trace, "logits", true, in.f, dense(b.logits, hx, hy, w.codes, w.codes));
   kernels::argmax_rows(c.cells, w.codes, b.logits, out_tokens, e);

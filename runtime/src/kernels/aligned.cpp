@@ -62,7 +62,7 @@ inline void add_histogram(const std::uint8_t* labels, const AlignedShape& s, con
 }
 
 void input_rows(int cx0, int cx1, const GeoSource* src, int count, const AlignedShape& s,
-                float empty_scale, float eps, float* features, float* prior) {
+                const AlignedPrior& rule, float* features, float* prior, float* known) {
   const int K = s.classes, codes = s.codes(), nz = s.nz, F = s.features(), p = s.pool;
   const float inv_cell = 1.0f / static_cast<float>(p * p);
   for (int cx = cx0; cx < cx1; ++cx)
@@ -82,28 +82,38 @@ void input_rows(int cx0, int cx1, const GeoSource* src, int count, const Aligned
               add_histogram(src[i].labels, s, q, acc, i == 0 ? newest : nullptr);
             }
             const long v = (static_cast<long>(x) * s.ny + y) * nz + z;
-            float* pr = prior + v * K;
+            float vote[kAlignedMaxCodes];
+            float mass = 0.0f;
             for (int k = 0; k < codes; ++k) {
-              const float vote = static_cast<float>(acc[k] / count);
-              feat[k * nz + z] += vote;
+              vote[k] = static_cast<float>(acc[k] / count);
+              feat[k * nz + z] += vote[k];
               feat[(codes + k) * nz + z] += newest[k];
-              if (k < K) pr[k] = std::log((k == 0 ? vote * empty_scale : vote) + eps);
+              if (k < K) mass += vote[k];
             }
+            const float div = rule.known && mass > 0.0f ? mass : 1.0f;
+            float* pr = prior + v * K;
+            for (int k = 0; k < K; ++k) {
+              const float pk = k == 0 ? vote[k] * rule.empty_scale : vote[k];
+              pr[k] = std::log((rule.known ? pk / div : pk) + rule.eps);
+            }
+            if (known != nullptr) known[v] = mass;
           }
         }
       for (int f = 0; f < F; ++f) feat[f] *= inv_cell;
     }
 }
 
-// l += w_out ReLU(w_in [d, p] + b_in) + b_out (the reference's order: the MLP's output is
-// added to decoded + prior_scale * prior).
-inline void fuse(const AlignedFusion& f, int K, const float* d, const float* p, float* l) {
+// l += w_out ReLU(w_in [d, p (, m)] + b_in) + b_out (the reference's order: the MLP's output
+// is added to decoded + prior_scale * prior).
+inline void fuse(const AlignedFusion& f, int K, const float* d, const float* p, float m, float* l) {
   float h[kAlignedMaxFusion];
+  const int in = 2 * K + (f.known_input ? 1 : 0);
   for (int j = 0; j < f.hidden; ++j) {
-    const float* w = f.w_in + static_cast<long>(j) * 2 * K;
+    const float* w = f.w_in + static_cast<long>(j) * in;
     float a = f.b_in[j];
     for (int c = 0; c < K; ++c) a += w[c] * d[c];
     for (int c = 0; c < K; ++c) a += w[K + c] * p[c];
+    if (f.known_input) a += w[2 * K] * m;
     h[j] = a > 0.0f ? a : 0.0f;
   }
   for (int c = 0; c < K; ++c) {
@@ -116,22 +126,26 @@ inline void fuse(const AlignedFusion& f, int K, const float* d, const float* p, 
 
 }  // namespace
 
-void aligned_inputs(const GeoSource* sources, int count, const AlignedShape& s, float empty_scale,
-                    float eps, float* features, float* prior, const Exec& exec) noexcept {
+void aligned_inputs(const GeoSource* sources, int count, const AlignedShape& s,
+                    const AlignedPrior& prior_rule, float* features, float* prior, float* known,
+                    const Exec& exec) noexcept {
   // prepare() refuses these; a session always has at least one source.
   if (count < 1 || s.classes < 2 || s.classes > kAlignedMaxClasses || s.pool < 1) return;
   parallel_ranges(
       s.cells_x(), exec.threads,
       [&](int x0, int x1) {
-        input_rows(x0, x1, sources, count, s, empty_scale, eps, features, prior);
+        input_rows(x0, x1, sources, count, s, prior_rule, features, prior, known);
       },
       static_cast<long>(s.nx) * s.ny * s.nz * (s.codes() + 40L * count));
 }
 
-void aligned_finish(const float* decoded, const float* prior, const AlignedShape& s,
-                    float prior_scale, const AlignedFusion* fusion, int label_classes,
-                    float* logits, std::uint8_t* labels, const Exec& exec) noexcept {
+void aligned_finish(const float* decoded, const float* prior, const float* known,
+                    const AlignedShape& s, float prior_scale, const AlignedFusion* fusion,
+                    int label_classes, float* logits, std::uint8_t* labels,
+                    const Exec& exec) noexcept {
   if (fusion != nullptr && (fusion->hidden < 1 || fusion->hidden > kAlignedMaxFusion)) return;
+  if (fusion != nullptr && fusion->known_input && known == nullptr) return;
+  if (decoded == nullptr) fusion = nullptr;  // the ablation: the prior alone
   const int K = s.classes, nz = s.nz, p = s.pool;
   const int n = label_classes < 1 || label_classes > K ? K : label_classes;
   const long per_cell = static_cast<long>(p) * p * nz * K;
@@ -141,14 +155,19 @@ void aligned_finish(const float* decoded, const float* prior, const AlignedShape
         float l[kAlignedMaxClasses];
         for (int x = x0; x < x1; ++x)
           for (int y = 0; y < s.ny; ++y) {
-            const float* cell =
-                decoded + (static_cast<long>(x / p) * s.cells_y() + y / p) * per_cell;
+            const long cell = (static_cast<long>(x / p) * s.cells_y() + y / p) * per_cell;
             for (int z = 0; z < nz; ++z) {
               const long v = (static_cast<long>(x) * s.ny + y) * nz + z;
-              const float* d = cell + (static_cast<long>((x % p) * p + (y % p)) * nz + z) * K;
               const float* pr = prior + v * K;
-              for (int c = 0; c < K; ++c) l[c] = d[c] + prior_scale * pr[c];
-              if (fusion != nullptr) fuse(*fusion, K, d, pr, l);
+              if (decoded == nullptr) {
+                for (int c = 0; c < K; ++c) l[c] = prior_scale * pr[c];
+              } else {
+                const float* d =
+                    decoded + cell + (static_cast<long>((x % p) * p + (y % p)) * nz + z) * K;
+                for (int c = 0; c < K; ++c) l[c] = d[c] + prior_scale * pr[c];
+                if (fusion != nullptr)
+                  fuse(*fusion, K, d, pr, fusion->known_input ? known[v] : 0.0f, l);
+              }
               if (logits != nullptr)
                 for (int c = 0; c < K; ++c) logits[v * K + c] = l[c];
               if (labels != nullptr) labels[v] = argmax_lowest(l, n);

@@ -19,7 +19,7 @@ import numpy as np
 import torch
 
 from occwm.export import save_safetensors
-from occwm.model.aligned import AlignedConfig, unpool_cells
+from occwm.model.aligned import AlignedConfig, known_mass, log_prior, unpool_cells
 from occwm.model.aligned_inputs import history_inputs
 
 GRID = (8, 6, 4)
@@ -77,6 +77,18 @@ def tensors() -> dict:
     out.update({"fusion.in.weight": w_in, "fusion.in.bias": b_in, "fusion.out.weight": w_out,
                 "fusion.out.bias": b_out, "logits_fused": fused.contiguous(),
                 "labels_fused_13": fused.argmax(0).to(torch.uint8).contiguous()})
+    # prior_known: the prior over the vote's class mass m, and m as the fusion's last input.
+    kcfg = AlignedConfig(num_classes=CLASSES, grid=GRID, empty_scale=EMPTY_SCALE, prior_eps=EPS,
+                         prior_known=True)
+    _, vote3 = history_inputs([(labels[i], poses[i]) for i in range(3)], nxt, VOXEL, CLASSES)
+    kprior, m = log_prior(vote3, kcfg), known_mass(vote3)
+    w_k = torch.cat([w_in, torch.randn(hidden, 1, generator=g)], 1)
+    xk = torch.cat([dec, kprior, m], 0).reshape(2 * CLASSES + 1, -1)
+    fk = unpool_cells(u, acfg) + PRIOR_SCALE * kprior + \
+        (w_out @ torch.relu(w_k @ xk + b_in[:, None]) + b_out[:, None]).reshape(logits.shape)
+    out.update({"prior_known_3": kprior.contiguous(), "known_3": m[0].contiguous(),
+                "fusion_known.in.weight": w_k, "logits_fused_known": fk.contiguous(),
+                "labels_fused_known_13": fk.argmax(0).to(torch.uint8).contiguous()})
     return out
 
 

@@ -57,6 +57,12 @@ class AlignedConfig:
     # decoded logits alone are a 2 x 2-cell column decoded by one linear: where the vote is
     # confident they blur it; the MLP can learn when to trust which.
     fusion_hidden: int = 0
+    # The prior over the known mass: log(vote * w / m + prior_eps), m = the vote's class mass
+    # (the share of history frames that knew the voxel); the fusion MLP then also sees m. Off:
+    # log(vote * w + prior_eps), whose strength falls with m, so a voxel one frame of 16 saw
+    # is a weak prior the decoded logits override (design B lost 7.5 mIoU to history-vote on
+    # the voxels the vote knows, view track).
+    prior_known: bool = False
 
     def __post_init__(self) -> None:
         self.grid = tuple(self.grid)
@@ -82,6 +88,10 @@ class AlignedConfig:
         return self.pool * self.pool * self.grid[2] * self.num_classes
 
     @property
+    def fusion_in(self) -> int:
+        return 2 * self.num_classes + (1 if self.prior_known else 0)
+
+    @property
     def cells(self) -> tuple:
         return self.grid[0] // self.pool, self.grid[1] // self.pool
 
@@ -98,6 +108,25 @@ def unpool_cells(u: torch.Tensor, acfg: AlignedConfig) -> torch.Tensor:
     return u.reshape(*lead, k, nx * p, ny * p, nz)
 
 
+def known_mass(vote: torch.Tensor) -> torch.Tensor:
+    """vote (..., K, X, Y, Z) -> its class mass m (..., 1, X, Y, Z): the share of the history's
+    frames that knew the voxel."""
+    return vote.sum(-4, keepdim=True)
+
+
+def log_prior(vote: torch.Tensor, acfg: AlignedConfig) -> torch.Tensor:
+    """vote (..., K, X, Y, Z) class histogram -> the prior term: log of the vote, its empty
+    share scaled, [over its class mass m (prior_known; m = 0: the vote itself, 0),] plus
+    prior_eps."""
+    scale = torch.ones(acfg.num_classes, dtype=vote.dtype, device=vote.device)
+    scale[0] = acfg.empty_scale
+    p = vote * scale.view(-1, 1, 1, 1)
+    if acfg.prior_known:
+        m = known_mass(vote)
+        p = p / torch.where(m > 0, m, torch.ones_like(m))
+    return torch.log(p + acfg.prior_eps)
+
+
 class AlignedWorld(nn.Module):
     def __init__(self, wcfg: WorldModelConfig, acfg: AlignedConfig):
         super().__init__()
@@ -111,7 +140,7 @@ class AlignedWorld(nn.Module):
         self.prior_scale = nn.Parameter(torch.tensor(float(acfg.prior_scale_init)))
         if acfg.fusion_hidden > 0:
             from .geo import Pointwise
-            self.fuse_in = Pointwise(2 * acfg.num_classes, acfg.fusion_hidden)
+            self.fuse_in = Pointwise(acfg.fusion_in, acfg.fusion_hidden)
             self.fuse_out = Pointwise(acfg.fusion_hidden, acfg.num_classes)
         for name, m in self.named_modules():
             if isinstance(m, (CausalConv3d, CausalStateAttention)):
@@ -147,22 +176,24 @@ class AlignedWorld(nn.Module):
         """h (..., X', Y', C) -> full-resolution logits (..., K, X, Y, Z)."""
         return unpool_cells(self.unpool(self.norm(h)), self.acfg)
 
-    def combine(self, decoded: torch.Tensor, prior: torch.Tensor) -> torch.Tensor:
-        """decoded, prior (..., K, X, Y, Z) -> the logits: decoded + s prior [+ fusion]."""
+    def combine(self, decoded: torch.Tensor, prior: torch.Tensor,
+                known: Optional[torch.Tensor] = None) -> torch.Tensor:
+        """decoded, prior (..., K, X, Y, Z), known (..., 1, X, Y, Z) with prior_known -> the
+        logits: decoded + s prior [+ fusion of decoded, prior (and known)]."""
         logits = decoded + self.prior_scale * prior
         if self.acfg.fusion_hidden <= 0:
             return logits
         lead = decoded.shape[:-4]
-        x = torch.cat([decoded, prior], -4).reshape((-1, 2 * self.acfg.num_classes) + decoded.shape[-3:])
+        parts = [decoded, prior] + ([known] if self.acfg.prior_known else [])
+        x = torch.cat(parts, -4).reshape((-1, self.acfg.fusion_in) + decoded.shape[-3:])
         f = self.fuse_out(torch.relu(self.fuse_in(x)))
         return logits + f.reshape(lead + f.shape[1:])
 
+    def known(self, vote: torch.Tensor) -> torch.Tensor:
+        return known_mass(vote)
+
     def prior(self, vote: torch.Tensor) -> torch.Tensor:
-        """vote (..., K, X, Y, Z) class histogram -> the prior term: log of the vote, its
-        empty share scaled, plus prior_eps."""
-        scale = torch.ones(self.acfg.num_classes, dtype=vote.dtype, device=vote.device)
-        scale[0] = self.acfg.empty_scale
-        return torch.log(vote * scale.view(-1, 1, 1, 1) + self.acfg.prior_eps)
+        return log_prior(vote, self.acfg)
 
     # -- teacher-forced / training path ---------------------------------------------------------
 
@@ -183,7 +214,7 @@ class AlignedWorld(nn.Module):
         h = channels_last(x)  # (B, T, X', Y', C)
         if steps is not None:
             h = h[:, steps]
-        return self.combine(self.decode(h), prior)
+        return self.combine(self.decode(h), prior, self.known(vote))
 
     # -- streaming path -------------------------------------------------------------------------
 
@@ -211,4 +242,4 @@ class AlignedWorld(nn.Module):
         x = self.middle.step(x)
         x = self.decoder.step(x, pose, state.cache)
         state.frame += 1
-        return self.combine(self.decode(x.permute(0, 2, 3, 1)), prior)
+        return self.combine(self.decode(x.permute(0, 2, 3, 1)), prior, self.known(vote))

@@ -211,6 +211,24 @@ def model_from_file(d: dict) -> AlignedWorld:
     return m.eval()
 
 
+def resize_into(own: dict, src: dict) -> list:
+    """For --init across a config change that widens a tensor (prior_known adds the fusion's
+    known-mass input): each src tensor of the same rank as own's but another shape becomes
+    own's shape, zero outside the overlap (a new input column starts with no effect). Returns
+    the names resized."""
+    out = []
+    for name, t in list(src.items()):
+        o = own.get(name)
+        if o is None or o.shape == t.shape or o.dim() != t.dim():
+            continue
+        z = torch.zeros_like(o)
+        sl = tuple(slice(0, min(a, b)) for a, b in zip(o.shape, t.shape))
+        z[sl] = t[sl]
+        src[name] = z
+        out.append(f"{name} {tuple(t.shape)} -> {tuple(o.shape)}")
+    return out
+
+
 def load_model(path) -> AlignedWorld:
     return model_from_file(read_model_file(path, "aligned_world"))
 
@@ -231,6 +249,9 @@ def main(argv=None) -> None:
     start, wall = 0, 0.0
     if cfg.init and not (cfg.resume and run.ckpt.exists()):
         src = load_model(cfg.init).state_dict()
+        resized = resize_into(model.state_dict(), src)
+        if resized:
+            say(f"--init: resized (new entries zero): {', '.join(resized)}")
         missing, unexpected = model.load_state_dict(src, strict=False)
         if unexpected:
             raise SystemExit(f"--init {cfg.init}: tensors this model lacks: {unexpected}")

@@ -22,7 +22,9 @@ class ModelForecaster final : public Forecaster {
   ModelForecaster(std::shared_ptr<const Model> model, std::string name, int threads = 1);
 
   [[nodiscard]] std::string name() const override { return name_; }
-  // Refuses data whose class table is not the model's (count and names), naming both.
+  // Refuses data whose class table is not the model's (count and names), naming both. A model
+  // whose table extends the data's (the aligned model's person class) forecasts the data's
+  // classes: the argmax of its class probabilities over them.
   void use_classes(const std::vector<ClassInfo>& classes) override;
   void reset(const GridSpec& grid) override;
   void observe(const Observation& obs) override;
@@ -32,8 +34,11 @@ class ModelForecaster final : public Forecaster {
   std::shared_ptr<const Model> model_;
   std::string name_;
   Session session_;
-  std::vector<std::int32_t> forecast_tokens_;  // the latest forecast's argmax codes
+  std::vector<std::int32_t> forecast_tokens_;  // the latest forecast's argmax codes (none
+                                               // without a tokenizer)
   bool have_forecast_ = false;
+  int data_classes_ = 0;      // < the model's: forecasts restricted to the data's classes
+  std::vector<float> probs_;  // their class probabilities then
 };
 
 // FramePose of an evaluation pose (float .occseq matrices, widened exactly to double).
