@@ -22,6 +22,13 @@ Operations (the same as the runtime's, with the same inputs):
   argmax; a token-input head also gets the world model's forecast above, decoded. A token-free
   head needs no world model for its classes, so none runs (as the runtime's predict when no
   tokens are asked for).
+- A roboocc-aligned export (occwm.model.aligned, no tokenizer): the streaming reference,
+  `AlignedWorld.step` with its StreamState. observe: the new frame's one-hot codes (what its
+  warp reads); predict: the last `history` observed frames warped into the next grid (the
+  training cache's grid_sample warp, aligned_cache.warp_hist), pooled, one step from the
+  steady state, argmax classes; rollout: k such steps from a copy of the state, each fusing the
+  observed frames at its pose. The check output uses the exact warp (aligned_inputs), as the
+  runtime.
 
 Fairness (reported in the JSON `config`): eval mode, `torch.no_grad()`, `torch.set_num_threads`
 = the runtime's thread count, inter-op threads 1, and the caller (`occwm bench`) removes
@@ -87,6 +94,8 @@ def main(argv=None) -> dict:
         torch.set_num_interop_threads(1)
     except RuntimeError:
         pass  # already set in this process
+    if "aligned" in json.loads(Path(args.export, "model.json").read_text()).get("config", {}):
+        return aligned_bench(args)
     tok, world, cfg = load_export(args.export)
     if world is None:
         raise SystemExit(f"{args.export}: tokenizer-only export, nothing to forecast with")
@@ -211,6 +220,98 @@ def main(argv=None) -> dict:
         "openblas_env_unset": not any(k in os.environ for k in ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE")),
         "blas": _blas_info(), "preset": cfg.name,
         "variant": cfg.variant if geo is not None else cfg.world_model.variant,
+    }
+    text = json.dumps(result, indent=2, sort_keys=True)
+    if args.json:
+        Path(args.json).write_text(text + "\n")
+    else:
+        print(text)
+    return result
+
+
+def aligned_bench(args) -> dict:
+    """The roboocc-aligned export's streaming reference (module docstring)."""
+    from occwm.export_aligned import load_export as load_aligned
+    from occwm.model.aligned_inputs import history_inputs, pool_xy
+    from occwm.model.pose import encode_pose
+    from occwm.model.world_model import StreamState
+    from occwm.train.aligned_cache import one_hot_codes, warp_hist
+    model = load_aligned(args.export).eval()
+    a = model.acfg
+    hist = args.history or model.cfg.attn_window
+    scene = read_scene(args.sequence)
+    if len(scene) < hist + 7:
+        raise SystemExit(f"{args.sequence}: {len(scene)} frames, need {hist + 7}")
+    obs, g, c = scene.observed, scene.observed_grid_to_world, scene.observed_cam_to_world
+    dims, k = tuple(obs.shape[1:]), a.num_classes
+
+    def pose(t_from, t_to):
+        return encode_pose(torch.from_numpy(c[t_from]), torch.from_numpy(c[t_to]),
+                           torch.from_numpy(g[t_from]), torch.from_numpy(g[t_to])).float()[None]
+
+    def sources(t):  # the last `history` observed frames up to t, newest first
+        return list(range(t, max(-1, t - a.history), -1))
+
+    with torch.no_grad():
+        onehots = [one_hot_codes(obs[i], k) for i in range(hist + 7)]
+
+        def fast_inputs(src, t_to):
+            acc, newest = None, None
+            for i in src:
+                h = warp_hist(onehots[i], g[i], g[t_to], dims, scene.voxel_size)
+                acc = h.double() if acc is None else acc + h.double()
+                newest = h if newest is None else newest
+            vote = (acc / len(src)).float()
+            return torch.cat([pool_xy(vote), pool_xy(newest)], 0)[None], vote[:k][None]
+
+        def exact_inputs(src, t_to):
+            pooled, vote = history_inputs([(obs[i], g[i]) for i in src], g[t_to], scene.voxel_size, k)
+            return pooled[None], vote[None]
+
+        def run_steps(inputs, last):
+            """State after the committed steps 0..last-1, and the forecast of step `last`."""
+            state = model.init_state(1)
+            for t in range(last):
+                model.step(state, *inputs(sources(t), t + 1), pose(t, t + 1))
+            return state
+
+        state = run_steps(fast_inputs, hist - 1)
+
+        def observe():
+            one_hot_codes(obs[hist], k)
+
+        def forecast(s, t_from, t_to):
+            logits = model.step(s, *fast_inputs(sources(hist - 1), t_to), pose(t_from, t_to))
+            return logits[0].argmax(0).to(torch.uint8)
+
+        def predict():  # speculative, from the steady state (the observe commits it)
+            forecast(StreamState(frame=state.frame, cache=dict(state.cache)), hist - 1, hist)
+
+        def rollout(n):
+            s = StreamState(frame=state.frame, cache=dict(state.cache))
+            for i in range(n):
+                forecast(s, hist - 1 + i, hist + i)
+
+        if args.check_out:  # what the runtime's first predict must reproduce (exact warp)
+            st = run_steps(exact_inputs, hist - 1)
+            logits = model.step(st, *exact_inputs(sources(hist - 1), hist), pose(hist - 1, hist))
+            Path(args.check_out, "check_classes.bin").write_bytes(
+                logits[0].argmax(0).to(torch.uint8).numpy().tobytes())
+
+        result = {
+            "observe_ms": timed(observe, args.warmup, args.reps),
+            "predict_ms": timed(predict, args.warmup, args.reps),
+            "rollout_step_ms": timed(lambda: rollout(1), args.warmup, args.reps),
+            "rollout6_ms": timed(lambda: rollout(6), max(1, args.warmup // 2), max(3, args.reps // 3)),
+        }
+    result["config"] = {
+        "torch": torch.__version__, "python": platform.python_version(),
+        "threads": torch.get_num_threads(), "interop_threads": torch.get_num_interop_threads(),
+        "history": hist, "eval_mode": True, "no_grad": True, "mode": "streaming",
+        "path": "AlignedWorld.step with its StreamState; grid_sample history warp",
+        "openblas_env_unset": not any(k in os.environ for k in ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE")),
+        "blas": _blas_info(), "preset": json.loads(Path(args.export, "model.json").read_text())["preset"],
+        "variant": "roboocc-aligned",
     }
     text = json.dumps(result, indent=2, sort_keys=True)
     if args.json:

@@ -65,14 +65,29 @@ for variant in ("roboocc", "occworld"):
                              empty_scale=0.8, head_region="unknown", rollout_feedback=False)
         export(tok.eval(), world.eval(), dataclasses.replace(cfg, geo_head=gcfg),
                Path(sys.argv[1]) / "roboocc-geo", {"generator": "scripts/fuzz.sh seed"}, GeoHead(gcfg).eval())
+# The aligned world model (format 1.3, no tokenizer): 13 classes, a 3-frame vote, the fusion MLP.
+import torch
+from occwm.export_aligned import export as export_aligned
+from occwm.model.aligned import AlignedConfig, AlignedWorld
+torch.manual_seed(0)
+aligned = AlignedWorld(WorldModelConfig(dim=4, enc_layers=1, mid_blocks=1, dec_layers=1, num_heads=2,
+                                        ffn_dim=4, pose_hidden=4, mid_groups=2, attn_window=4),
+                       AlignedConfig(grid=(4, 4, 2), history=3, fusion_hidden=2, prior_known=True))
+with torch.no_grad():
+    for p in aligned.parameters():
+        p.add_(torch.randn_like(p) * 0.3)
+export_aligned(aligned.eval(), Path(sys.argv[1]) / "roboocc-aligned", "tiny",
+               {"generator": "scripts/fuzz.sh seed"})
 PY
-for variant in roboocc occworld roboocc-geo; do
+for variant in roboocc occworld roboocc-geo roboocc-aligned; do
   "$cli" convert "$work/exports/$variant" -o "$work/corpus_model/tiny-$variant.occwm" >/dev/null
 done
 
 # The session fuzzer drives a Session of the tiny geometry-head model (world model + history head)
 # through random call sequences; its inputs are programs (seeded from its committed corpus only).
+# Target session-aligned runs the same fuzzer (and corpus) on the tiny aligned model.
 cp "$work/corpus_model/tiny-roboocc-geo.occwm" "$work/session-model.occwm"
+cp "$work/corpus_model/tiny-roboocc-aligned.occwm" "$work/session-aligned-model.occwm"
 export OCCWM_FUZZ_SESSION_MODEL="$work/session-model.occwm"
 mkdir -p "$work/corpus_session"
 
@@ -82,9 +97,14 @@ runs="${OCCWM_FUZZ_RUNS:-0}"
 # $work/report_T; a failure leaves $work/failed_T.
 run_target() {
   local target="$1"
-  local bin="build-fuzz/tests/fuzz/fuzz_${target}"
-  local committed="tests/fuzz/corpus/${target}"
-  local archive="tests/fuzz/corpus/${target}.tar.zst"
+  local base="${target%%-*}"  # session-aligned: the session fuzzer, another model
+  local bin="build-fuzz/tests/fuzz/fuzz_${base}"
+  local committed="tests/fuzz/corpus/${base}"
+  local archive="tests/fuzz/corpus/${base}.tar.zst"
+  if [ "$target" = session-aligned ]; then
+    export OCCWM_FUZZ_SESSION_MODEL="$work/session-aligned-model.occwm"
+  fi
+  mkdir -p "$work/corpus_${target}"
   local limit
   if [ -d "$committed" ]; then
     find "$committed" -type f -exec cp {} "$work/corpus_${target}/" \;
@@ -108,7 +128,7 @@ run_target() {
   fi
   grep -E "DONE|stat::number_of_executed_units|stat::peak_rss_mb|Done" "$work/fuzz_${target}.log"
   grep -E "^#[0-9]+[[:space:]]+(INITED|DONE)" "$work/fuzz_${target}.log" | tail -2 || true
-  if [ "${OCCWM_FUZZ_UPDATE_CORPUS:-0}" = "1" ]; then
+  if [ "${OCCWM_FUZZ_UPDATE_CORPUS:-0}" = "1" ] && [ "$target" = "$base" ]; then
     if [ -f "$archive" ] || [ "$target" != sequence ]; then
       # Re-minimise everything into a fresh folder and rewrite the archive (temporary + rename).
       mkdir -p "$work/merged_${target}"
@@ -126,7 +146,7 @@ run_target() {
 
 # The targets run side by side, OCCWM_FUZZ_JOBS at a time (default: one per core); each keeps
 # its own time or execution budget. Reports are printed in the targets' order.
-targets=(${OCCWM_FUZZ_TARGETS:-sequence model session})
+targets=(${OCCWM_FUZZ_TARGETS:-sequence model session session-aligned})
 max_jobs="${OCCWM_FUZZ_JOBS:-$(nproc)}"
 for target in "${targets[@]}"; do
   while [ "$(jobs -rp | wc -l)" -ge "$max_jobs" ]; do wait -n || true; done

@@ -2,6 +2,10 @@
 
   track_rows.py stats TRACK          (occwm stats --json)
   track_rows.py eval TRACK REGION    (occwm eval --baseline ... --json)
+  track_rows.py model TRACK REGION   (occwm eval --model M --ablation --baseline ... --json):
+      the model, its ablation and the baselines, then the model minus the best baseline (IoU /
+      mIoU, person IoU on the people track) and, autoregressive, the steps at which the model
+      is above pose-warp on both scores
 """
 import json
 import sys
@@ -37,10 +41,31 @@ def eval_row(track, region, d):
     return f"| {track} | {region} | {cells} |"
 
 
+def model_row(track, region, d):
+    rs = d["results"]
+    model, base = rs[0], [r for r in rs[1:] if "ablation" not in r["method"]]
+    cells = [eval_row(track, region, d)]
+    best_iou = max(r["iou"] for r in base)
+    best_miou = max(r["miou"] for r in base)
+    delta = f"{model['iou'] - best_iou:+.2f} / {model['miou'] - best_miou:+.2f}"
+    person = [r["per_class_iou"].get("person") for r in base]
+    if model["per_class_iou"].get("person") is not None and any(x is not None for x in person):
+        delta += f" (person {model['per_class_iou']['person'] - max(x for x in person if x is not None):+.2f})"
+    row = cells[0] + f" {delta} |"
+    if "steps" in model:
+        warp = next(r for r in base if r["method"] == "pose-warp")
+        above = sum(m["iou"] > w["iou"] and m["miou"] > w["miou"]
+                    for m, w in zip(model["steps"], warp["steps"]))
+        row += f" {above}/{len(model['steps'])} |"
+    return row
+
+
 def main(argv):
     d = json.load(sys.stdin)
     if argv[1] == "stats":
         print(stats_row(argv[2], d))
+    elif argv[1] == "model":
+        print(model_row(argv[2], argv[3], d))
     else:
         print(eval_row(argv[2], argv[3], d))
 

@@ -63,6 +63,19 @@ AlignedGraph read_aligned_head(GraphReader& r, const fbm::AlignedHead* p,
                                   AlignedGraph::kMaxFusion);
     o.fusion_in = read_linear(r, fi, w + ".fusion_in", in, hidden);
     o.fusion_out = read_linear(r, a.fusion_out(), w + ".fusion_out", hidden, k);
+    const auto* blocks = a.fusion_blocks();
+    const int n = blocks == nullptr ? 0 : static_cast<int>(blocks->size());
+    r.in_range(w, "fusion_blocks", n, 0, 8);
+    for (int i = 0; i < n; ++i) {
+      const std::string bw = w + ".fusion_blocks." + std::to_string(i);
+      const auto& b = r.need(blocks->Get(static_cast<flatbuffers::uoffset_t>(i)), bw);
+      GeoBlock gb;
+      gb.depthwise = read_depthwise(r, b.depthwise(), bw + ".depthwise", hidden);
+      gb.pointwise = read_linear(r, b.pointwise(), bw + ".pointwise", hidden, hidden);
+      o.fusion_blocks.push_back(std::move(gb));
+    }
+  } else if (a.fusion_blocks() != nullptr && a.fusion_blocks()->size() > 0) {
+    r.fail(w, "fusion_blocks need the fusion MLP (fusion_in, fusion_out)");
   }
   return o;
 }

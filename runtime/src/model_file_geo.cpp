@@ -13,6 +13,8 @@ constexpr int kMaxGeoBlocks = 16;
 constexpr int kMaxDilation = 8;
 constexpr int kMaxGeoKernel = 7;
 
+}  // namespace
+
 DepthwiseConv3d read_depthwise(GraphReader& r, const fbm::DepthwiseConv3d* b,
                                const std::string& where, int channels) {
   const auto& c = r.need(b, where);
@@ -25,8 +27,6 @@ DepthwiseConv3d read_depthwise(GraphReader& r, const fbm::DepthwiseConv3d* b,
   o.weight = r.tensor(where, "weight", c.weight(), {o.channels, 1, o.kernel, o.kernel, o.kernel});
   return o;
 }
-
-}  // namespace
 
 GeoHeadGraph read_geo_head(GraphReader& r, const fbm::GeoHead* g, const TokenizerGraph& tok) {
   const std::string where = "geo_head";

@@ -117,6 +117,9 @@ WorldModelGraph read_world_model(GraphReader& r, const fbm::WorldModel* w,
                                  const TokenizerGraph& tok, bool aligned = false);
 // The roboocc-geo head (model_file_geo.cpp); format 1.1.
 GeoHeadGraph read_geo_head(GraphReader& r, const fbm::GeoHead* g, const TokenizerGraph& tok);
+// A depthwise 3D conv of `channels` (model_file_geo.cpp): odd kernel <= 7, dilation 1..8.
+DepthwiseConv3d read_depthwise(GraphReader& r, const fbm::DepthwiseConv3d* b,
+                               const std::string& where, int channels);
 // The roboocc-aligned block (model_file_aligned.cpp); format 1.3. Its grid and classes stand in
 // for the tokenizer's (the model has none); the head needs the world model's width.
 TokenizerGraph read_aligned_grid(GraphReader& r, const fbm::AlignedHead* a);

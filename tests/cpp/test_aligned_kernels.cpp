@@ -222,6 +222,43 @@ TEST(AlignedKernels, FusionMatchesTheReference) {
   EXPECT_EQ(labels_differing(g.at("labels_fused_known_13").values(), labels), 0);
 }
 
+// The fusion's hidden layer as a volume (voxel-context blocks run on it in the engine): the
+// finish from the given hidden state equals the finish that computes it per voxel.
+TEST(AlignedKernels, HiddenStateFinishEqualsThePerVoxelFusion) {
+  const AlignedShape s = shape();
+  const int n = kNx * kNy * kNz;
+  const auto& g = golden();
+  const auto decoded = g.at("decoded").floats();
+  const Inputs in = run_inputs(3, 1, true);
+  const auto w_k = g.at("fusion_known.in.weight").floats(), b_in = g.at("fusion.in.bias").floats();
+  const auto w_out = g.at("fusion.out.weight").floats(), b_out = g.at("fusion.out.bias").floats();
+  kernels::AlignedFusion f;
+  f.hidden = static_cast<int>(b_in.size());
+  f.known_input = true;
+  f.w_in = w_k.data();
+  f.b_in = b_in.data();
+  f.w_out = w_out.data();
+  f.b_out = b_out.data();
+  std::vector<float> direct(static_cast<std::size_t>(n) * kClasses), given(direct.size());
+  std::vector<std::uint8_t> la(static_cast<std::size_t>(n)), lb(la.size());
+  kernels::aligned_finish(decoded.data(), in.prior.data(), in.known.data(), s, kPriorScale, &f,
+                          kClasses, direct.data(), la.data(), Exec{});
+  for (int threads : {1, 2}) {
+    Exec e;
+    e.threads = threads;
+    std::vector<float> h(static_cast<std::size_t>(n) * f.hidden, -1.0f);
+    kernels::aligned_fusion_hidden(decoded.data(), in.prior.data(), in.known.data(), s, f, h.data(),
+                                   e);
+    for (float v : h) ASSERT_GE(v, 0.0f);  // after the ReLU
+    kernels::AlignedFusion fh = f;
+    fh.hidden_state = h.data();
+    kernels::aligned_finish(decoded.data(), in.prior.data(), in.known.data(), s, kPriorScale, &fh,
+                            kClasses, given.data(), lb.data(), e);
+    EXPECT_EQ(direct, given) << threads << " thread(s)";
+    EXPECT_EQ(la, lb);
+  }
+}
+
 TEST(AlignedKernels, AblationIsThePriorAlone) {
   const AlignedShape s = shape();
   const int n = kNx * kNy * kNz;

@@ -18,6 +18,7 @@ struct AlignedWeights {
   int fusion_hidden = 8;  // 0: no fusion MLP
   bool zero_out = false;  // unpool and fusion_out = 0: the world model adds nothing
   int history = 16;
+  std::vector<int> fusion_dilations;  // voxel-context blocks on the fusion's hidden layer
 };
 
 inline std::shared_ptr<const ModelGraph> aligned_graph(const AlignedWeights& o = {}) {
@@ -74,6 +75,13 @@ inline std::shared_ptr<const ModelGraph> aligned_graph(const AlignedWeights& o =
                    make({hid}, 0.1f, "fuse_in.bias")};
     a.fusion_out = {hid, k, make({k, hid}, 0.4f * out, "fuse_out.weight"),
                     make({k}, 0.1f * out, "fuse_out.bias")};
+    for (int d : o.fusion_dilations) {
+      GeoBlock b;
+      b.depthwise = {hid, 3, d, make({hid, 1, 3, 3, 3}, 0.3f, "fuse_convs.weight")};
+      b.pointwise = {hid, hid, make({hid, hid}, 0.3f, "fuse_points.weight"),
+                     make({hid}, 0.1f, "fuse_points.bias")};
+      a.fusion_blocks.push_back(std::move(b));
+    }
   }
   g->has_aligned = true;
   g->storage = st;

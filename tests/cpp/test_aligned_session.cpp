@@ -52,7 +52,9 @@ TEST(AlignedSession, ModelWithoutTokensLoadsAndReportsItsTable) {
 TEST(AlignedSession, ZeroOutputIsTheAblationAndTrainedOutputIsNot) {
   SessionParams with, without;
   without.world_model = false;
-  const auto zero = aligned_model({true, 8, true});
+  AlignedWeights zo;
+  zo.zero_out = true;
+  const auto zero = aligned_model(zo);
   EXPECT_TRUE(run_stream(zero, with) == run_stream(zero, without));
   const auto m = aligned_model();
   const auto a = run_stream(m, with), b = run_stream(m, without);
@@ -67,8 +69,18 @@ TEST(AlignedSession, LabelsDoNotDependOnTheThreadCount) {
   SessionParams one, two;
   two.threads = 2;
   EXPECT_TRUE(run_stream(m, one) == run_stream(m, two));
-  const auto plain = aligned_model({false, 0});
+  AlignedWeights po;
+  po.prior_known = false;
+  po.fusion_hidden = 0;
+  const auto plain = aligned_model(po);
   EXPECT_TRUE(run_stream(plain, one) == run_stream(plain, two));
+  AlignedWeights blocks;
+  blocks.fusion_dilations = {1, 2};
+  const auto context = aligned_model(blocks);
+  const auto with_blocks = run_stream(context, one);
+  EXPECT_TRUE(with_blocks == run_stream(context, two));
+  EXPECT_GT(differing(with_blocks.first.labels, run_stream(m, one).first.labels), 0)
+      << "the voxel-context blocks change no voxel";
 }
 
 TEST(AlignedSession, PredictBeforeObserveChangesNothing) {

@@ -109,7 +109,9 @@ TEST(NoAllocation, GeometryHeadStepsAllocateNothing) {
 
 TEST(NoAllocation, AlignedModelStepsAllocateNothing) {
   for (bool world : {true, false}) {
-    const auto m = aligned_model();
+    AlignedWeights o;
+    o.fusion_dilations = {1, 2};
+    const auto m = aligned_model(o);
     SessionParams p;
     p.threads = 2;
     p.world_model = world;

@@ -7,8 +7,9 @@
 // - it returns a Status (nothing throws or crashes; a failure carries a message);
 // - a refused call changes nothing: a twin session that is given only the calls that
 //   succeeded stays bit-identical (its next forecast, frames_observed, world_steps).
-// The model: the file named by OCCWM_FUZZ_SESSION_MODEL (scripts/fuzz.sh passes a tiny 4x4x2
-// model, so that an execution costs microseconds).
+// The model: the file named by OCCWM_FUZZ_SESSION_MODEL (scripts/fuzz.sh passes tiny 4x4x2
+// models, a geometry-head one and an aligned one without tokenizer, so that an execution costs
+// microseconds).
 #include <fuzzer/FuzzedDataProvider.h>
 
 #include <cmath>
@@ -98,7 +99,9 @@ struct Buffers {
 bool same_next_forecast(Session& a, Session& b, int frame) {
   const auto v = static_cast<std::size_t>(g_model->voxel_count());
   const auto c = static_cast<std::size_t>(g_model->token_count());
-  Buffers x{std::vector<std::uint8_t>(v), std::vector<std::int32_t>(c)};
+  // Tokens only where the model has them (an aligned model refuses them).
+  const bool tok = g_model->graph().has_tokenizer;
+  Buffers x{std::vector<std::uint8_t>(v), std::vector<std::int32_t>(tok ? c : 0)};
   Buffers y = x;
   const FramePose p = rigid(0.05 * frame, 0.04 * frame, 0.0);
   const Status sa = a.predict(p, {x.labels, {}, x.tokens, {}});
@@ -154,9 +157,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         const bool hostile = in.ConsumeIntegralInRange<int>(0, 3) == 0;
         for (std::size_t i = 0; i < n; ++i) {
           const auto t = in.ConsumeIntegral<std::int32_t>();
-          tokens[i] = hostile ? t
-                              : static_cast<std::int32_t>(static_cast<std::uint32_t>(t) %
-                                                          static_cast<std::uint32_t>(codes));
+          tokens[i] = hostile || codes == 0
+                          ? t
+                          : static_cast<std::int32_t>(static_cast<std::uint32_t>(t) %
+                                                      static_cast<std::uint32_t>(codes));
         }
         pose = make_pose(in);
         st = s.observe_tokens({tokens.data(), n}, pose);

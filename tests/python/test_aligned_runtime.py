@@ -1,5 +1,6 @@
 """The C++ runtime runs the aligned world model (variant roboocc-aligned, model format 1.3) as the
-reference does: a model of random weights (prior over the known mass, fusion MLP), exported,
+reference does: a model of random weights (prior over the known mass, fusion MLP with two
+voxel-context blocks), exported,
 converted and scored by `occwm eval --model` must give the reference's exact streaming scores
 (occwm.train.eval_aligned.exact_scores) on both protocols, on a 12-class track (the model's
 person class left out of the argmax) and on the people track (13 classes).
@@ -33,12 +34,16 @@ def model_file(tmp_path_factory):
     torch.manual_seed(3)
     wcfg = WorldModelConfig(dim=16, enc_layers=1, mid_blocks=1, dec_layers=1, num_heads=2,
                             ffn_dim=32, pose_hidden=16, mid_groups=4)
-    m = AlignedWorld(wcfg, AlignedConfig(fusion_hidden=8, prior_known=True)).eval()
+    m = AlignedWorld(wcfg, AlignedConfig(fusion_hidden=8, prior_known=True,
+                                         fusion_dilations=(1, 2))).eval()
     with torch.no_grad():  # a world model whose output changes labels, not the zero-init head
         m.unpool.weight.normal_(0.0, 0.5)
         m.unpool.bias.normal_(0.0, 0.5)
         m.fuse_out.weight.normal_(0.0, 0.3)
         m.fuse_out.bias.normal_(0.0, 0.1)
+        for pt in m.fuse_points:  # zero-initialised: the blocks would be the identity
+            pt.weight.normal_(0.0, 0.3)
+            pt.bias.normal_(0.0, 0.1)
     export(m, out / "export", "aligned-test")
     path = out / "aligned-test.occwm"
     subprocess.run([occwm_bin(), "convert", str(out / "export"), "-o", str(path)], check=True,

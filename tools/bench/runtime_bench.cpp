@@ -108,16 +108,17 @@ RuntimeBenchResult run_runtime_bench(const std::shared_ptr<const Model>& model, 
   // The tokenizer alone (Session::encode of the next frames): what every other engine's observe
   // runs, and what the runtime's observe runs besides committing the world step (nothing of it
   // in a session without the world model).
+  // An aligned model has no tokenizer: no encode stage.
   std::vector<std::int32_t> tokens(static_cast<std::size_t>(model->token_count()));
   std::vector<double> encode_ms;
-  for (int i = 0; i < total; ++i) {
+  for (int i = 0; i < total && model->graph().has_tokenizer; ++i) {
     const Frame& f = seq.frames[static_cast<std::size_t>(i) % seq.frames.size()];
     const auto t0 = std::chrono::steady_clock::now();
     check(session.encode(observed_labels(f), tokens), "encode");
     const double t = elapsed_ms(t0);
     if (i >= opts.warmup) encode_ms.push_back(t);
   }
-  r.ops["encode"] = summarize(encode_ms);
+  if (!encode_ms.empty()) r.ops["encode"] = summarize(encode_ms);
   r.ops["predict"] = summarize(predict_ms);
   r.ops["observe"] = summarize(observe_ms);
   r.ops["step"] = summarize(step_ms);
@@ -159,7 +160,7 @@ RuntimeForecast runtime_check_forecast(const std::shared_ptr<const Model>& model
   }
   RuntimeForecast r;
   r.labels.resize(static_cast<std::size_t>(model->voxel_count()));
-  r.tokens.resize(static_cast<std::size_t>(model->token_count()));
+  if (model->graph().has_tokenizer) r.tokens.resize(static_cast<std::size_t>(model->token_count()));
   ForecastBuffers out;
   out.labels = r.labels;
   out.tokens = r.tokens;

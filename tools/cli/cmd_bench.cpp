@@ -162,15 +162,17 @@ double agreement(const std::vector<A>& a, const std::vector<B>& b) {
 // The runtime's first forecast against the reference outputs the PyTorch side wrote.
 nlohmann::json runtime_check(const std::shared_ptr<const Model>& model, const Sequence& seq,
                              const fs::path& dir, bool geo, Precision precision) {
+  const bool aligned = model->graph().has_aligned;
   const auto rt = bench::runtime_check_forecast(model, seq, precision);
   nlohmann::json c;
   c["classes_agree"] =
       agreement(rt.labels, read_raw<std::uint8_t>(dir / "check_classes.bin", rt.labels.size()));
-  if (!geo)
+  if (!geo && !aligned)
     c["codes_agree"] =
         agreement(rt.tokens, read_raw<std::int32_t>(dir / "check_codes.bin", rt.tokens.size()));
-  c["against"] = geo ? "PyTorch geometry head (warp of the history, head)"
-                     : "PyTorch forward_full over the window";
+  c["against"] = aligned ? "PyTorch AlignedWorld.step over the exact history warp"
+                 : geo   ? "PyTorch geometry head (warp of the history, head)"
+                         : "PyTorch forward_full over the window";
   return c;
 }
 
@@ -198,18 +200,23 @@ void run_bench(const BenchArgs& a) {
   report["build"] = bench::to_json(bench::build_info());
   const auto& info = model->info();
   const bool geo = model->graph().has_geo_head;
+  const bool aligned = model->graph().has_aligned;
   // A geometry head that forecasts without tokens does not need the world model: its users run
   // without it (SessionParams::world_model), and so does the bench unless told otherwise.
   const bool warp_only = geo && !model->graph().geo.token_input;
   const bool world_on = a.world_model == "on" || (a.world_model == "auto" && !warp_only);
-  if (!world_on && !warp_only)
-    throw std::runtime_error("bench: --world-model off needs a geometry head without token input");
+  if (!world_on && !warp_only && !aligned)
+    throw std::runtime_error(
+        "bench: --world-model off needs a geometry head without token input or an aligned model "
+        "(its ablation)");
   if (!world_on) spdlog::info("bench: the runtime runs without the world model (warp-only head)");
 
   report["model"] = {{"path", model_path.string()},
                      {"name", info.name},
                      {"preset", info.preset},
-                     {"variant", model->graph().world.variant + (geo ? "-geo" : "")},
+                     {"variant", model->graph().world.variant + (geo       ? "-geo"
+                                                                 : aligned ? "-aligned"
+                                                                           : "")},
                      {"file_bytes", fs::file_size(model_path)},
                      {"load_ms", bench::to_json(bench::time_model_load(model_path, a.load_reps))}};
   fs::path reference = a.reference.empty() ? default_reference(model_path) : fs::path(a.reference);
@@ -220,6 +227,8 @@ void run_bench(const BenchArgs& a) {
   std::string no_reference = "no reference export (give --reference DIR)";
   std::string pytorch_skip = a.no_pytorch ? "--no-pytorch" : reference.empty() ? no_reference : "";
   std::string streaming_skip = pytorch_skip;
+  if (streaming_skip.empty() && aligned)
+    streaming_skip = "aligned model: `pytorch` is its streaming reference (AlignedWorld.step)";
   if (streaming_skip.empty() && geo)
     streaming_skip =
         "geometry-head model: its forecast is the warp of the history and the head, no world-model "
@@ -232,6 +241,8 @@ void run_bench(const BenchArgs& a) {
   ort.warmup = a.warmup;
   ort.reps = a.reps;
   std::string ort_skip = a.no_onnxruntime ? "--no-onnxruntime" : pytorch_skip;
+  if (ort_skip.empty() && aligned)
+    ort_skip = "aligned model: the ONNX export covers the token world model only";
   if (ort_skip.empty()) ort_skip = bench::onnxruntime_unavailable(ort);
 
   BenchScene scene;

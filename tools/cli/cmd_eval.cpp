@@ -33,6 +33,7 @@ struct EvalArgs {
   std::string load = "map";
   bool sliding = false;
   int stride = 0;
+  bool ablation = false;
 };
 
 // One result: its JSON object or tables. Several (a model and baselines): JSON {"results": [...]}
@@ -99,6 +100,12 @@ void run_eval(const EvalArgs& a, bool split_given, bool task_given) {
         model->info().name.empty() ? fs::path(a.model).stem().string() : model->info().name;
     results.push_back(
         eval::evaluate_files(eval::model_factory(model, name, 1), files, task, region, opts));
+    if (a.ablation) {
+      // The model without its world model (SessionParams::world_model = false): for an aligned
+      // model the vote through its prior, for a geometry head its warp alone.
+      results.push_back(eval::evaluate_files(
+          eval::model_factory(model, name + " (ablation)", 1, false), files, task, region, opts));
+    }
   }
   for (const auto& b : a.baselines)
     results.push_back(eval::evaluate_files(eval::baseline_factory(b), files, task, region, opts));
@@ -138,6 +145,10 @@ void register_eval(CLI::App& app) {
   add_load_option(cmd, a->load);
   cmd->add_option("--threads", a->threads, "Threads over scenes (0 = all cores)")
       ->check(CLI::NonNegativeNumber);
+  cmd->add_flag("--ablation", a->ablation,
+                "With --model: also the model without its world model (SessionParams::world_model "
+                "= false; an aligned model's vote through its prior)")
+      ->needs(model);
   cmd->add_flag("--sliding", a->sliding,
                 "Every window on a stride over all frames of each scene, not only the first");
   auto* stride = cmd->add_option(

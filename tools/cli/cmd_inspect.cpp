@@ -121,6 +121,14 @@ void aligned_blocks(std::vector<Block>& out, const ModelGraph& g) {
                   {"prior_scale", num(a.prior_scale)}}});
   if (a.has_fusion) {
     out.push_back({ap + "fusion_in", "Linear", linear(a.fusion_in)});
+    for (std::size_t i = 0; i < a.fusion_blocks.size(); ++i) {
+      const auto& b = a.fusion_blocks[i];
+      out.push_back({ap + "fusion_blocks[" + std::to_string(i) + "]",
+                     "GeoBlock",
+                     {{"channels", b.depthwise.channels},
+                      {"kernel", b.depthwise.kernel},
+                      {"dilation", b.depthwise.dilation}}});
+    }
     out.push_back({ap + "fusion_out", "Linear", linear(a.fusion_out)});
   }
 }

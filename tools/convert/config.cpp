@@ -140,6 +140,17 @@ AlignedConfig read_aligned_config(const json& j, const std::string& where) {
     if (!k.is_boolean()) throw FormatError(where + ": 'prior_known' is not a boolean");
     c.prior_known = k.get<bool>();
   }
+  if (j.contains("fusion_dilations")) {
+    const json& d = json_array(j, "fusion_dilations", where);
+    if (d.size() > 8) throw FormatError(where + ": more than 8 fusion_dilations");
+    for (std::size_t i = 0; i < d.size(); ++i) {
+      const json holder = {{"d", d[i]}};
+      c.fusion_dilations.push_back(
+          json_int(holder, "d", where + ".fusion_dilations[" + std::to_string(i) + "]", 1, 8));
+    }
+    if (!c.fusion_dilations.empty() && c.fusion_hidden == 0)
+      throw FormatError(where + ": 'fusion_dilations' need 'fusion_hidden' > 0");
+  }
   return c;
 }
 

@@ -47,7 +47,8 @@ struct AlignedConfig {
   std::array<int, 3> grid{};
   int num_classes = 0, pool = 2, history = 16, fusion_hidden = 0;
   double empty_scale = 0.8, prior_eps = 0.01;
-  bool prior_known = false;  // absent from the first exports: false
+  bool prior_known = false;           // absent from the first exports: false
+  std::vector<int> fusion_dilations;  // voxel context blocks of the fusion (absent: none)
 };
 
 // `where` names the JSON object for messages (e.g. "model.json: config.tokenizer").

@@ -5,9 +5,10 @@
 namespace occwm::eval {
 
 namespace {
-SessionParams params_for(int threads) {
+SessionParams params_for(int threads, bool world_model) {
   SessionParams p;
   p.threads = threads;
+  p.world_model = world_model;
   return p;
 }
 
@@ -25,10 +26,11 @@ FramePose frame_pose(const Pose& p) {
   return out;
 }
 
-ModelForecaster::ModelForecaster(std::shared_ptr<const Model> model, std::string name, int threads)
+ModelForecaster::ModelForecaster(std::shared_ptr<const Model> model, std::string name, int threads,
+                                 bool world_model)
     : model_(std::move(model)),
       name_(std::move(name)),
-      session_(model_, params_for(threads)),
+      session_(model_, params_for(threads, world_model)),
       forecast_tokens_(model_->graph().has_tokenizer ? static_cast<size_t>(model_->token_count())
                                                      : 0) {
   if (!model_->has_world_model())
@@ -97,7 +99,7 @@ void ModelForecaster::forecast(const Pose& next, std::span<std::uint8_t> out) {
   } else {
     buf.labels = out;
   }
-  buf.tokens = forecast_tokens_;
+  if (session_.params().world_model) buf.tokens = forecast_tokens_;
   check(session_.predict(frame_pose(next), buf), "predict");
   if (data_classes_ > 0) {
     // The argmax over the data's classes (lowest index on ties).
@@ -114,9 +116,9 @@ void ModelForecaster::forecast(const Pose& next, std::span<std::uint8_t> out) {
 }
 
 ForecasterFactory model_factory(std::shared_ptr<const Model> model, const std::string& name,
-                                int threads_per_session) {
-  return [model = std::move(model), name, threads_per_session] {
-    return std::make_unique<ModelForecaster>(model, name, threads_per_session);
+                                int threads_per_session, bool world_model) {
+  return [model = std::move(model), name, threads_per_session, world_model] {
+    return std::make_unique<ModelForecaster>(model, name, threads_per_session, world_model);
   };
 }
 

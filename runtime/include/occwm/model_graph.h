@@ -256,6 +256,9 @@ struct AlignedGraph {
   bool has_fusion = false;
   Linear fusion_in;   // (H, 2 K [+ 1])
   Linear fusion_out;  // (K, H)
+  // Voxel context on the fusion's hidden layer (the geometry head's block, H channels):
+  // h = ReLU(h + pointwise(depthwise(h))) per block, before fusion_out.
+  std::vector<GeoBlock> fusion_blocks;
 };
 
 struct ModelInfo {

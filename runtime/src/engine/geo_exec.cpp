@@ -19,6 +19,20 @@ kernels::GeoWarp geo_warp(const FramePose& from, const FramePose& to, float voxe
   return w;
 }
 
+float* run_separable_blocks(const std::vector<GeoBlockP>& blocks, float* h, float* next, float* u,
+                            int nx, int ny, int nz, int c, long frame, const Exec& e,
+                            BlockTrace* trace) noexcept {
+  const int voxels = nx * ny * nz, row = nz * c;
+  for (const GeoBlockP& blk : blocks) {
+    kernels::depthwise3d(h, nx, ny, nz, c, blk.dw.data(), blk.k, blk.dilation, u, e);
+    // h' = ReLU(h + W u + b)
+    kernels::linear(blk.pw.view(), voxels, u, c, next, c, kernels::Act::kRelu, e, h, c);
+    std::swap(h, next);
+    trace_map(trace, blk.name.c_str(), true, frame, {h, nx, ny, 0, row, row});
+  }
+  return h;
+}
+
 void run_geo_head(const GeoP& g, const TokenizerP& t, const GeoBufs& b,
                   const kernels::GeoSource* sources, int count, const std::uint8_t* token_class,
                   std::uint8_t* labels, float* probs, long frame, const Exec& e,
@@ -40,15 +54,7 @@ void run_geo_head(const GeoP& g, const TokenizerP& t, const GeoBufs& b,
                        tok, b.code, b.h0, e);
   }
   trace_map(trace, "geo_head.proj_in", true, frame, {b.h0, t.gx, t.gy, 0, row, row});
-  float* h = b.h0;
-  float* next = b.h1;
-  for (const GeoBlockP& blk : g.blocks) {
-    kernels::depthwise3d(h, t.gx, t.gy, t.gz, c, blk.dw.data(), blk.k, blk.dilation, b.u, e);
-    // h' = ReLU(h + W u + b)
-    kernels::linear(blk.pw.view(), voxels, b.u, c, next, c, kernels::Act::kRelu, e, h, c);
-    std::swap(h, next);
-    trace_map(trace, blk.name.c_str(), true, frame, {h, t.gx, t.gy, 0, row, row});
-  }
+  float* h = run_separable_blocks(g.blocks, b.h0, b.h1, b.u, t.gx, t.gy, t.gz, c, frame, e, trace);
   float* logits = b.u;
   kernels::linear(g.proj_out.view(), voxels, h, c, logits, g.classes, kernels::Act::kNone, e);
   if (g.history_path()) {

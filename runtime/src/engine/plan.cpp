@@ -133,6 +133,12 @@ void plan_aligned(Bump& b, const AlignedP& a, AlignedBufs& o) {
   o.known = b.take<float>(voxels);
   o.decoded = b.take<float>(cells * static_cast<std::size_t>(s.pool * s.pool) * s.nz * k);
   o.logits = b.take<float>(voxels * k);
+  if (!a.fusion_blocks.empty()) {
+    const std::size_t h = static_cast<std::size_t>(a.fusion.hidden);
+    o.h0 = b.take<float>(voxels * h);
+    o.h1 = b.take<float>(voxels * h);
+    o.u = b.take<float>(voxels * h);
+  }
 }
 
 // The largest input of a conv with more than one tap, all its frames (kernels/conv.cpp rounds

@@ -345,6 +345,22 @@ AlignedP prepare_aligned(const AlignedGraph& g, const TokenizerP& t, const World
     a.fusion.b_in = g.fusion_in.bias.data;
     a.fusion.w_out = g.fusion_out.weight.data;
     a.fusion.b_out = g.fusion_out.bias.data;
+    for (size_t i = 0; i < g.fusion_blocks.size(); ++i) {
+      const GeoBlock& gb = g.fusion_blocks[i];
+      GeoBlockP bp;
+      bp.name = n + ".fusion_blocks." + std::to_string(i);
+      bp.k = gb.depthwise.kernel;
+      bp.dilation = gb.depthwise.dilation;
+      need(gb.depthwise.channels == hidden, bp.name, "depthwise channels differ from the hidden");
+      need(bp.k % 2 == 1 && bp.k <= 7 && bp.dilation >= 1, bp.name, "unsupported depthwise conv");
+      const int taps = bp.k * bp.k * bp.k;
+      const auto dw = values(gb.depthwise.weight, int64_t{hidden} * taps, bp.name + ".depthwise");
+      bp.dw.resize(static_cast<size_t>(taps) * hidden);
+      for (int ch = 0; ch < hidden; ++ch)
+        for (int tap = 0; tap < taps; ++tap) bp.dw[tap * hidden + ch] = dw[ch * taps + tap];
+      bp.pw = pack_linear(gb.pointwise, hidden, hidden, bp.name + ".pointwise");
+      a.fusion_blocks.push_back(std::move(bp));
+    }
   }
   return a;
 }

@@ -159,6 +159,7 @@ struct AlignedP {
   float prior_scale = 0.0f;
   bool has_fusion = false;
   kernels::AlignedFusion fusion;
+  std::vector<GeoBlockP> fusion_blocks;  // voxel context on the fusion's hidden layer
 };
 
 struct Prepared {

@@ -478,8 +478,17 @@ void SessionState::aligned_finish(std::uint8_t* labels, float* probs) noexcept {
   const AlignedBufs& ab = b_.aligned;
   const int k = a.shape.classes;
   auto stage = [&]() noexcept {
+    kernels::AlignedFusion fusion = a.fusion;
+    if (world_ && a.has_fusion && !a.fusion_blocks.empty()) {
+      // Voxel context: the hidden layer as a volume, the separable blocks on it.
+      kernels::aligned_fusion_hidden(ab.decoded, ab.prior, ab.known, a.shape, a.fusion, ab.h0,
+                                     exec_);
+      fusion.hidden_state =
+          run_separable_blocks(a.fusion_blocks, ab.h0, ab.h1, ab.u, a.shape.nx, a.shape.ny,
+                               a.shape.nz, a.fusion.hidden, committed_, exec_, trace_);
+    }
     kernels::aligned_finish(world_ ? ab.decoded : nullptr, ab.prior, ab.known, a.shape,
-                            a.prior_scale, a.has_fusion ? &a.fusion : nullptr, k,
+                            a.prior_scale, a.has_fusion ? &fusion : nullptr, k,
                             probs != nullptr ? ab.logits : nullptr, labels, exec_);
     if (probs != nullptr) kernels::softmax_rows(voxels_, k, ab.logits, probs, exec_);
     const int row = a.shape.nz * k;

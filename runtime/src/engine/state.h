@@ -86,6 +86,8 @@ struct AlignedBufs {
   float* known = nullptr;     // [voxels] the vote's class mass
   float* decoded = nullptr;   // [cells][pool^2 Z K]
   float* logits = nullptr;    // [voxels][K] (class probabilities asked for)
+  // the fusion's hidden volume and its blocks' scratch ([voxels][H]; fusion blocks only)
+  float *h0 = nullptr, *h1 = nullptr, *u = nullptr;
 };
 
 struct Buffers {

@@ -103,10 +103,9 @@ void input_rows(int cx0, int cx1, const GeoSource* src, int count, const Aligned
     }
 }
 
-// l += w_out ReLU(w_in [d, p (, m)] + b_in) + b_out (the reference's order: the MLP's output
-// is added to decoded + prior_scale * prior).
-inline void fuse(const AlignedFusion& f, int K, const float* d, const float* p, float m, float* l) {
-  float h[kAlignedMaxFusion];
+// h = ReLU(w_in [d, p (, m)] + b_in).
+inline void fuse_hidden(const AlignedFusion& f, int K, const float* d, const float* p, float m,
+                        float* h) {
   const int in = 2 * K + (f.known_input ? 1 : 0);
   for (int j = 0; j < f.hidden; ++j) {
     const float* w = f.w_in + static_cast<long>(j) * in;
@@ -116,6 +115,11 @@ inline void fuse(const AlignedFusion& f, int K, const float* d, const float* p, 
     if (f.known_input) a += w[2 * K] * m;
     h[j] = a > 0.0f ? a : 0.0f;
   }
+}
+
+// l += w_out h + b_out (the reference's order: the MLP's output is added to decoded +
+// prior_scale * prior).
+inline void fuse_out(const AlignedFusion& f, int K, const float* h, float* l) {
   for (int c = 0; c < K; ++c) {
     const float* w = f.w_out + static_cast<long>(c) * f.hidden;
     float a = f.b_out[c];
@@ -165,8 +169,16 @@ void aligned_finish(const float* decoded, const float* prior, const float* known
                 const float* d =
                     decoded + cell + (static_cast<long>((x % p) * p + (y % p)) * nz + z) * K;
                 for (int c = 0; c < K; ++c) l[c] = d[c] + prior_scale * pr[c];
-                if (fusion != nullptr)
-                  fuse(*fusion, K, d, pr, fusion->known_input ? known[v] : 0.0f, l);
+                if (fusion != nullptr) {
+                  float hid[kAlignedMaxFusion];
+                  const float* h = hid;
+                  if (fusion->hidden_state != nullptr) {
+                    h = fusion->hidden_state + v * fusion->hidden;
+                  } else {
+                    fuse_hidden(*fusion, K, d, pr, fusion->known_input ? known[v] : 0.0f, hid);
+                  }
+                  fuse_out(*fusion, K, h, l);
+                }
               }
               if (logits != nullptr)
                 for (int c = 0; c < K; ++c) logits[v * K + c] = l[c];
@@ -175,6 +187,31 @@ void aligned_finish(const float* decoded, const float* prior, const float* known
           }
       },
       static_cast<long>(s.nx) * s.ny * nz * K * 3);
+}
+
+void aligned_fusion_hidden(const float* decoded, const float* prior, const float* known,
+                           const AlignedShape& s, const AlignedFusion& fusion, float* h,
+                           const Exec& exec) noexcept {
+  if (fusion.hidden < 1 || fusion.hidden > kAlignedMaxFusion) return;
+  if (fusion.known_input && known == nullptr) return;
+  const int K = s.classes, nz = s.nz, p = s.pool;
+  const long per_cell = static_cast<long>(p) * p * nz * K;
+  parallel_ranges(
+      s.nx, exec.threads,
+      [&](int x0, int x1) {
+        for (int x = x0; x < x1; ++x)
+          for (int y = 0; y < s.ny; ++y) {
+            const long cell = (static_cast<long>(x / p) * s.cells_y() + y / p) * per_cell;
+            for (int z = 0; z < nz; ++z) {
+              const long v = (static_cast<long>(x) * s.ny + y) * nz + z;
+              const float* d =
+                  decoded + cell + (static_cast<long>((x % p) * p + (y % p)) * nz + z) * K;
+              fuse_hidden(fusion, K, d, prior + v * K, fusion.known_input ? known[v] : 0.0f,
+                          h + v * fusion.hidden);
+            }
+          }
+      },
+      static_cast<long>(s.nx) * s.ny * nz * K * fusion.hidden * 2);
 }
 
 }  // namespace occwm::kernels

@@ -63,9 +63,18 @@ class AlignedConfig:
     # is a weak prior the decoded logits override (design B lost 7.5 mIoU to history-vote on
     # the voxels the vote knows, view track).
     prior_known: bool = False
+    # Voxel context in the fusion (design D): after fuse_in, per dilation d a separable block
+    # h = ReLU(h + pointwise(depthwise_3x3x3,d(h))) at full resolution (the geometry head's
+    # block), its pointwise zero-initialised (the block starts as the identity). () = none.
+    fusion_dilations: tuple = ()
 
     def __post_init__(self) -> None:
         self.grid = tuple(self.grid)
+        self.fusion_dilations = tuple(int(d) for d in self.fusion_dilations)
+        if self.fusion_dilations and self.fusion_hidden <= 0:
+            raise ValueError("aligned: fusion_dilations need fusion_hidden > 0")
+        if any(not 1 <= d <= 8 for d in self.fusion_dilations):
+            raise ValueError("aligned: fusion dilations must be 1..8")
         if self.grid[0] % self.pool or self.grid[1] % self.pool:
             raise ValueError("aligned: grid x, y must be multiples of pool")
         if not 1 <= self.history <= 64:
@@ -141,6 +150,11 @@ class AlignedWorld(nn.Module):
         if acfg.fusion_hidden > 0:
             from .geo import Pointwise
             self.fuse_in = Pointwise(acfg.fusion_in, acfg.fusion_hidden)
+            h = acfg.fusion_hidden
+            self.fuse_convs = nn.ModuleList(
+                nn.Conv3d(h, h, 3, padding=d, dilation=d, groups=h, bias=False)
+                for d in acfg.fusion_dilations)
+            self.fuse_points = nn.ModuleList(Pointwise(h, h) for _ in acfg.fusion_dilations)
             self.fuse_out = Pointwise(acfg.fusion_hidden, acfg.num_classes)
         for name, m in self.named_modules():
             if isinstance(m, (CausalConv3d, CausalStateAttention)):
@@ -161,6 +175,11 @@ class AlignedWorld(nn.Module):
         if self.acfg.fusion_hidden > 0:
             nn.init.normal_(self.fuse_in.weight, std=(2.0 / self.fuse_in.weight.shape[1]) ** 0.5)
             nn.init.zeros_(self.fuse_in.bias)
+            for c in self.fuse_convs:
+                nn.init.normal_(c.weight, std=(2.0 / 27) ** 0.5 * 0.5)
+            for pt in self.fuse_points:  # a block starts as the identity
+                nn.init.zeros_(pt.weight)
+                nn.init.zeros_(pt.bias)
             nn.init.zeros_(self.fuse_out.weight)  # untrained: adds nothing
             nn.init.zeros_(self.fuse_out.bias)
 
@@ -186,7 +205,10 @@ class AlignedWorld(nn.Module):
         lead = decoded.shape[:-4]
         parts = [decoded, prior] + ([known] if self.acfg.prior_known else [])
         x = torch.cat(parts, -4).reshape((-1, self.acfg.fusion_in) + decoded.shape[-3:])
-        f = self.fuse_out(torch.relu(self.fuse_in(x)))
+        h = torch.relu(self.fuse_in(x))
+        for conv, pt in zip(self.fuse_convs, self.fuse_points):
+            h = torch.relu(h + pt(conv(h)))
+        f = self.fuse_out(h)
         return logits + f.reshape(lead + f.shape[1:])
 
     def known(self, vote: torch.Tensor) -> torch.Tensor:

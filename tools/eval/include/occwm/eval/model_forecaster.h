@@ -18,8 +18,10 @@ namespace occwm::eval {
 
 class ModelForecaster final : public Forecaster {
  public:
-  // `threads`: the session's kernel threads (the evaluation loop runs scenes in parallel too).
-  ModelForecaster(std::shared_ptr<const Model> model, std::string name, int threads = 1);
+  // `threads`: the session's kernel threads (the evaluation loop runs scenes in parallel too);
+  // `world_model`: SessionParams::world_model (false: the model's ablation, where it has one).
+  ModelForecaster(std::shared_ptr<const Model> model, std::string name, int threads = 1,
+                  bool world_model = true);
 
   [[nodiscard]] std::string name() const override { return name_; }
   // Refuses data whose class table is not the model's (count and names), naming both. A model
@@ -46,6 +48,6 @@ FramePose frame_pose(const Pose& p);
 
 // A factory for evaluate_files(): one session per scene on the shared model.
 ForecasterFactory model_factory(std::shared_ptr<const Model> model, const std::string& name,
-                                int threads_per_session = 1);
+                                int threads_per_session = 1, bool world_model = true);
 
 }  // namespace occwm::eval
