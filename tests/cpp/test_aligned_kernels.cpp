@@ -222,9 +222,9 @@ TEST(AlignedKernels, FusionMatchesTheReference) {
   EXPECT_EQ(labels_differing(g.at("labels_fused_known_13").values(), labels), 0);
 }
 
-// The fusion's hidden layer as a volume (voxel-context blocks run on it in the engine): the
-// finish from the given hidden state equals the finish that computes it per voxel.
-TEST(AlignedKernels, HiddenStateFinishEqualsThePerVoxelFusion) {
+// The engine runs the fusion MLP as GEMMs over the voxels (aligned_fusion_inputs, two linears)
+// and gives aligned_finish its output: the same logits as the per-voxel MLP.
+TEST(AlignedKernels, GivenFusionOutputEqualsThePerVoxelMlp) {
   const AlignedShape s = shape();
   const int n = kNx * kNy * kNz;
   const auto& g = golden();
@@ -239,6 +239,7 @@ TEST(AlignedKernels, HiddenStateFinishEqualsThePerVoxelFusion) {
   f.b_in = b_in.data();
   f.w_out = w_out.data();
   f.b_out = b_out.data();
+  const int ni = f.inputs(kClasses), nh = f.hidden;
   std::vector<float> direct(static_cast<std::size_t>(n) * kClasses), given(direct.size());
   std::vector<std::uint8_t> la(static_cast<std::size_t>(n)), lb(la.size());
   kernels::aligned_finish(decoded.data(), in.prior.data(), in.known.data(), s, kPriorScale, &f,
@@ -246,15 +247,36 @@ TEST(AlignedKernels, HiddenStateFinishEqualsThePerVoxelFusion) {
   for (int threads : {1, 2}) {
     Exec e;
     e.threads = threads;
-    std::vector<float> h(static_cast<std::size_t>(n) * f.hidden, -1.0f);
-    kernels::aligned_fusion_hidden(decoded.data(), in.prior.data(), in.known.data(), s, f, h.data(),
-                                   e);
-    for (float v : h) ASSERT_GE(v, 0.0f);  // after the ReLU
-    kernels::AlignedFusion fh = f;
-    fh.hidden_state = h.data();
-    kernels::aligned_finish(decoded.data(), in.prior.data(), in.known.data(), s, kPriorScale, &fh,
+    std::vector<float> x(static_cast<std::size_t>(n) * ni, -1.0f);
+    kernels::aligned_fusion_inputs(decoded.data(), in.prior.data(), in.known.data(), s, true,
+                                   x.data(), e);
+    std::vector<float> out(static_cast<std::size_t>(n) * kClasses);
+    for (int v = 0; v < n; ++v) {  // the MLP, in double, on the rows
+      const float* row = x.data() + static_cast<std::ptrdiff_t>(v) * ni;
+      std::vector<double> h(static_cast<std::size_t>(nh));
+      for (int j = 0; j < nh; ++j) {
+        double a = static_cast<double>(b_in[static_cast<std::size_t>(j)]);
+        for (int i = 0; i < ni; ++i)
+          a += static_cast<double>(w_k[static_cast<std::size_t>(j * ni + i)]) *
+               static_cast<double>(row[i]);
+        h[static_cast<std::size_t>(j)] = a > 0.0 ? a : 0.0;
+      }
+      for (int c = 0; c < kClasses; ++c) {
+        double a = static_cast<double>(b_out[static_cast<std::size_t>(c)]);
+        for (int j = 0; j < nh; ++j)
+          a += static_cast<double>(w_out[static_cast<std::size_t>(c * nh + j)]) *
+               h[static_cast<std::size_t>(j)];
+        out[static_cast<std::size_t>(v * kClasses + c)] = static_cast<float>(a);
+      }
+    }
+    kernels::AlignedFusion fo = f;
+    fo.output = out.data();
+    kernels::aligned_finish(decoded.data(), in.prior.data(), in.known.data(), s, kPriorScale, &fo,
                             kClasses, given.data(), lb.data(), e);
-    EXPECT_EQ(direct, given) << threads << " thread(s)";
+    double worst = 0.0;
+    for (std::size_t i = 0; i < given.size(); ++i)
+      worst = std::max(worst, static_cast<double>(std::fabs(given[i] - direct[i])));
+    EXPECT_LT(worst, 1e-4) << threads << " thread(s)";
     EXPECT_EQ(la, lb);
   }
 }

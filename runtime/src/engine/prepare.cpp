@@ -345,6 +345,8 @@ AlignedP prepare_aligned(const AlignedGraph& g, const TokenizerP& t, const World
     a.fusion.b_in = g.fusion_in.bias.data;
     a.fusion.w_out = g.fusion_out.weight.data;
     a.fusion.b_out = g.fusion_out.bias.data;
+    a.fusion_in = pack_linear(g.fusion_in, in, hidden, n + ".fusion_in");
+    a.fusion_out = pack_linear(g.fusion_out, hidden, k, n + ".fusion_out");
     for (size_t i = 0; i < g.fusion_blocks.size(); ++i) {
       const GeoBlock& gb = g.fusion_blocks[i];
       GeoBlockP bp;

@@ -158,7 +158,8 @@ struct AlignedP {
   PackedWeights unpool;  // (pool^2 Z K, C)
   float prior_scale = 0.0f;
   bool has_fusion = false;
-  kernels::AlignedFusion fusion;
+  kernels::AlignedFusion fusion;         // the weights in place (the per-voxel reference path)
+  PackedWeights fusion_in, fusion_out;   // the same, packed: the engine's GEMMs over the voxels
   std::vector<GeoBlockP> fusion_blocks;  // voxel context on the fusion's hidden layer
 };
 

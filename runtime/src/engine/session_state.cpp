@@ -479,13 +479,20 @@ void SessionState::aligned_finish(std::uint8_t* labels, float* probs) noexcept {
   const int k = a.shape.classes;
   auto stage = [&]() noexcept {
     kernels::AlignedFusion fusion = a.fusion;
-    if (world_ && a.has_fusion && !a.fusion_blocks.empty()) {
-      // Voxel context: the hidden layer as a volume, the separable blocks on it.
-      kernels::aligned_fusion_hidden(ab.decoded, ab.prior, ab.known, a.shape, a.fusion, ab.h0,
-                                     exec_);
-      fusion.hidden_state =
-          run_separable_blocks(a.fusion_blocks, ab.h0, ab.h1, ab.u, a.shape.nx, a.shape.ny,
-                               a.shape.nz, a.fusion.hidden, committed_, exec_, trace_);
+    if (world_ && a.has_fusion) {
+      // The fusion MLP as GEMMs over every voxel, the voxel-context blocks on its hidden volume.
+      const int in = a.fusion.inputs(k), hid = a.fusion.hidden;
+      kernels::aligned_fusion_inputs(ab.decoded, ab.prior, ab.known, a.shape, a.fusion.known_input,
+                                     ab.xin, exec_);
+      kernels::linear(a.fusion_in.view(), voxels_, ab.xin, in, ab.h0, hid, kernels::Act::kRelu,
+                      exec_);
+      const float* h =
+          a.fusion_blocks.empty()
+              ? ab.h0
+              : run_separable_blocks(a.fusion_blocks, ab.h0, ab.h1, ab.u, a.shape.nx, a.shape.ny,
+                                     a.shape.nz, hid, committed_, exec_, trace_);
+      kernels::linear(a.fusion_out.view(), voxels_, h, hid, ab.fout, k, kernels::Act::kNone, exec_);
+      fusion.output = ab.fout;
     }
     kernels::aligned_finish(world_ ? ab.decoded : nullptr, ab.prior, ab.known, a.shape,
                             a.prior_scale, a.has_fusion ? &fusion : nullptr, k,

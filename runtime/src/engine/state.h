@@ -86,8 +86,9 @@ struct AlignedBufs {
   float* known = nullptr;     // [voxels] the vote's class mass
   float* decoded = nullptr;   // [cells][pool^2 Z K]
   float* logits = nullptr;    // [voxels][K] (class probabilities asked for)
-  // the fusion's hidden volume and its blocks' scratch ([voxels][H]; fusion blocks only)
-  float *h0 = nullptr, *h1 = nullptr, *u = nullptr;
+  // the fusion MLP as GEMMs: its input rows [voxels][2 K (+ 1)], hidden volumes and the blocks'
+  // scratch [voxels][H], its output [voxels][K]
+  float *xin = nullptr, *h0 = nullptr, *h1 = nullptr, *u = nullptr, *fout = nullptr;
 };
 
 struct Buffers {

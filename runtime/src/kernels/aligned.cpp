@@ -36,19 +36,46 @@ inline void add_histogram(const std::uint8_t* labels, const AlignedShape& s, con
     u0[a] = grid_index(f, n[a]);
     w1[a] = u - f;
   }
-  double hist[kAlignedMaxCodes];
   int codes[8];
   int c = 0;
+  bool uniform = true;
+  if (u0[0] >= 0 && u0[1] >= 0 && u0[2] >= 0 && u0[0] + 1 < s.nx && u0[1] + 1 < s.ny &&
+      u0[2] + 1 < s.nz) {
+    // The whole 2 x 2 x 2 neighbourhood inside the grid (most voxels): no bounds checks.
+    const long sy = s.nz, sx = static_cast<long>(s.ny) * s.nz;
+    const std::uint8_t* b = labels + u0[0] * sx + u0[1] * sy + u0[2];
+    const long off[8] = {0, 1, sy, sy + 1, sx, sx + 1, sx + sy, sx + sy + 1};
+    for (; c < 8; ++c) {
+      const int v = b[off[c]];
+      codes[c] = v == s.unknown ? s.classes : v;
+      uniform = uniform && codes[c] == codes[0];
+    }
+  } else {
+    for (int dx = 0; dx < 2; ++dx)
+      for (int dy = 0; dy < 2; ++dy)
+        for (int dz = 0; dz < 2; ++dz, ++c) {
+          codes[c] = code_of(labels, s, u0[0] + dx, u0[1] + dy, u0[2] + dz);
+          uniform = uniform && codes[c] == codes[0];
+        }
+  }
+  if (uniform) {
+    // One code at every corner (most voxels: open space, walls, unknown): the double sum of the
+    // eight weights is 1 within a few ulps, which rounds to exactly 1.0f.
+    acc[codes[0]] += 1.0;
+    if (own != nullptr) own[codes[0]] = 1.0f;
+    return;
+  }
+  double hist[kAlignedMaxCodes];
+  c = 0;
   for (int dx = 0; dx < 2; ++dx)
     for (int dy = 0; dy < 2; ++dy)
       for (int dz = 0; dz < 2; ++dz, ++c) {
         const double wt =
             ((dx ? w1[0] : 1.0 - w1[0]) * (dy ? w1[1] : 1.0 - w1[1])) * (dz ? w1[2] : 1.0 - w1[2]);
-        const int k = code_of(labels, s, u0[0] + dx, u0[1] + dy, u0[2] + dz);
+        const int k = codes[c];
         bool seen = false;
         for (int i = 0; i < c; ++i) seen = seen || codes[i] == k;
         hist[k] = seen ? hist[k] + wt : wt;
-        codes[c] = k;
       }
   for (int i = 0; i < 8; ++i) {
     const int k = codes[i];
@@ -74,8 +101,12 @@ void input_rows(int cx0, int cx1, const GeoSource* src, int count, const Aligned
           const int x = cx * p + px, y = cy * p + py;
           for (int z = 0; z < nz; ++z) {
             const double c[3] = {x + 0.5, y + 0.5, z + 0.5};
-            double acc[kAlignedMaxCodes] = {};
-            float newest[kAlignedMaxCodes] = {};
+            double acc[kAlignedMaxCodes];
+            float newest[kAlignedMaxCodes];
+            for (int k = 0; k < codes; ++k) {  // only the codes in use (no memset of the rest)
+              acc[k] = 0.0;
+              newest[k] = 0.0f;
+            }
             for (int i = 0; i < count; ++i) {
               double q[3];
               source_point(src[i].warp, c[0], c[1], c[2], q);
@@ -169,14 +200,12 @@ void aligned_finish(const float* decoded, const float* prior, const float* known
                 const float* d =
                     decoded + cell + (static_cast<long>((x % p) * p + (y % p)) * nz + z) * K;
                 for (int c = 0; c < K; ++c) l[c] = d[c] + prior_scale * pr[c];
-                if (fusion != nullptr) {
-                  float hid[kAlignedMaxFusion];
-                  const float* h = hid;
-                  if (fusion->hidden_state != nullptr) {
-                    h = fusion->hidden_state + v * fusion->hidden;
-                  } else {
-                    fuse_hidden(*fusion, K, d, pr, fusion->known_input ? known[v] : 0.0f, hid);
-                  }
+                if (fusion != nullptr && fusion->output != nullptr) {
+                  const float* f = fusion->output + v * K;
+                  for (int c = 0; c < K; ++c) l[c] += f[c];
+                } else if (fusion != nullptr) {
+                  float h[kAlignedMaxFusion];
+                  fuse_hidden(*fusion, K, d, pr, fusion->known_input ? known[v] : 0.0f, h);
                   fuse_out(*fusion, K, h, l);
                 }
               }
@@ -189,29 +218,30 @@ void aligned_finish(const float* decoded, const float* prior, const float* known
       static_cast<long>(s.nx) * s.ny * nz * K * 3);
 }
 
-void aligned_fusion_hidden(const float* decoded, const float* prior, const float* known,
-                           const AlignedShape& s, const AlignedFusion& fusion, float* h,
+void aligned_fusion_inputs(const float* decoded, const float* prior, const float* known,
+                           const AlignedShape& s, bool known_input, float* x,
                            const Exec& exec) noexcept {
-  if (fusion.hidden < 1 || fusion.hidden > kAlignedMaxFusion) return;
-  if (fusion.known_input && known == nullptr) return;
-  const int K = s.classes, nz = s.nz, p = s.pool;
+  if (known_input && known == nullptr) return;
+  const int K = s.classes, nz = s.nz, p = s.pool, in = 2 * K + (known_input ? 1 : 0);
   const long per_cell = static_cast<long>(p) * p * nz * K;
   parallel_ranges(
       s.nx, exec.threads,
       [&](int x0, int x1) {
-        for (int x = x0; x < x1; ++x)
+        for (int xx = x0; xx < x1; ++xx)
           for (int y = 0; y < s.ny; ++y) {
-            const long cell = (static_cast<long>(x / p) * s.cells_y() + y / p) * per_cell;
+            const long cell = (static_cast<long>(xx / p) * s.cells_y() + y / p) * per_cell;
             for (int z = 0; z < nz; ++z) {
-              const long v = (static_cast<long>(x) * s.ny + y) * nz + z;
+              const long v = (static_cast<long>(xx) * s.ny + y) * nz + z;
               const float* d =
-                  decoded + cell + (static_cast<long>((x % p) * p + (y % p)) * nz + z) * K;
-              fuse_hidden(fusion, K, d, prior + v * K, fusion.known_input ? known[v] : 0.0f,
-                          h + v * fusion.hidden);
+                  decoded + cell + (static_cast<long>((xx % p) * p + (y % p)) * nz + z) * K;
+              float* row = x + v * in;
+              for (int c = 0; c < K; ++c) row[c] = d[c];
+              for (int c = 0; c < K; ++c) row[K + c] = prior[v * K + c];
+              if (known_input) row[2 * K] = known[v];
             }
           }
       },
-      static_cast<long>(s.nx) * s.ny * nz * K * fusion.hidden * 2);
+      static_cast<long>(s.nx) * s.ny * nz * in);
 }
 
 }  // namespace occwm::kernels

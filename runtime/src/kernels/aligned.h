@@ -51,24 +51,26 @@ void aligned_inputs(const GeoSource* sources, int count, const AlignedShape& s,
 
 // The per-voxel fusion MLP of the voxel head (AlignedConfig.fusion_hidden):
 // f = w_out ReLU(w_in [decoded (K), prior (K) (, m)] + b_in) + b_out, row-major weights.
-// With voxel context (AlignedConfig.fusion_dilations) the hidden layer is a volume: the engine
-// computes it (aligned_fusion_hidden), runs the separable blocks on it (geo.h depthwise3d and a
-// pointwise GEMM, as the geometry head) and passes it as hidden_state to aligned_finish.
+// The engine runs the MLP as GEMMs over every voxel (aligned_fusion_inputs, then the two
+// linears, with the voxel-context blocks of AlignedConfig.fusion_dilations between them, the
+// geometry head's kernels) and passes its result as `output`; without it aligned_finish runs
+// the MLP per voxel (the portable reference path).
 struct AlignedFusion {
-  int hidden = 0;                       // <= kAlignedMaxFusion
-  bool known_input = false;             // the vote's class mass m is the last input (prior_known)
-  const float* w_in = nullptr;          // (hidden, 2 K [+ 1])
-  const float* b_in = nullptr;          // (hidden)
-  const float* w_out = nullptr;         // (K, hidden)
-  const float* b_out = nullptr;         // (K)
-  const float* hidden_state = nullptr;  // [voxels][hidden]: the hidden layer, given (blocks)
+  int hidden = 0;                 // <= kAlignedMaxFusion
+  bool known_input = false;       // the vote's class mass m is the last input (prior_known)
+  const float* w_in = nullptr;    // (hidden, 2 K [+ 1])
+  const float* b_in = nullptr;    // (hidden)
+  const float* w_out = nullptr;   // (K, hidden)
+  const float* b_out = nullptr;   // (K)
+  const float* output = nullptr;  // [voxels][K]: the MLP's output, given
+  int inputs(int classes) const noexcept { return 2 * classes + (known_input ? 1 : 0); }
 };
 inline constexpr int kAlignedMaxFusion = 64;
 
-// The fusion's hidden layer of every voxel: h[v][j] = ReLU(w_in[j] . [decoded, prior (, m)] +
-// b_in[j]) ([voxels][hidden]; decoded as in aligned_finish).
-void aligned_fusion_hidden(const float* decoded, const float* prior, const float* known,
-                           const AlignedShape& s, const AlignedFusion& fusion, float* h,
+// The fusion MLP's input rows: x[v] = [decoded (K), prior (K) (, m)] (decoded as in
+// aligned_finish), [voxels][fusion.inputs(K)].
+void aligned_fusion_inputs(const float* decoded, const float* prior, const float* known,
+                           const AlignedShape& s, bool known_input, float* x,
                            const Exec& exec) noexcept;
 
 // The voxel head's finish: decoded (cells x pool^2 Z K, entry ((px * pool + py) * Z + z) * K + c
