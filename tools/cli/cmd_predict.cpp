@@ -110,6 +110,32 @@ void run_predict(const PredictArgs& a) {
   const std::size_t voxels = static_cast<std::size_t>(model->voxel_count());
   if (gt.grid.voxel_count() != voxels)
     throw std::runtime_error(a.sequence + ": the grid does not match the model's");
+  std::vector<std::uint8_t> labels(voxels * static_cast<std::size_t>(ar ? steps : 1));
+  // A model whose class table extends the data's forecasts the data's classes (as occwm eval).
+  const int data_classes = model->num_classes() > static_cast<int>(gt.classes.size())
+                               ? eval::forecast_classes(*model, gt.classes, a.model)
+                               : 0;
+  std::vector<float> probs(data_classes > 0
+                               ? voxels * static_cast<std::size_t>(model->num_classes()) *
+                                     static_cast<std::size_t>(ar ? steps : 1)
+                               : 0);
+  const std::size_t pv = voxels * static_cast<std::size_t>(model->num_classes());
+  auto buffers = [&](std::size_t count) {
+    ForecastBuffers buf;
+    if (data_classes > 0) {
+      buf.class_probs = std::span<float>(probs.data(), count * pv);
+    } else {
+      buf.labels = std::span<std::uint8_t>(labels.data(), count * voxels);
+    }
+    return buf;
+  };
+  auto restrict_classes = [&](std::size_t count) {
+    if (data_classes == 0) return;
+    for (std::size_t i = 0; i < count; ++i)
+      eval::argmax_data_classes(std::span<const float>(probs.data() + i * pv, pv),
+                                model->num_classes(), data_classes,
+                                std::span<std::uint8_t>(labels.data() + i * voxels, voxels));
+  };
 
   Sequence fc;
   fc.scene_id = gt.scene_id;
@@ -119,7 +145,7 @@ void run_predict(const PredictArgs& a) {
   fc.classes = gt.classes;
   std::vector<std::size_t> gt_pos;
   std::vector<double> step_ms;
-  std::vector<std::uint8_t> labels(voxels * static_cast<std::size_t>(ar ? steps : 1));
+
   auto push_forecast = [&](std::size_t target, const std::uint8_t* l) {
     Frame f = gt.frames[target];
     f.labels.assign(l, l + voxels);
@@ -142,25 +168,25 @@ void run_predict(const PredictArgs& a) {
     std::vector<FramePose> poses;
     for (int i = 0; i < steps; ++i)
       poses.push_back(pose_of_frame(gt.frames[static_cast<std::size_t>(history + i)]));
-    ForecastBuffers buf;
-    buf.labels = labels;
+    const ForecastBuffers buf = buffers(static_cast<std::size_t>(steps));
     const auto t0 = std::chrono::steady_clock::now();
     check(session.rollout(poses, buf), "rollout");
     step_ms.push_back(
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    restrict_classes(static_cast<std::size_t>(steps));
     for (int i = 0; i < steps; ++i)
       push_forecast(static_cast<std::size_t>(history + i),
                     labels.data() + static_cast<std::size_t>(i) * voxels);
   } else {
     for (int i = 0; i < steps; ++i) {
       const auto target = static_cast<std::size_t>(history + i);
-      ForecastBuffers buf;
-      buf.labels = labels;
+      const ForecastBuffers buf = buffers(1);
       const auto t0 = std::chrono::steady_clock::now();
       check(session.predict(pose_of_frame(gt.frames[target]), buf),
             "predict frame " + std::to_string(target));
       step_ms.push_back(
           std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      restrict_classes(1);
       push_forecast(target, labels.data());
       if (i + 1 < steps) {
         check(session.observe(observed_labels(gt.frames[target]), pose_of_frame(gt.frames[target])),

@@ -45,25 +45,41 @@ std::string table_text(const std::vector<ClassInfo>& classes) {
 }
 }  // namespace
 
-void ModelForecaster::use_classes(const std::vector<ClassInfo>& classes) {
-  const auto& mine = model_->info().classes;
+int forecast_classes(const Model& model, const std::vector<ClassInfo>& classes,
+                     const std::string& name) {
+  const auto& mine = model.info().classes;
   // The same table, or (an aligned model) the data's table followed by classes of the model's.
-  const bool extends = !model_->graph().has_tokenizer && mine.size() > classes.size();
+  const bool extends = !model.graph().has_tokenizer && mine.size() > classes.size();
   bool same = mine.size() == classes.size() || extends;
   for (std::size_t i = 0; same && i < classes.size(); ++i) {
     same = mine[i].id == classes[i].id && mine[i].name == classes[i].name;
   }
-  data_classes_ = 0;
-  probs_.clear();
-  if (same && extends) {
-    data_classes_ = static_cast<int>(classes.size());
-    probs_.resize(static_cast<std::size_t>(model_->voxel_count()) * mine.size());
-  }
   if (!same) {
-    throw std::invalid_argument(name_ + ": the data's class table (" + table_text(classes) +
+    throw std::invalid_argument(name + ": the data's class table (" + table_text(classes) +
                                 ") is not the model's (" + table_text(mine) +
                                 "); use a model trained on this table");
   }
+  return extends ? static_cast<int>(classes.size()) : 0;
+}
+
+void argmax_data_classes(std::span<const float> probs, int model_classes, int data_classes,
+                         std::span<std::uint8_t> out) {
+  const std::size_t k = static_cast<std::size_t>(model_classes);
+  for (std::size_t v = 0; v < out.size(); ++v) {
+    const float* p = probs.data() + v * k;
+    int best = 0;
+    for (int c = 1; c < data_classes; ++c)
+      if (p[c] > p[best]) best = c;
+    out[v] = static_cast<std::uint8_t>(best);
+  }
+}
+
+void ModelForecaster::use_classes(const std::vector<ClassInfo>& classes) {
+  data_classes_ = forecast_classes(*model_, classes, name_);
+  probs_.clear();
+  if (data_classes_ > 0)
+    probs_.resize(static_cast<std::size_t>(model_->voxel_count()) *
+                  static_cast<std::size_t>(model_->num_classes()));
 }
 
 void ModelForecaster::reset(const GridSpec& grid) {
@@ -101,17 +117,7 @@ void ModelForecaster::forecast(const Pose& next, std::span<std::uint8_t> out) {
   }
   if (session_.params().world_model) buf.tokens = forecast_tokens_;
   check(session_.predict(frame_pose(next), buf), "predict");
-  if (data_classes_ > 0) {
-    // The argmax over the data's classes (lowest index on ties).
-    const std::size_t k = probs_.size() / out.size();
-    for (std::size_t v = 0; v < out.size(); ++v) {
-      const float* p = probs_.data() + v * k;
-      int best = 0;
-      for (int c = 1; c < data_classes_; ++c)
-        if (p[c] > p[best]) best = c;
-      out[v] = static_cast<std::uint8_t>(best);
-    }
-  }
+  if (data_classes_ > 0) argmax_data_classes(probs_, model_->num_classes(), data_classes_, out);
   have_forecast_ = true;
 }
 

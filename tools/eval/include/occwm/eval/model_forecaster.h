@@ -43,6 +43,18 @@ class ModelForecaster final : public Forecaster {
   std::vector<float> probs_;  // their class probabilities then
 };
 
+// Labels over the first `data_classes` classes only: per voxel the argmax of its class
+// probabilities (probs: [voxel][model_classes]) among them, lowest index on ties. For a model
+// whose class table extends the data's (the aligned model's person class on 12-class data).
+void argmax_data_classes(std::span<const float> probs, int model_classes, int data_classes,
+                         std::span<std::uint8_t> out);
+
+// The number of the data's classes a model forecasts: the data's count when the model's table
+// extends it (a model without tokenizer, its first classes the data's, by id and name), 0 when
+// the tables are the same; throws std::invalid_argument otherwise, naming both.
+int forecast_classes(const Model& model, const std::vector<ClassInfo>& data_classes,
+                     const std::string& name);
+
 // FramePose of an evaluation pose (float .occseq matrices, widened exactly to double).
 FramePose frame_pose(const Pose& p);
 
