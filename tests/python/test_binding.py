@@ -276,13 +276,9 @@ def test_aligned_model_equals_cli_and_refuses_tokens(run_occwm, tmp_path, repo_r
     (tmp_path / "ar").mkdir()
     cli = cli_forecast(run_occwm, tmp_path / "next", path, seq_path, "next")
     s = runtime.Session(m, threads=1, max_rollout=6)
-    differ = 0
     for t, fc in enumerate(cli):
         s.observe(frames[t].labels, pose(frames[t]))
-        differ += int((s.predict(pose(frames[t + 1])) != fc.labels).sum())
-    # Seen: 1 voxel of the 16 x 129,600 differs from the CLI's (a near tie; open, not understood:
-    # the binding agrees with itself over thread counts, arenas and predict-before-observe).
-    assert differ <= 4, f"{differ} voxels differ from the CLI's"
+        assert np.array_equal(s.predict(pose(frames[t + 1])), fc.labels), f"forecast {t}"
     cli = cli_forecast(run_occwm, tmp_path / "ar", path, seq_path, "autoregressive")
     s = runtime.Session(m, threads=2, max_rollout=6)
     for f in frames[:6]:
