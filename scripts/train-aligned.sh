@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The recipe of the aligned world model (variant roboocc-aligned; docs/results-mini.md "Aligned
-# world model", docs/training.md): the benchmark's tracks, the training caches, the four stages
-# A -> B -> C -> D (each starting from the one before), export and conversion. Every step skips
+# world model", docs/training.md): the benchmark's tracks, the training caches, the stages
+# A -> B -> C (each starting from the one before; C is the shipped roboocc-aligned-small),
+# export and conversion; WITH_D=1 also trains design D (not shipped) after C. Every step skips
 # what exists and every stage passes --resume: run the script again after an interruption and it
 # continues where it stopped.
 #
@@ -13,7 +14,8 @@
 #   B  + the per-voxel fusion MLP (16 hidden): 300 steps
 #   C  + the prior over the known mass (prior_known): 300 steps
 #   D  + voxel context in the fusion (separable 3x3x3 blocks, dilations 1 and 2): 240 steps
-# Environment: THREADS (2). The sample stream is reseeded at every checkpoint, so --ckpt-every is
+#      (WITH_D=1 only; it did not pay for its cost, docs/results-mini.md)
+# Environment: THREADS (2), WITH_D (0). The sample stream is reseeded at every checkpoint, so --ckpt-every is
 # part of the recipe.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -63,10 +65,12 @@ stage B --init "$RUNS/aligned-A/aligned.pt" --aligned '{"fusion_hidden": 16}' --
   --warmup-steps 20 --lr 7e-4 --decoded-steps 4 --eval-every 0 --ckpt-every 50
 stage C --init "$RUNS/aligned-B/aligned.pt" --aligned '{"fusion_hidden": 16, "prior_known": true}' \
   --steps 300 --warmup-steps 20 --lr 7e-4 --decoded-steps 4 --eval-every 0 --ckpt-every 50
-stage D --init "$RUNS/aligned-C/aligned.pt" \
-  --aligned '{"fusion_hidden": 16, "prior_known": true, "fusion_dilations": [1, 2]}' \
-  --steps 240 --warmup-steps 10 --lr 5e-4 --decoded-steps 3 --eval-every 0 --ckpt-every 40
+if [ "${WITH_D:-0}" = 1 ]; then
+  stage D --init "$RUNS/aligned-C/aligned.pt" \
+    --aligned '{"fusion_hidden": 16, "prior_known": true, "fusion_dilations": [1, 2]}' \
+    --steps 240 --warmup-steps 10 --lr 5e-4 --decoded-steps 3 --eval-every 0 --ckpt-every 40
+fi
 
-"$PY" -m occwm.export_aligned --model "$RUNS/aligned-D/aligned.pt" --out "$OUT" --name aligned-small
+"$PY" -m occwm.export_aligned --model "$RUNS/aligned-C/aligned.pt" --out "$OUT" --name aligned-small
 "$OCCWM" convert "$OUT" -o "$OUT.occwm" --name "$(basename "$OUT")"
 echo "$(stamp) done: $OUT.occwm; score it with scripts/model-tables.sh $OUT.occwm" >&2
