@@ -75,7 +75,9 @@ TEST(ModelFileAligned, BadBlocksAndFieldsAreRefusedByName) {
   refused([](auto& r) { r["aligned"]["grid"] = {60, 60}; }, "aligned: grid must have 3 values");
   refused([](auto& r) { r["aligned"].erase("fusion_out"); },
           "fusion_in and fusion_out come together");
-  refused([](auto& r) { r["aligned"]["prior_known"] = true; }, "aligned.fusion_in");
+  refused(  // the fusion's input width follows prior_known (+ 1 for the class mass)
+      [](auto& r) { r["aligned"]["prior_known"] = !r["aligned"].value("prior_known", false); },
+      "aligned.fusion_in");
   refused([](auto& r) { r["aligned"].erase("unpool"); }, "aligned.unpool: block is missing");
   refused([](auto& r) { r["world_model"]["codebook_size"] = 512; },
           "an aligned model has no tokens");
