@@ -290,6 +290,24 @@ LayerP layer(const WorldLayer& l, const WorldModelGraph& g, const std::string& p
   return p;
 }
 
+// A separable block (the geometry head's, the aligned fusion's voxel context) of `c` channels:
+// the depthwise weights tap-major ([k^3][C]), the pointwise packed for the GEMM.
+GeoBlockP separable_block(const GeoBlock& gb, int c, const std::string& name) {
+  GeoBlockP bp;
+  bp.name = name;
+  bp.k = gb.depthwise.kernel;
+  bp.dilation = gb.depthwise.dilation;
+  need(gb.depthwise.channels == c, bp.name, "depthwise channels differ from the hidden width");
+  need(bp.k % 2 == 1 && bp.k <= 7 && bp.dilation >= 1, bp.name, "unsupported depthwise conv");
+  const int taps = bp.k * bp.k * bp.k;
+  const auto dw = values(gb.depthwise.weight, int64_t{c} * taps, bp.name + ".depthwise");
+  bp.dw.resize(static_cast<size_t>(taps) * c);
+  for (int ch = 0; ch < c; ++ch)
+    for (int tap = 0; tap < taps; ++tap) bp.dw[tap * c + ch] = dw[ch * taps + tap];
+  bp.pw = pack_linear(gb.pointwise, c, c, bp.name + ".pointwise");
+  return bp;
+}
+
 // The grid, classes and unknown label of an aligned model (it has no tokenizer).
 TokenizerP aligned_grid(const TokenizerGraph& g, int pool) {
   TokenizerP t;
@@ -347,22 +365,9 @@ AlignedP prepare_aligned(const AlignedGraph& g, const TokenizerP& t, const World
     a.fusion.b_out = g.fusion_out.bias.data;
     a.fusion_in = pack_linear(g.fusion_in, in, hidden, n + ".fusion_in");
     a.fusion_out = pack_linear(g.fusion_out, hidden, k, n + ".fusion_out");
-    for (size_t i = 0; i < g.fusion_blocks.size(); ++i) {
-      const GeoBlock& gb = g.fusion_blocks[i];
-      GeoBlockP bp;
-      bp.name = n + ".fusion_blocks." + std::to_string(i);
-      bp.k = gb.depthwise.kernel;
-      bp.dilation = gb.depthwise.dilation;
-      need(gb.depthwise.channels == hidden, bp.name, "depthwise channels differ from the hidden");
-      need(bp.k % 2 == 1 && bp.k <= 7 && bp.dilation >= 1, bp.name, "unsupported depthwise conv");
-      const int taps = bp.k * bp.k * bp.k;
-      const auto dw = values(gb.depthwise.weight, int64_t{hidden} * taps, bp.name + ".depthwise");
-      bp.dw.resize(static_cast<size_t>(taps) * hidden);
-      for (int ch = 0; ch < hidden; ++ch)
-        for (int tap = 0; tap < taps; ++tap) bp.dw[tap * hidden + ch] = dw[ch * taps + tap];
-      bp.pw = pack_linear(gb.pointwise, hidden, hidden, bp.name + ".pointwise");
-      a.fusion_blocks.push_back(std::move(bp));
-    }
+    for (size_t i = 0; i < g.fusion_blocks.size(); ++i)
+      a.fusion_blocks.push_back(
+          separable_block(g.fusion_blocks[i], hidden, n + ".fusion_blocks." + std::to_string(i)));
   }
   return a;
 }
@@ -444,21 +449,8 @@ GeoP prepare_geo(const GeoHeadGraph& g, const TokenizerP& t) {
         p.tok_tab[k * c + o] = static_cast<float>(s);
       }
   }
-  for (size_t i = 0; i < g.blocks.size(); ++i) {
-    const GeoBlock& gb = g.blocks[i];
-    GeoBlockP bp;
-    bp.name = where + ".blocks." + std::to_string(i);
-    bp.k = gb.depthwise.kernel;
-    bp.dilation = gb.depthwise.dilation;
-    need(gb.depthwise.channels == c, bp.name, "depthwise channels differ from the hidden width");
-    const int taps = bp.k * bp.k * bp.k;
-    const auto dw = values(gb.depthwise.weight, int64_t{c} * taps, bp.name + ".depthwise");
-    bp.dw.resize(static_cast<size_t>(taps) * c);
-    for (int ch = 0; ch < c; ++ch)
-      for (int tap = 0; tap < taps; ++tap) bp.dw[tap * c + ch] = dw[ch * taps + tap];
-    bp.pw = pack_linear(gb.pointwise, c, c, bp.name + ".pointwise");
-    p.blocks.push_back(std::move(bp));
-  }
+  for (size_t i = 0; i < g.blocks.size(); ++i)
+    p.blocks.push_back(separable_block(g.blocks[i], c, where + ".blocks." + std::to_string(i)));
   p.proj_out = pack_linear(g.proj_out, c, t.classes, where + ".proj_out");
   p.prior_scale = g.prior_scale;
   need(g.history >= 1 && g.history <= GeoHeadGraph::kMaxHistory, where,
