@@ -203,30 +203,18 @@ def main(argv=None) -> dict:
                 tc = forecast(tokens, poses[:, :hist])[1] if geo.cfg.token_input else None
                 Path(args.check_out, "check_classes.bin").write_bytes(geo_forecast(observed, hist, tc).tobytes())
 
-        result = {
-            "observe_ms": timed(observe, args.warmup, args.reps),
-            "predict_ms": timed(predict, args.warmup, args.reps),
-            "rollout_step_ms": timed(lambda: rollout(1), args.warmup, args.reps),
-            "rollout6_ms": timed(lambda: rollout(6), max(1, args.warmup // 2), max(3, args.reps // 3)),
-        }
+        result = timings(observe, predict, rollout, args)
     if check:
         result["check"] = check
     result["config"] = {
-        "torch": torch.__version__, "python": platform.python_version(),
-        "threads": torch.get_num_threads(), "interop_threads": torch.get_num_interop_threads(),
+        **engine_config(),
         "history": hist, "eval_mode": True, "no_grad": True, "mode": args.mode,
         "path": ("RoboOccWorld.step with its StreamState" if args.mode == "streaming" and geo is None
                  else "forward_full over the window each step"),
-        "openblas_env_unset": not any(k in os.environ for k in ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE")),
-        "blas": _blas_info(), "preset": cfg.name,
+        "preset": cfg.name,
         "variant": cfg.variant if geo is not None else cfg.world_model.variant,
     }
-    text = json.dumps(result, indent=2, sort_keys=True)
-    if args.json:
-        Path(args.json).write_text(text + "\n")
-    else:
-        print(text)
-    return result
+    return emit(result, args)
 
 
 def aligned_bench(args) -> dict:
@@ -298,21 +286,38 @@ def aligned_bench(args) -> dict:
             Path(args.check_out, "check_classes.bin").write_bytes(
                 logits[0].argmax(0).to(torch.uint8).numpy().tobytes())
 
-        result = {
-            "observe_ms": timed(observe, args.warmup, args.reps),
-            "predict_ms": timed(predict, args.warmup, args.reps),
-            "rollout_step_ms": timed(lambda: rollout(1), args.warmup, args.reps),
-            "rollout6_ms": timed(lambda: rollout(6), max(1, args.warmup // 2), max(3, args.reps // 3)),
-        }
+        result = timings(observe, predict, rollout, args)
     result["config"] = {
-        "torch": torch.__version__, "python": platform.python_version(),
-        "threads": torch.get_num_threads(), "interop_threads": torch.get_num_interop_threads(),
+        **engine_config(),
         "history": hist, "eval_mode": True, "no_grad": True, "mode": "streaming",
         "path": "AlignedWorld.step with its StreamState; grid_sample history warp",
-        "openblas_env_unset": not any(k in os.environ for k in ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE")),
-        "blas": _blas_info(), "preset": json.loads(Path(args.export, "model.json").read_text())["preset"],
+        "preset": json.loads(Path(args.export, "model.json").read_text())["preset"],
         "variant": "roboocc-aligned",
     }
+    return emit(result, args)
+
+
+def timings(observe, predict, rollout, args) -> dict:
+    """The four timed operations, each after its warm-up (rollout6: a third of the reps)."""
+    return {
+        "observe_ms": timed(observe, args.warmup, args.reps),
+        "predict_ms": timed(predict, args.warmup, args.reps),
+        "rollout_step_ms": timed(lambda: rollout(1), args.warmup, args.reps),
+        "rollout6_ms": timed(lambda: rollout(6), max(1, args.warmup // 2), max(3, args.reps // 3)),
+    }
+
+
+def engine_config() -> dict:
+    """What every result's `config` records of this process: versions, threads, BLAS, env."""
+    return {
+        "torch": torch.__version__, "python": platform.python_version(),
+        "threads": torch.get_num_threads(), "interop_threads": torch.get_num_interop_threads(),
+        "openblas_env_unset": not any(k in os.environ for k in ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE")),
+        "blas": _blas_info(),
+    }
+
+
+def emit(result: dict, args) -> dict:
     text = json.dumps(result, indent=2, sort_keys=True)
     if args.json:
         Path(args.json).write_text(text + "\n")
