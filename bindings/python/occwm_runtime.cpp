@@ -1,9 +1,9 @@
 // occwm_runtime: the Python binding of the C++ runtime (pybind11).
 //
-//   model = occwm_runtime.Model.load("models/roboocc-geo-small.occwm")
+//   model = occwm_runtime.Model.load("models/roboocc-aligned-small.occwm")
 //   s = occwm_runtime.Session(model, threads=1, max_rollout=6)
 //   s.observe(labels, (cam_to_world, grid_to_world))       # (X, Y, Z) uint8, two 4x4 matrices
-//   nxt = s.predict(next_pose)                              # (X, Y, Z) uint8 classes 0..11
+//   nxt = s.predict(next_pose)                              # (X, Y, Z) uint8 classes
 //   six = s.rollout([p1, p2, p3, p4, p5, p6])               # (6, X, Y, Z)
 //
 // Arrays cross without copies when they already have the runtime's layout (C-contiguous, the
@@ -19,6 +19,7 @@
 #include <atomic>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <span>
 #include <stdexcept>
 #include <string>
@@ -138,7 +139,7 @@ class Entered {
 class PySession {
  public:
   PySession(std::shared_ptr<PyModel> model, int threads, int max_rollout, const std::string& isa,
-            const std::string& precision, bool world_model)
+            const std::string& precision, std::optional<bool> world_model)
       : model_(std::move(model)),
         session_(model_->model(), SessionParams{threads, max_rollout, parse_isa(isa),
                                                 parse_precision(precision), world_model}) {}
@@ -253,6 +254,7 @@ class PySession {
   [[nodiscard]] std::size_t arena_size() const { return session_.arena_size(); }
   [[nodiscard]] int threads() const { return session_.params().threads; }
   [[nodiscard]] int max_rollout() const { return session_.params().max_rollout; }
+  [[nodiscard]] bool world_model() const { return session_.runs_world_model(); }
   [[nodiscard]] std::string isa() const { return kernel_isa_name(session_.isa()); }
   [[nodiscard]] std::string precision() const { return precision_name(session_.precision()); }
   [[nodiscard]] const std::shared_ptr<PyModel>& model() const { return model_; }
@@ -384,11 +386,13 @@ PYBIND11_MODULE(occwm_runtime, m) {
 
   py::class_<PySession>(m, "Session", "One stream's state over a shared Model")
       .def(py::init<std::shared_ptr<PyModel>, int, int, const std::string&, const std::string&,
-                    bool>(),
+                    std::optional<bool>>(),
            py::arg("model"), py::kw_only(), py::arg("threads") = 1, py::arg("max_rollout") = 0,
-           py::arg("isa") = "auto", py::arg("precision") = "auto", py::arg("world_model") = true,
-           "world_model=False: no world model (a geometry-head model forecasting from the warp "
-           "alone; observe skips the world step, token outputs are refused)")
+           py::arg("isa") = "auto", py::arg("precision") = "auto",
+           py::arg("world_model") = py::none(),
+           "world_model=None: what the model's forecast needs (off for a geometry head that "
+           "forecasts from the warp alone); False: no world model (observe skips the world step, "
+           "token outputs are refused; an aligned model's ablation); True: run it")
       .def("observe", &PySession::observe, py::arg("labels"), py::arg("pose"),
            "Observe one frame: labels (X, Y, Z) uint8 (255 = unknown) at its pose")
       .def("observe_tokens", &PySession::observe_tokens, py::arg("tokens"), py::arg("pose"))
@@ -406,6 +410,8 @@ PYBIND11_MODULE(occwm_runtime, m) {
       .def_property_readonly("arena_size", &PySession::arena_size)
       .def_property_readonly("threads", &PySession::threads)
       .def_property_readonly("max_rollout", &PySession::max_rollout)
+      .def_property_readonly("world_model", &PySession::world_model,
+                             "Whether the session runs the world model (the setting resolved)")
       .def_property_readonly("isa", &PySession::isa)
       .def_property_readonly("precision", &PySession::precision)
       .def_property_readonly("model", &PySession::model);

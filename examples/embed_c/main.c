@@ -120,9 +120,15 @@ int main(int argc, char** argv) {
   occwm_session* session = NULL;
   st = occwm_session_create(model, &params, g_arena, sizeof g_arena, &session);
   if (st != OCCWM_OK) return fail("occwm_session_create", st, occwm_last_error());
-  printf("model %s: %dx%dx%d grid, history window %d; arena %zu of %zu static bytes; %d thread(s)\n",
-         argv[1], info.grid[0], info.grid[1], info.grid[2], info.history_window, need,
-         sizeof g_arena, threads);
+  /* params.world_model is OCCWM_WORLD_MODEL_AUTO: the model decides whether its world model runs.
+   */
+  int32_t world = 0;
+  occwm_session_runs_world_model(session, &world);
+  printf(
+      "model %s: %dx%dx%d grid, history window %d; arena %zu of %zu static bytes; %d thread(s); "
+      "world model %s\n",
+      argv[1], info.grid[0], info.grid[1], info.grid[2], info.history_window, need, sizeof g_arena,
+      threads, world ? "on" : "off (not needed by this model)");
 
   /* Warm-up step, still start-up: the first parallel region starts the OpenMP thread pool. */
   {

@@ -102,17 +102,35 @@ occwm_status null_arg(const char* what, occwm_session* s = nullptr) noexcept {
   return fail(OCCWM_INVALID_ARGUMENT, msg, s);
 }
 
-bool read_params(const occwm_session_params* p, occwm::SessionParams* out) noexcept {
-  if (p == nullptr) return true;  // defaults
+// nullptr, or what is wrong with the caller's params.
+const char* read_params(const occwm_session_params* p, occwm::SessionParams* out) noexcept {
+  if (p == nullptr) return nullptr;  // defaults
   // Callers built before `precision` existed pass the shorter struct: it means auto.
-  if (p->struct_size < offsetof(occwm_session_params, precision)) return false;
+  if (p->struct_size < offsetof(occwm_session_params, precision))
+    return "params.struct_size is too small (call occwm_session_params_default)";
   out->threads = p->threads;
   out->max_rollout = p->max_rollout;
   out->isa = static_cast<occwm::KernelIsa>(p->isa);
   if (p->struct_size >= offsetof(occwm_session_params, skip_world_model))
     out->precision = static_cast<occwm::Precision>(p->precision);
-  if (p->struct_size >= sizeof(occwm_session_params)) out->world_model = p->skip_world_model == 0;
-  return true;
+  // Three generations of the struct: without skip_world_model (the model decides), with it
+  // alone (0 = on, 1 = off, as its callers were told), with world_model (skip = 1 still means
+  // off where world_model is AUTO).
+  const bool has_skip = p->struct_size >= offsetof(occwm_session_params, world_model);
+  const bool has_world = p->struct_size >= sizeof(occwm_session_params);
+  const int32_t world = has_world ? p->world_model : OCCWM_WORLD_MODEL_AUTO;
+  if (world == OCCWM_WORLD_MODEL_ON) {
+    out->world_model = true;
+  } else if (world == OCCWM_WORLD_MODEL_OFF) {
+    out->world_model = false;
+  } else if (world != OCCWM_WORLD_MODEL_AUTO) {
+    return "params.world_model must be OCCWM_WORLD_MODEL_AUTO, _ON or _OFF";
+  } else if (has_skip && p->skip_world_model != 0) {
+    out->world_model = false;
+  } else if (has_skip && !has_world) {
+    out->world_model = true;
+  }
+  return nullptr;
 }
 
 occwm::FramePose to_pose(const occwm_pose& p) noexcept {
@@ -255,7 +273,10 @@ void occwm_session_params_default(occwm_session_params* params) {
   params->max_rollout = d.max_rollout;
   params->isa = static_cast<int32_t>(d.isa);
   params->precision = static_cast<int32_t>(d.precision);
-  params->skip_world_model = d.world_model ? 0 : 1;
+  params->skip_world_model = 0;
+  params->world_model = !d.world_model.has_value() ? OCCWM_WORLD_MODEL_AUTO
+                        : *d.world_model           ? OCCWM_WORLD_MODEL_ON
+                                                   : OCCWM_WORLD_MODEL_OFF;
 }
 
 occwm_status occwm_session_arena_size(const occwm_model* model, const occwm_session_params* params,
@@ -263,9 +284,7 @@ occwm_status occwm_session_arena_size(const occwm_model* model, const occwm_sess
   if (model == nullptr) return null_arg("model");
   if (bytes == nullptr) return null_arg("bytes");
   occwm::SessionParams p;
-  if (!read_params(params, &p))
-    return fail(OCCWM_INVALID_ARGUMENT,
-                "params.struct_size is too small (call occwm_session_params_default)");
+  if (const char* bad = read_params(params, &p)) return fail(OCCWM_INVALID_ARGUMENT, bad);
   return guarded([&] {
     *bytes = occwm::Session::arena_bytes(*model->model, p);
     return OCCWM_OK;
@@ -278,9 +297,7 @@ occwm_status occwm_session_create(const occwm_model* model, const occwm_session_
   *out = nullptr;
   if (model == nullptr) return null_arg("model");
   occwm::SessionParams p;
-  if (!read_params(params, &p))
-    return fail(OCCWM_INVALID_ARGUMENT,
-                "params.struct_size is too small (call occwm_session_params_default)");
+  if (const char* bad = read_params(params, &p)) return fail(OCCWM_INVALID_ARGUMENT, bad);
   if (arena == nullptr && arena_size != 0)
     return fail(OCCWM_INVALID_ARGUMENT, "arena is NULL but arena_size is not 0");
   return guarded([&] {
@@ -364,6 +381,13 @@ occwm_status occwm_session_frames_observed(const occwm_session* session, int32_t
   if (session == nullptr) return null_arg("session");
   if (frames == nullptr) return null_arg("frames");
   *frames = session->session->frames_observed();
+  return OCCWM_OK;
+}
+
+occwm_status occwm_session_runs_world_model(const occwm_session* session, int32_t* runs) {
+  if (session == nullptr) return null_arg("session");
+  if (runs == nullptr) return null_arg("runs");
+  *runs = session->session->runs_world_model() ? 1 : 0;
   return OCCWM_OK;
 }
 

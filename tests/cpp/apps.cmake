@@ -70,5 +70,22 @@ occwm_apps_test(apps_geo_bench ok "\"rollout6_ms_p50\""
 add_test(NAME apps_embed_c_geo COMMAND occwm_embed ${_geo} ${_apps_seq} 1000 1)
 set_tests_properties(apps_embed_c_geo PROPERTIES FIXTURES_REQUIRED occwm_apps_data
   LABELS cli PASS_REGULAR_EXPRESSION "worst .* ms per observe[+]predict.*heap in use before / after the loop")
+
+# The default model, roboocc-aligned-small (format 1.3, no tokenizer, 13 classes on 12-class
+# data): predict (a rollout fuses the observed frames), eval with its ablation, bench, and the
+# embedding example with default session params (the model decides: its world model runs).
+set(_aligned ${PROJECT_SOURCE_DIR}/models/roboocc-aligned-small.occwm)
+occwm_apps_test(apps_aligned_predict_autoregressive ok "\"rollout_ms\""
+  "predict|--model|${_aligned}|--sequence|${_apps_seq}|--task|autoregressive|--out|apps_aligned_ar|--json"
+  -DOUTFILE=${CMAKE_CURRENT_BINARY_DIR}/apps_aligned_ar/scene_0004.autoregressive.occseq)
+occwm_apps_test(apps_aligned_eval ok "\"method\": \"roboocc-aligned-small [(]ablation[)]\".*\"task\": \"next\""
+  "eval|--model|${_aligned}|--ablation|--baseline|history-vote|--task|next|--data|${_apps_data}|--json")
+occwm_apps_test(apps_aligned_bench ok "\"rollout6_ms_p50\""
+  "bench|--model|${_aligned}|--sequence|${_apps_seq}|--no-pytorch|--threads|1|--warmup|0|--reps|2|--load-reps|1|--json")
+add_test(NAME apps_embed_c_aligned COMMAND occwm_embed ${_aligned} ${_apps_seq} 1000 1)
+set_tests_properties(apps_embed_c_aligned PROPERTIES FIXTURES_REQUIRED occwm_apps_data
+  LABELS cli PASS_REGULAR_EXPRESSION "world model on.*worst .* ms per observe[+]predict.*heap in use before / after the loop")
+set_tests_properties(apps_embed_c_geo PROPERTIES
+  PASS_REGULAR_EXPRESSION "world model off.*worst .* ms per observe[+]predict.*heap in use before / after the loop")
 # For tests in other directories (tests/install).
 set(OCCWM_APPS_SEQ ${_apps_seq} PARENT_SCOPE)

@@ -140,8 +140,11 @@ TEST(CApi, ObserveForecastFeedsAGeometryHeadLikeTheCppApi) {
   const auto m = geo_model();
   occwm_model* cm = wrap_model_for_c(m);
   occwm_session* s = nullptr;
-  ASSERT_EQ(occwm_session_create(cm, nullptr, nullptr, 0, &s), OCCWM_OK);
-  Session cpp(m);
+  occwm_session_params params;
+  occwm_session_params_default(&params);
+  params.world_model = OCCWM_WORLD_MODEL_ON;  // its tokens are fed back below
+  ASSERT_EQ(occwm_session_create(cm, &params, nullptr, 0, &s), OCCWM_OK);
+  Session cpp(m, with_world());
   const auto labels = stream_labels(0);
   const occwm_pose p0 = c_pose(0), p1 = c_pose(1), p2 = c_pose(2);
   ASSERT_EQ(occwm_session_observe(s, labels.data(), labels.size(), &p0), OCCWM_OK);
@@ -215,6 +218,7 @@ TEST(CApi, PrecisionParamAndShorterParamsOfOlderCallers) {
   // built before the field existed (struct up to `precision`) gets the world model.
   occwm_session_params_default(&p);
   EXPECT_EQ(p.skip_world_model, 0);
+  EXPECT_EQ(p.world_model, OCCWM_WORLD_MODEL_AUTO);
   p.skip_world_model = 1;
   EXPECT_EQ(occwm_session_create(cm.m, &p, nullptr, 0, &s), OCCWM_INVALID_ARGUMENT);
   EXPECT_NE(std::string(occwm_last_error()).find("world_model"), std::string::npos);
@@ -223,6 +227,46 @@ TEST(CApi, PrecisionParamAndShorterParamsOfOlderCallers) {
   occwm_session_free(s);
   p.precision = 9;  // that struct's precision is still read
   EXPECT_EQ(occwm_session_create(cm.m, &p, nullptr, 0, &s), OCCWM_INVALID_ARGUMENT);
+}
+
+// params.world_model: AUTO lets the model decide (a warp-only geometry head: off; the paper's
+// model: on), ON / OFF as told, other values refused by name; skip_world_model = 1 still means
+// off, and a struct that ends before world_model keeps its skip_world_model = 0 meaning (on).
+TEST(CApi, WorldModelSettingAndTheModelsDefault) {
+  occwm_model* geo = wrap_model_for_c(geo_model(history_head(4)));
+  CModel small;
+  auto runs = [](occwm_model* m, const occwm_session_params& p) {
+    occwm_session* s = nullptr;
+    const occwm_status st = occwm_session_create(m, &p, nullptr, 0, &s);
+    if (st != OCCWM_OK) return -static_cast<int>(st);
+    int32_t r = -1;
+    EXPECT_EQ(occwm_session_runs_world_model(s, &r), OCCWM_OK);
+    occwm_session_free(s);
+    return static_cast<int>(r);
+  };
+  occwm_session_params p;
+  occwm_session_params_default(&p);
+  EXPECT_EQ(runs(geo, p), 0);
+  EXPECT_EQ(runs(small.m, p), 1);
+  p.world_model = OCCWM_WORLD_MODEL_ON;
+  EXPECT_EQ(runs(geo, p), 1);
+  p.world_model = OCCWM_WORLD_MODEL_OFF;
+  EXPECT_EQ(runs(geo, p), 0);
+  EXPECT_EQ(runs(small.m, p), -OCCWM_INVALID_ARGUMENT);
+  p.world_model = 7;
+  EXPECT_EQ(runs(geo, p), -OCCWM_INVALID_ARGUMENT);
+  EXPECT_NE(std::string(occwm_last_error()).find("params.world_model"), std::string::npos);
+  p.world_model = OCCWM_WORLD_MODEL_AUTO;
+  p.skip_world_model = 1;
+  EXPECT_EQ(runs(geo, p), 0);
+  p.skip_world_model = 0;
+  p.struct_size = static_cast<uint32_t>(offsetof(occwm_session_params, world_model));
+  EXPECT_EQ(runs(geo, p), 1);
+  p.struct_size = static_cast<uint32_t>(offsetof(occwm_session_params, skip_world_model));
+  EXPECT_EQ(runs(geo, p), 0);
+  int32_t r = 0;
+  EXPECT_EQ(occwm_session_runs_world_model(nullptr, &r), OCCWM_INVALID_ARGUMENT);
+  occwm_model_free(geo);
 }
 
 #if defined(OCCWM_TEST_MODELS_DIR)

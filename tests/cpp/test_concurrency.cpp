@@ -38,7 +38,9 @@ void append(Record& r, const Forecast& f) {
 }
 
 Record run_cpp(const std::shared_ptr<const Model>& model, int id) {
-  Session s(model, {1 + id % 2, 3});  // 1 or 2 kernel threads of its own
+  SessionParams params{1 + id % 2, 3};  // 1 or 2 kernel threads of its own
+  params.world_model = true;            // the geometry model's tokens are compared too
+  Session s(model, params);
   Record r;
   for (int pass = 0; pass < 2; ++pass) {
     for (int t = 0; t < kFrames; ++t) {

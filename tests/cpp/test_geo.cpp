@@ -165,7 +165,7 @@ std::vector<FramePose> future(int from, int k) {
 }
 
 Forecast run(const std::shared_ptr<const Model>& m, int threads, int k) {
-  Session s(m, {threads, 0});
+  Session s(m, with_world(threads));
   for (int t = 0; t < 3; ++t) EXPECT_TRUE(s.observe(stream_labels(t), stream_pose(t)));
   Forecast f(*m, k);
   EXPECT_TRUE(s.rollout(future(3, k), f.buffers()));
@@ -187,7 +187,7 @@ TEST(GeoSession, RolloutIsPredictThenObserveForecast) {
     o.token_input = tok;
     const auto m = geo_model(o);
     const Forecast all = run(m, 1, 2);
-    Session s(m, {1, 0});
+    Session s(m, with_world());
     for (int t = 0; t < 3; ++t) ASSERT_TRUE(s.observe(stream_labels(t), stream_pose(t)));
     Forecast a(*m, 1), b(*m, 1);
     ASSERT_TRUE(s.predict(stream_pose(3), a.buffers()));
@@ -206,7 +206,7 @@ TEST(GeoSession, AnUntrainedHeadForecastsPoseWarp) {
   GeoWeights o;
   o.zero_out = true;
   const auto m = geo_model(o);
-  Session s(m, {1, 0});
+  Session s(m, with_world());
   const auto last = stream_labels(1);
   ASSERT_TRUE(s.observe(stream_labels(0), stream_pose(0)));
   ASSERT_TRUE(s.observe(last, stream_pose(1)));
@@ -229,7 +229,7 @@ TEST(GeoSession, HugeTranslationsWarpFromOutsideTheGrid) {
   GeoWeights o;
   o.zero_out = true;
   const auto m = geo_model(o);
-  Session s(m, {1, 0});
+  Session s(m, with_world());
   ASSERT_TRUE(s.observe(stream_labels(0), stream_pose(0)));
   FramePose far = stream_pose(1);
   far.grid_to_world[3] = 1e5;
@@ -245,7 +245,7 @@ TEST(GeoSession, HugeTranslationsWarpFromOutsideTheGrid) {
 
 TEST(GeoSession, BadForecastFeedbackIsRefusedAndChangesNothing) {
   const auto m = geo_model();
-  Session s(m, {1, 0});
+  Session s(m, with_world());
   ASSERT_TRUE(s.observe(stream_labels(0), stream_pose(0)));
   Forecast before(*m, 1), after(*m, 1);
   ASSERT_TRUE(s.predict(stream_pose(1), before.buffers()));

@@ -141,7 +141,7 @@ TEST(GeoHistoryKernels, FinishMatchesReference) {
 
 Forecast predict_after(const std::shared_ptr<const Model>& m, int first, int last, int threads,
                        const FramePose& at) {
-  Session s(m, {threads, 0});
+  Session s(m, with_world(threads));
   for (int t = first; t <= last; ++t) EXPECT_TRUE(s.observe(stream_labels(t), stream_pose(t)));
   Forecast f(*m, 1);
   EXPECT_TRUE(s.predict(at, f.buffers()));
@@ -178,7 +178,7 @@ TEST(GeoHistorySession, AnUntrainedHeadForecastsTheVoteOfTheLastFrames) {
 TEST(GeoHistorySession, ResultsDoNotDependOnTheThreadCount) {
   const auto m = geo_model(history_head(4));
   for (int k : {1, 3}) {
-    Session a(m, {1, 0}), b(m, {2, 0});
+    Session a(m, with_world()), b(m, with_world(2));
     for (int t = 0; t < 6; ++t) {
       ASSERT_TRUE(a.observe(stream_labels(t), stream_pose(t)));
       ASSERT_TRUE(b.observe(stream_labels(t), stream_pose(t)));
@@ -195,7 +195,7 @@ TEST(GeoHistorySession, ResultsDoNotDependOnTheThreadCount) {
 TEST(GeoHistorySession, ARolloutFusesTheObservedFramesAtEveryPose) {
   // Without feedback, step j of a rollout is the forecast a predict at poses[j] gives.
   const auto m = geo_model(history_head(4));
-  Session s(m, {1, 0});
+  Session s(m, with_world());
   for (int t = 0; t < 5; ++t) ASSERT_TRUE(s.observe(stream_labels(t), stream_pose(t)));
   const std::vector<FramePose> poses = {stream_pose(5), stream_pose(6), stream_pose(8)};
   Forecast all(*m, 3, false);
@@ -214,7 +214,7 @@ TEST(GeoHistorySession, RolloutIsPredictThenObserveForecast) {
   // The evaluation protocol's chain gives the rollout's forecasts: a fed-back forecast drives
   // the world model but does not enter the history of observed frames.
   const auto m = geo_model(history_head(4));
-  Session a(m, {1, 0}), b(m, {1, 0});
+  Session a(m, with_world()), b(m, with_world());
   for (int t = 0; t < 5; ++t) {
     ASSERT_TRUE(a.observe(stream_labels(t), stream_pose(t)));
     ASSERT_TRUE(b.observe(stream_labels(t), stream_pose(t)));
@@ -236,7 +236,7 @@ TEST(GeoHistorySession, RolloutIsPredictThenObserveForecast) {
 TEST(GeoHistorySession, ResetForgetsTheHistory) {
   const auto m = geo_model(history_head(4));
   const FramePose at = stream_pose(8);
-  Session s(m, {1, 0});
+  Session s(m, with_world());
   for (int t = 0; t < 6; ++t) ASSERT_TRUE(s.observe(stream_labels(t), stream_pose(t)));
   s.reset();
   ASSERT_TRUE(s.observe(stream_labels(7), stream_pose(7)));
@@ -248,7 +248,7 @@ TEST(GeoHistorySession, ResetForgetsTheHistory) {
 TEST(GeoHistorySession, ARefusedObservationLeavesTheHistoryAsItWas) {
   const auto m = geo_model(history_head(3));
   const FramePose at = stream_pose(5);
-  Session s(m, {1, 0});
+  Session s(m, with_world());
   for (int t = 0; t < 5; ++t) ASSERT_TRUE(s.observe(stream_labels(t), stream_pose(t)));
   auto bad = stream_labels(5);
   bad[17] = 99;
@@ -266,9 +266,10 @@ TEST(GeoHistorySession, ARefusedObservationLeavesTheHistoryAsItWas) {
 // observe, and asking for tokens is refused without touching the state.
 TEST(GeoHistorySession, WithoutTheWorldModelTheForecastsAreTheSame) {
   const auto m = geo_model(history_head(4));
-  SessionParams off;
+  SessionParams on, off;
+  on.world_model = true;
   off.world_model = false;
-  Session a(m, {1, 0}), b(m, off);
+  Session a(m, on), b(m, off);
   EXPECT_LT(b.arena_size(), a.arena_size());
   EXPECT_EQ(Session::arena_bytes(*m, off), b.arena_size());
   for (int t = 0; t < 6; ++t) {
@@ -301,6 +302,49 @@ TEST(GeoHistorySession, WithoutTheWorldModelTheForecastsAreTheSame) {
   ASSERT_TRUE(b.encode(stream_labels(5), tb));
   EXPECT_EQ(ta, tb);
   EXPECT_TRUE(std::equal(ta.begin(), ta.end(), a.last_tokens().begin()));
+}
+
+// SessionParams::world_model unset: the model decides. A warp-only head forecasts without it
+// (what `false` gives: same arena, no world step), a head with token input and the paper's
+// model with it; the labels are those of the explicit setting.
+TEST(GeoHistorySession, TheModelDecidesWhetherTheWorldModelRuns) {
+  const auto warp = geo_model(history_head(4));
+  GeoWeights tok_head = history_head(4);
+  tok_head.token_input = true;
+  const auto tok = geo_model(tok_head);
+  EXPECT_FALSE(warp->world_model_by_default());
+  EXPECT_TRUE(tok->world_model_by_default());
+  EXPECT_TRUE(small_model()->world_model_by_default());
+  SessionParams off, on;
+  off.world_model = false;
+  on.world_model = true;
+  Session dflt(warp), explicit_off(warp, off), explicit_on(warp, on);
+  EXPECT_FALSE(dflt.runs_world_model());
+  EXPECT_FALSE(dflt.params().world_model.has_value());
+  EXPECT_TRUE(explicit_on.runs_world_model());
+  EXPECT_EQ(dflt.arena_size(), explicit_off.arena_size());
+  EXPECT_EQ(Session::arena_bytes(*warp, {}), explicit_off.arena_size());
+  EXPECT_TRUE(Session(tok).runs_world_model());
+  EXPECT_TRUE(Session(small_model()).runs_world_model());
+  for (int t = 0; t < 5; ++t) {
+    for (Session* s : {&dflt, &explicit_on})
+      ASSERT_TRUE(s->observe(stream_labels(t), stream_pose(t)));
+  }
+  EXPECT_EQ(dflt.world_steps(), 0);
+  EXPECT_GT(explicit_on.world_steps(), 0);
+  const std::size_t v = static_cast<std::size_t>(warp->voxel_count());
+  std::vector<std::uint8_t> a(v), b(v);
+  ASSERT_TRUE(dflt.predict(stream_pose(5), {a, {}, {}, {}}));
+  ASSERT_TRUE(explicit_on.predict(stream_pose(5), {b, {}, {}, {}}));
+  EXPECT_EQ(a, b);
+  // Feeding the forecast back: without the world model there are no tokens to pass.
+  const std::vector<std::int32_t> tokens(static_cast<std::size_t>(warp->token_count()), 0);
+  const Status refused = dflt.observe_forecast(tokens, a, stream_pose(5));
+  EXPECT_EQ(refused.code(), StatusCode::kFailedPrecondition) << refused.message();
+  EXPECT_EQ(dflt.frames_observed(), 5);
+  ASSERT_TRUE(dflt.observe_forecast({}, a, stream_pose(5)));
+  EXPECT_EQ(dflt.frames_observed(), 6);
+  ASSERT_TRUE(dflt.predict(stream_pose(6), {a, {}, {}, {}}));
 }
 
 TEST(GeoHistorySession, WithoutTheWorldModelIsRefusedWhereForecastsNeedIt) {

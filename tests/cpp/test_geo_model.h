@@ -11,6 +11,7 @@
 #include "kernels/geo.h"
 
 #include "occwm/model.h"
+#include "occwm/session.h"
 #include "test_golden_model.h"
 
 namespace occwm::testing {
@@ -119,6 +120,16 @@ inline std::shared_ptr<const ModelGraph> geo_graph(const GeoWeights& o = {}) {
   g->has_geo_head = true;
   g->storage = st;
   return g;
+}
+
+// Session params that run the world model on any geometry head: a warp-only head's default
+// session runs without it (SessionParams::world_model unset), and these tests compare the
+// tokens of its forecasts too.
+inline SessionParams with_world(int threads = 1) {
+  SessionParams p;
+  p.threads = threads;
+  p.world_model = true;
+  return p;
 }
 
 inline std::shared_ptr<const Model> geo_model(const GeoWeights& o = {}) {

@@ -80,7 +80,7 @@ TEST(NoAllocation, GeometryHeadStepsAllocateNothing) {
     o.token_input = kind == 1;
     const bool token_input = o.token_input;
     const auto m = geo_model(o);
-    Session s(m, {2, 0});
+    Session s(m, with_world(2));  // the steps below feed tokens back
     const auto labels = stream_labels(0);
     const auto labels1 = stream_labels(1);
     const std::vector<FramePose> future = {stream_pose(2), stream_pose(3), stream_pose(4)};
@@ -104,6 +104,27 @@ TEST(NoAllocation, GeometryHeadStepsAllocateNothing) {
     }
     EXPECT_EQ(n, 0) << "head kind " << kind << " (token_input " << token_input
                     << "): heap allocations on the step path";
+    if (token_input) continue;
+    // A warp-only head's default session (the model decides: no world model), labels only.
+    Session d(m, SessionParams{2, 0});
+    ASSERT_FALSE(d.runs_world_model());
+    std::vector<std::uint8_t> out(static_cast<std::size_t>(m->voxel_count()) * 3);
+    const std::span<std::uint8_t> out1(out.data(), static_cast<std::size_t>(m->voxel_count()));
+    auto plain = [&] {
+      EXPECT_TRUE(d.observe(labels, stream_pose(0)));
+      EXPECT_TRUE(d.observe(labels1, stream_pose(1)));
+      EXPECT_TRUE(d.predict(stream_pose(2), {out1, {}, {}, {}}));
+      EXPECT_TRUE(d.observe_forecast({}, out1, stream_pose(2)));
+      EXPECT_TRUE(d.rollout(future, {out, {}, {}, {}}));
+      d.reset();
+    };
+    plain();
+    {
+      Counting c;
+      plain();
+      n = c.count();
+    }
+    EXPECT_EQ(n, 0) << "head kind " << kind << ", default session: heap allocations";
   }
 }
 

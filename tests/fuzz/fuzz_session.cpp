@@ -124,8 +124,13 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   FuzzedDataProvider in(data, size);
   constexpr int kMaxRollout = 4;
-  Session s(g_model, {1, kMaxRollout});
-  Session twin(g_model, {1, kMaxRollout});
+  // The world model runs even where the model's default session would skip it (a warp-only
+  // geometry head): the token calls and the world step are what this fuzzer is for.
+  occwm::SessionParams params;
+  params.max_rollout = kMaxRollout;
+  params.world_model = true;
+  Session s(g_model, params);
+  Session twin(g_model, params);
   const auto v = static_cast<std::size_t>(g_model->voxel_count());
   const auto c = static_cast<std::size_t>(g_model->token_count());
   const int codes = g_model->codebook_size();

@@ -197,3 +197,27 @@ def test_export_round_trips(tmp_path, prior_known):
     pooled, vote, poses = inputs(6, acfg=acfg)
     with torch.no_grad():
         assert torch.equal(m(pooled, vote, poses), back(pooled, vote, poses))
+
+
+def test_init_widens_the_fusion_with_live_units_and_the_same_function():
+    """--init across fusion_hidden 4 -> 8 (resize_into): the widened model computes what the
+    narrow one did, and the new hidden units get gradients (their input weights are fresh, not
+    zero), so a wider fusion can learn."""
+    from occwm.train.train_aligned import resize_into
+    narrow_cfg = AlignedConfig(num_classes=13, grid=(8, 6, 4), fusion_hidden=4, prior_known=True)
+    wide_cfg = AlignedConfig(num_classes=13, grid=(8, 6, 4), fusion_hidden=8, prior_known=True)
+    torch.manual_seed(0)
+    narrow = AlignedWorld(TINY_WORLD, narrow_cfg).eval()
+    randomize(narrow)
+    wide = AlignedWorld(TINY_WORLD, wide_cfg).eval()
+    src = narrow.state_dict()
+    resized = resize_into(wide.state_dict(), src)
+    assert sorted(n.split(" ")[0] for n in resized) == ["fuse_in.bias", "fuse_in.weight", "fuse_out.weight"]
+    wide.load_state_dict(src)
+    assert float(wide.fuse_in.weight[4:].abs().sum()) > 0  # live: fresh weights
+    assert float(wide.fuse_out.weight[:, 4:].abs().sum()) == 0  # no effect yet
+    pooled, vote, poses = inputs(3, acfg=wide_cfg)
+    with torch.no_grad():
+        assert float((wide(pooled, vote, poses) - narrow(pooled, vote, poses)).abs().max()) < 1e-5
+    wide(pooled, vote, poses).square().mean().backward()
+    assert float(wide.fuse_out.weight.grad[:, 4:].abs().sum()) > 0

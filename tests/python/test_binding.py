@@ -82,7 +82,7 @@ def test_next_equals_cli_bit_for_bit(run_occwm, tmp_path, model_path, seq_path):
 def test_rollout_equals_cli_bit_for_bit(run_occwm, tmp_path, model_path, seq_path):
     cli = cli_forecast(run_occwm, tmp_path, model_path, seq_path, "autoregressive")
     frames = occseq.read_sequence(seq_path).frames
-    s = runtime.Session(runtime.Model.load(str(model_path)), threads=2, max_rollout=6)
+    s = runtime.Session(runtime.Model.load(str(model_path)), threads=2, max_rollout=6, world_model=True)
     for f in frames[:6]:
         s.observe(f.labels, pose(f))
     labels, tokens = s.rollout([pose(f) for f in frames[6:12]], tokens=True)
@@ -159,17 +159,25 @@ def test_bf16_session_forecasts_near_fp32(repo_root, seq_path):
 
 
 def test_default_model_without_the_world_model(repo_root, seq_path):
+    """world_model=None (the default) lets the model decide: the warp-only geometry model runs
+    without it, with the labels of an explicit world_model=True session."""
     frames = occseq.read_sequence(seq_path).frames
     m = runtime.Model.load(str(repo_root / "models" / "roboocc-geo-small.occwm"))
-    on, off = runtime.Session(m), runtime.Session(m, world_model=False)
+    auto = runtime.Session(m)
+    on, off = runtime.Session(m, world_model=True), runtime.Session(m, world_model=False)
+    assert (auto.world_model, on.world_model, off.world_model) == (False, True, False)
+    assert auto.arena_size == off.arena_size < on.arena_size
     for f in frames[:8]:
-        for s in (on, off):
+        for s in (auto, on, off):
             s.observe(f.labels, pose(f))
     future = [pose(f) for f in frames[8:11]]
-    assert np.array_equal(on.rollout(future), off.rollout(future))
+    want = on.rollout(future)
+    assert np.array_equal(want, off.rollout(future))
+    assert np.array_equal(want, auto.rollout(future))
     with pytest.raises(runtime.Error, match="failed precondition: .*world model"):
         off.predict(pose(frames[8]), tokens=True)
     small = runtime.Model.load(str(repo_root / "models" / "roboocc-small.occwm"))
+    assert runtime.Session(small).world_model
     with pytest.raises(ValueError, match="world_model"):
         runtime.Session(small, world_model=False)
 

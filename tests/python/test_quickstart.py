@@ -45,12 +45,14 @@ def test_lint_catches_the_old_pipeline():
 
 def test_quickstart_runs_to_the_end(tmp_path):
     env = dict(os.environ, OCCWM_BIN=occwm_bin(), DATA=str(tmp_path / "data"), SPLIT="tiny",
+               VIEW_DATA=str(tmp_path / "data-view"),
                OUT=str(tmp_path / "out"), BENCH_REPS="1")
     r = subprocess.run(["bash", str(REPO / "scripts" / "quickstart.sh")], env=env, cwd=REPO,
                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, timeout=900)
     assert r.returncode == 0, f"exit {r.returncode}\nstdout:\n{r.stdout[-4000:]}\nstderr:\n{r.stderr[-4000:]}"
     for stage in ["== statistics", "== the default model", "== next on tiny val",
-                  "== autoregressive on tiny val", "== forecasting", "== latency",
+                  "== autoregressive on tiny val", "== next on the tiny-view track",
+                  "== autoregressive on the tiny-view track", "== forecasting", "== latency",
                   "== quick start done"]:
         assert stage in r.stdout, f"stage {stage!r} missing from the quick start's output"
     assert "checksum" in r.stdout and "(verified)" in r.stdout

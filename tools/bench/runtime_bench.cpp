@@ -76,7 +76,7 @@ RuntimeBenchResult run_runtime_bench(const std::shared_ptr<const Model>& model, 
   params.world_model = opts.world_model;
   Session session(model, params);
   RuntimeBenchResult r;
-  r.world_model = opts.world_model;
+  r.world_model = session.runs_world_model();
   r.threads = opts.threads;
   r.isa = kernel_isa_name(session.isa());
   r.precision = precision_name(session.precision());
@@ -160,7 +160,9 @@ RuntimeForecast runtime_check_forecast(const std::shared_ptr<const Model>& model
   }
   RuntimeForecast r;
   r.labels.resize(static_cast<std::size_t>(model->voxel_count()));
-  if (model->graph().has_tokenizer) r.tokens.resize(static_cast<std::size_t>(model->token_count()));
+  // Tokens where the session forecasts them (not a warp-only head's default session).
+  if (model->graph().has_tokenizer && session.runs_world_model())
+    r.tokens.resize(static_cast<std::size_t>(model->token_count()));
   ForecastBuffers out;
   out.labels = r.labels;
   out.tokens = r.tokens;

@@ -28,9 +28,8 @@ namespace occwm::bench {
 struct RuntimeBenchOptions {
   int threads = 1;
   Precision precision = Precision::kFp32;
-  // SessionParams::world_model: off for a geometry head that forecasts without tokens (what such
-  // a model's user runs; cmd_bench decides).
-  bool world_model = true;
+  // SessionParams::world_model (unset: what the model needs, as its users' default sessions).
+  std::optional<bool> world_model = std::nullopt;
   int warmup = 3;
   int reps = 20;
 };
@@ -38,8 +37,8 @@ struct RuntimeBenchOptions {
 struct RuntimeBenchResult {
   int threads = 1;
   std::string isa;
-  std::string precision;  // "fp32" | "bf16"
-  bool world_model = true;
+  std::string precision;    // "fp32" | "bf16"
+  bool world_model = true;  // the session ran it (Session::runs_world_model)
   std::size_t arena_bytes = 0;
   std::map<std::string, TimingStats> ops;  // observe, encode, predict, step, rollout_step, rollout6
 };

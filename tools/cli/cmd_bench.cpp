@@ -201,15 +201,18 @@ void run_bench(const BenchArgs& a) {
   const auto& info = model->info();
   const bool geo = model->graph().has_geo_head;
   const bool aligned = model->graph().has_aligned;
-  // A geometry head that forecasts without tokens does not need the world model: its users run
-  // without it (SessionParams::world_model), and so does the bench unless told otherwise.
+  // auto: what the model's users get from a default session (SessionParams::world_model unset:
+  // off for a geometry head that forecasts without tokens).
   const bool warp_only = geo && !model->graph().geo.token_input;
-  const bool world_on = a.world_model == "on" || (a.world_model == "auto" && !warp_only);
+  const bool world_on =
+      a.world_model == "on" || (a.world_model == "auto" && model->world_model_by_default());
   if (!world_on && !warp_only && !aligned)
     throw std::runtime_error(
         "bench: --world-model off needs a geometry head without token input or an aligned model "
         "(its ablation)");
-  if (!world_on) spdlog::info("bench: the runtime runs without the world model (warp-only head)");
+  if (!world_on)
+    spdlog::info(aligned ? "bench: the runtime runs the aligned model's ablation (no world model)"
+                         : "bench: the runtime runs without the world model (warp-only head)");
 
   report["model"] = {{"path", model_path.string()},
                      {"name", info.name},
@@ -285,7 +288,7 @@ void run_bench(const BenchArgs& a) {
     bench::RuntimeBenchOptions opts;
     opts.threads = t;
     opts.precision = a.precision == "bf16" ? Precision::kBf16 : Precision::kFp32;
-    opts.world_model = world_on;
+    if (a.world_model != "auto") opts.world_model = world_on;
     opts.warmup = a.warmup;
     opts.reps = a.reps;
     nlohmann::json run;

@@ -5,7 +5,7 @@
 namespace occwm::eval {
 
 namespace {
-SessionParams params_for(int threads, bool world_model) {
+SessionParams params_for(int threads, std::optional<bool> world_model) {
   SessionParams p;
   p.threads = threads;
   p.world_model = world_model;
@@ -27,7 +27,7 @@ FramePose frame_pose(const Pose& p) {
 }
 
 ModelForecaster::ModelForecaster(std::shared_ptr<const Model> model, std::string name, int threads,
-                                 bool world_model)
+                                 std::optional<bool> world_model)
     : model_(std::move(model)),
       name_(std::move(name)),
       session_(model_, params_for(threads, world_model)),
@@ -99,9 +99,12 @@ void ModelForecaster::observe(const Observation& obs) {
   if (obs.predicted) {
     if (!have_forecast_)
       throw std::logic_error(name_ + ": a predicted observation without an earlier forecast");
-    // The world model gets its own argmax tokens back; a geometry head warps the labels.
-    check(session_.observe_forecast(forecast_tokens_, obs.labels, pose),
-          "observe (forecast tokens)");
+    // The world model gets its own argmax tokens back (none without it); a geometry head warps
+    // the labels.
+    const std::span<const std::int32_t> tokens =
+        session_.runs_world_model() ? std::span<const std::int32_t>(forecast_tokens_)
+                                    : std::span<const std::int32_t>();
+    check(session_.observe_forecast(tokens, obs.labels, pose), "observe (forecast tokens)");
   } else {
     check(session_.observe(obs.labels, pose), "observe");
   }
@@ -115,14 +118,14 @@ void ModelForecaster::forecast(const Pose& next, std::span<std::uint8_t> out) {
   } else {
     buf.labels = out;
   }
-  if (session_.params().world_model) buf.tokens = forecast_tokens_;
+  if (session_.runs_world_model()) buf.tokens = forecast_tokens_;
   check(session_.predict(frame_pose(next), buf), "predict");
   if (data_classes_ > 0) argmax_data_classes(probs_, model_->num_classes(), data_classes_, out);
   have_forecast_ = true;
 }
 
 ForecasterFactory model_factory(std::shared_ptr<const Model> model, const std::string& name,
-                                int threads_per_session, bool world_model) {
+                                int threads_per_session, std::optional<bool> world_model) {
   return [model = std::move(model), name, threads_per_session, world_model] {
     return std::make_unique<ModelForecaster>(model, name, threads_per_session, world_model);
   };

@@ -37,6 +37,9 @@ class Model {
   [[nodiscard]] const ModelInfo& info() const noexcept { return graph_->info; }
   [[nodiscard]] bool has_world_model() const noexcept { return graph_->has_world_model; }
   [[nodiscard]] bool uses_pose() const noexcept;
+  // What SessionParams::world_model left unset resolves to: whether the model's forecast needs
+  // its world model (false for a geometry head without token input, and without a world model).
+  [[nodiscard]] bool world_model_by_default() const noexcept;
   // 60 * 60 * 36 for the paper's grid; labels are flat (x * Y + y) * Z + z.
   [[nodiscard]] int voxel_count() const noexcept;
   [[nodiscard]] int token_count() const noexcept;  // 30 * 30, flat x * 30 + y

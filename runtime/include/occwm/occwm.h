@@ -12,8 +12,9 @@
  *   void* arena = aligned_alloc(64, bytes);            (or a static buffer, 64-byte aligned)
  *   occwm_session* s;
  *   occwm_session_create(model, &p, arena, bytes, &s);
- *   occwm_session_observe(s, labels, OCCWM_VOXELS, &pose);  (every frame)
- *   occwm_forecast f = {0};  f.labels = out; f.labels_size = OCCWM_VOXELS;
+ *   occwm_model_info info;  occwm_model_get_info(model, &info);   (info.voxel_count voxels)
+ *   occwm_session_observe(s, labels, info.voxel_count, &pose);  (every frame)
+ *   occwm_forecast f = {0};  f.labels = out; f.labels_size = info.voxel_count;
  *   occwm_session_predict(s, &next_pose, &f);
  *
  * Threading: a model may be shared by sessions in any threads; a session is used by one thread
@@ -60,14 +61,23 @@ typedef enum occwm_precision {
   OCCWM_PRECISION_BF16 = 2 /* bf16 operands, fp32 sums (AVX512_BF16 where the CPU has it) */
 } occwm_precision;
 
+typedef enum occwm_world_model {
+  OCCWM_WORLD_MODEL_AUTO =
+      0, /* what the model's forecast needs (SessionParams::world_model unset) */
+  OCCWM_WORLD_MODEL_ON = 1,
+  OCCWM_WORLD_MODEL_OFF = 2 /* a warp-only geometry head's labels unchanged; an aligned model's
+                               ablation; refused for a model that forecasts through it */
+} occwm_world_model;
+
 typedef struct occwm_session_params {
   uint32_t struct_size;     /* sizeof(occwm_session_params), set by occwm_session_params_default */
   int32_t threads;          /* kernel threads, >= 1 (results do not depend on it) */
   int32_t max_rollout;      /* longest rollout planned for (predict = 1); 0 = any length */
   int32_t isa;              /* occwm_isa */
   int32_t precision;        /* occwm_precision (absent from structs of 0.1 callers: auto) */
-  int32_t skip_world_model; /* 0 (default): run the world model; 1: SessionParams::world_model =
-                               false (geometry-head models; absent from older callers: 0) */
+  int32_t skip_world_model; /* superseded by world_model; 1: off (as OCCWM_WORLD_MODEL_OFF) where
+                               world_model is AUTO; 0 in a struct without world_model: on */
+  int32_t world_model;      /* occwm_world_model (absent from older callers: skip_world_model) */
 } occwm_session_params;
 
 /* Row-major 4x4 rigid transforms of one frame. */
@@ -149,6 +159,8 @@ occwm_status occwm_session_rollout(occwm_session* session, const occwm_pose* fut
                                    const occwm_forecast* out);
 occwm_status occwm_session_reset(occwm_session* session);
 occwm_status occwm_session_frames_observed(const occwm_session* session, int32_t* frames);
+/* 1 when the session runs the world model (occwm_session_params.world_model resolved), else 0. */
+occwm_status occwm_session_runs_world_model(const occwm_session* session, int32_t* runs);
 /* Message of the session's last failed call ("" if none). */
 const char* occwm_session_last_error(const occwm_session* session);
 

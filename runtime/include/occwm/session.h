@@ -33,6 +33,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <span>
 
 #include "occwm/model.h"
@@ -70,13 +71,19 @@ struct SessionParams {
   KernelIsa isa = KernelIsa::kAuto;
   // kAuto: fp32, unless the environment variable OCCWM_PRECISION (fp32, bf16) says otherwise.
   Precision precision = Precision::kAuto;
-  // false: no world model in this session, for a model whose geometry head forecasts from the
-  // warp of the observed frames alone (no token input, as the default roboocc-geo-small):
-  // observe then only keeps the frame for the warp (no tokenizer, no world step; last_tokens()
-  // stays empty, encode() still tokenises on request), the arena holds no world-model state, and
-  // forecasts of tokens or token logits are refused (kFailedPrecondition). Refused at creation
-  // for a model whose forecasts need the world model.
-  bool world_model = true;
+  // Whether the session runs the world model. Unset (the default): what the model's forecast
+  // needs (Model::world_model_by_default(): off for a geometry head that forecasts from the
+  // warp of the observed frames alone, as roboocc-geo-small; on for every other model with a
+  // world model). Its labels are those of the explicit setting the model would want.
+  // false: no world model in this session: observe then only keeps the frame for the forecast
+  // (no tokenizer, no world step; last_tokens() stays empty, encode() still tokenises on
+  // request), the arena holds no world-model state, and forecasts of tokens or token logits are
+  // refused (kFailedPrecondition). For a warp-only geometry head the labels do not change; for
+  // an aligned model it is the ablation (the history vote through its prior). Refused at
+  // creation for a model whose forecasts need the world model (the paper's variants, a
+  // geometry head with token input).
+  // true: run it even where the labels do not need it (tokens of a warp-only geometry model).
+  std::optional<bool> world_model = std::nullopt;
 };
 
 // Caller-provided outputs of predict (one frame) / rollout (k frames, frame-major). Every span
@@ -118,7 +125,8 @@ class Session {
   // feedback) keeps that history as it is: its rollouts fuse observations only. For models
   // without a geometry head this is observe_tokens. An aligned model (roboocc-aligned, no
   // tokenizer) takes no tokens (an empty span) and likewise keeps its history of observed
-  // frames: the forecast only advances its world model to `pose`.
+  // frames: the forecast only advances its world model to `pose`. A session without the world
+  // model (a warp-only geometry head's default) takes no tokens either.
   Status observe_forecast(std::span<const std::int32_t> tokens,
                           std::span<const std::uint8_t> labels, const FramePose& pose) noexcept;
   // Forecast of the next frame at `next_pose` (speculative).
@@ -139,9 +147,11 @@ class Session {
   // without the world model, which does not tokenise what it observes).
   [[nodiscard]] std::span<const std::int32_t> last_tokens() const noexcept;
   [[nodiscard]] std::size_t arena_size() const noexcept;
-  [[nodiscard]] const SessionParams& params() const noexcept;
-  [[nodiscard]] KernelIsa isa() const noexcept;        // the one in use (never kAuto)
-  [[nodiscard]] Precision precision() const noexcept;  // the one in use (never kAuto)
+  [[nodiscard]] const SessionParams& params()
+      const noexcept;                                    // as given (world_model unset = auto)
+  [[nodiscard]] bool runs_world_model() const noexcept;  // SessionParams::world_model resolved
+  [[nodiscard]] KernelIsa isa() const noexcept;          // the one in use (never kAuto)
+  [[nodiscard]] Precision precision() const noexcept;    // the one in use (never kAuto)
   [[nodiscard]] const Model& model() const noexcept;
   // Per-block callback (trace.h); nullptr turns it off.
   void set_trace(BlockTrace* trace) noexcept;

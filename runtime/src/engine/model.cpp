@@ -27,6 +27,7 @@ std::shared_ptr<const Model> Model::from_graph(std::shared_ptr<const ModelGraph>
   return m;
 }
 
+bool Model::world_model_by_default() const noexcept { return prep_->world_by_default(); }
 bool Model::uses_pose() const noexcept { return prep_->has_world && prep_->world.uses_pose; }
 
 int Model::voxel_count() const noexcept { return prep_->tok.gx * prep_->tok.gy * prep_->tok.gz; }

@@ -173,6 +173,12 @@ struct Prepared {
   GeoP geo;
   bool has_aligned = false;
   AlignedP aligned;
+
+  // SessionParams::world_model unset: whether the forecast needs the world model (a geometry
+  // head without token input forecasts from the warp alone).
+  [[nodiscard]] bool world_by_default() const noexcept {
+    return has_world && !(has_geo && !geo.token_input);
+  }
 };
 
 // Throws std::invalid_argument when the graph is inconsistent or outside the kernels' limits.

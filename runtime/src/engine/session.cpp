@@ -64,6 +64,7 @@ int Session::world_steps() const noexcept { return s_->world_steps(); }
 std::span<const std::int32_t> Session::last_tokens() const noexcept { return s_->last_tokens(); }
 std::size_t Session::arena_size() const noexcept { return s_->arena_size(); }
 const SessionParams& Session::params() const noexcept { return s_->params(); }
+bool Session::runs_world_model() const noexcept { return s_->runs_world_model(); }
 KernelIsa Session::isa() const noexcept { return s_->isa(); }
 Precision Session::precision() const noexcept { return s_->precision(); }
 

@@ -46,7 +46,8 @@ double mib(std::size_t bytes) { return static_cast<double>(bytes) / (1024.0 * 10
 
 // Whether the session runs the world model (SessionParams::world_model).
 bool session_world(const Prepared& p, const SessionParams& params) {
-  if (params.world_model || !p.has_world) return p.has_world;
+  if (!params.world_model.has_value()) return p.world_by_default();
+  if (*params.world_model || !p.has_world) return p.has_world;
   // An aligned model without its world model is its ablation: the vote through its prior.
   if (p.has_aligned) return false;
   if (!p.has_geo || p.geo.token_input) {
@@ -339,11 +340,19 @@ Status SessionState::observe_forecast(std::span<const std::int32_t> tokens,
     return Status::ok();
   }
   if (!p_->has_geo) return observe_tokens(tokens, pose);
-  if (Status s = check_tokens(tokens, "observe_forecast"); !s) return s;
+  // A warp-only head's session without the world model has no tokens to feed back.
+  if (!world_ && !tokens.empty()) {
+    return Status::error(StatusCode::kFailedPrecondition,
+                         "observe_forecast: this session runs without the world model (pass no "
+                         "tokens)");
+  }
+  if (world_) {
+    if (Status s = check_tokens(tokens, "observe_forecast"); !s) return s;
+  }
   if (Status s = check_labels(labels); !s) return s;
   if (Status s = check_pose(pose, "observe_forecast: pose"); !s) return s;
   commit_pending(pose);
-  std::memmove(b_.pending_tokens, tokens.data(), tokens.size() * sizeof(std::int32_t));
+  if (world_) std::memmove(b_.pending_tokens, tokens.data(), tokens.size() * sizeof(std::int32_t));
   // A head that fuses observations only (no rollout feedback) keeps its history of observed
   // frames: the forecast goes to the world model alone, as in a rollout.
   if (p_->geo.rollout_feedback) std::memcpy(history_push(pose), labels.data(), labels.size());

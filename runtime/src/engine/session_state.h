@@ -46,6 +46,7 @@ class SessionState {
 
   int frames_observed() const noexcept { return frames_; }
   int world_steps() const noexcept { return static_cast<int>(committed_); }
+  bool runs_world_model() const noexcept { return world_; }
   std::span<const std::int32_t> last_tokens() const noexcept;
   std::size_t arena_size() const noexcept { return arena_size_; }
   const SessionParams& params() const noexcept { return params_; }

@@ -1,7 +1,7 @@
 """The C++ runtime from Python: the pybind11 module occwm_runtime, found in the build tree.
 
     from occwm import runtime
-    model = runtime.Model.load("models/roboocc-geo-small.occwm")
+    model = runtime.Model.load("models/roboocc-aligned-small.occwm")
     session = runtime.Session(model, threads=1, max_rollout=6)
     session.observe(frame.labels, (frame.cam_to_world, frame.grid_to_world))
     forecast = session.predict((next.cam_to_world, next.grid_to_world))   # (X, Y, Z) uint8

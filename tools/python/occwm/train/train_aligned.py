@@ -212,16 +212,22 @@ def model_from_file(d: dict) -> AlignedWorld:
 
 
 def resize_into(own: dict, src: dict) -> list:
-    """For --init across a config change that widens a tensor (prior_known adds the fusion's
-    known-mass input): each src tensor of the same rank as own's but another shape becomes
-    own's shape, zero outside the overlap (a new input column starts with no effect). Returns
-    the names resized."""
+    """For --init across a config change that widens a tensor: each src tensor of the same rank
+    as own's but another shape becomes own's shape. Inside the overlap src's values; a new input
+    (any dimension after the first: prior_known's known-mass column, the fusion output's new
+    hidden columns) starts at zero, so the function is unchanged; a new output row alone (a
+    wider fusion hidden layer's weights and biases) keeps own's fresh initialisation, so the new
+    units are live (their outgoing weights are zero, so they change nothing at the start).
+    Returns the names resized."""
     out = []
     for name, t in list(src.items()):
         o = own.get(name)
         if o is None or o.shape == t.shape or o.dim() != t.dim():
             continue
-        z = torch.zeros_like(o)
+        z = o.detach().clone()
+        for d in range(1, o.dim()):
+            if o.shape[d] > t.shape[d]:
+                z.narrow(d, t.shape[d], o.shape[d] - t.shape[d]).zero_()
         sl = tuple(slice(0, min(a, b)) for a, b in zip(o.shape, t.shape))
         z[sl] = t[sl]
         src[name] = z
@@ -251,7 +257,7 @@ def main(argv=None) -> None:
         src = load_model(cfg.init).state_dict()
         resized = resize_into(model.state_dict(), src)
         if resized:
-            say(f"--init: resized (new entries zero): {', '.join(resized)}")
+            say(f"--init: resized: {', '.join(resized)}")
         missing, unexpected = model.load_state_dict(src, strict=False)
         if unexpected:
             raise SystemExit(f"--init {cfg.init}: tensors this model lacks: {unexpected}")

@@ -19,9 +19,10 @@ namespace occwm::eval {
 class ModelForecaster final : public Forecaster {
  public:
   // `threads`: the session's kernel threads (the evaluation loop runs scenes in parallel too);
-  // `world_model`: SessionParams::world_model (false: the model's ablation, where it has one).
+  // `world_model`: SessionParams::world_model (unset: what the model needs; false: the model's
+  // ablation, where it has one).
   ModelForecaster(std::shared_ptr<const Model> model, std::string name, int threads = 1,
-                  bool world_model = true);
+                  std::optional<bool> world_model = std::nullopt);
 
   [[nodiscard]] std::string name() const override { return name_; }
   // Refuses data whose class table is not the model's (count and names), naming both. A model
@@ -60,6 +61,7 @@ FramePose frame_pose(const Pose& p);
 
 // A factory for evaluate_files(): one session per scene on the shared model.
 ForecasterFactory model_factory(std::shared_ptr<const Model> model, const std::string& name,
-                                int threads_per_session = 1, bool world_model = true);
+                                int threads_per_session = 1,
+                                std::optional<bool> world_model = std::nullopt);
 
 }  // namespace occwm::eval
