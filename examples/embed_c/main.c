@@ -120,8 +120,7 @@ int main(int argc, char** argv) {
   occwm_session* session = NULL;
   st = occwm_session_create(model, &params, g_arena, sizeof g_arena, &session);
   if (st != OCCWM_OK) return fail("occwm_session_create", st, occwm_last_error());
-  /* params.world_model is OCCWM_WORLD_MODEL_AUTO: the model decides whether its world model runs.
-   */
+  /* params.world_model is OCCWM_WORLD_MODEL_AUTO: the model decides whether it runs. */
   int32_t world = 0;
   occwm_session_runs_world_model(session, &world);
   printf(

@@ -61,12 +61,13 @@ typedef enum occwm_precision {
   OCCWM_PRECISION_BF16 = 2 /* bf16 operands, fp32 sums (AVX512_BF16 where the CPU has it) */
 } occwm_precision;
 
+/* Whether a session runs the world model. AUTO: what the model's forecast needs
+ * (SessionParams::world_model unset). OFF: a warp-only geometry head's labels unchanged, an
+ * aligned model's ablation; refused for a model that forecasts through its world model. */
 typedef enum occwm_world_model {
-  OCCWM_WORLD_MODEL_AUTO =
-      0, /* what the model's forecast needs (SessionParams::world_model unset) */
+  OCCWM_WORLD_MODEL_AUTO = 0,
   OCCWM_WORLD_MODEL_ON = 1,
-  OCCWM_WORLD_MODEL_OFF = 2 /* a warp-only geometry head's labels unchanged; an aligned model's
-                               ablation; refused for a model that forecasts through it */
+  OCCWM_WORLD_MODEL_OFF = 2
 } occwm_world_model;
 
 typedef struct occwm_session_params {

@@ -147,11 +147,12 @@ class Session {
   // without the world model, which does not tokenise what it observes).
   [[nodiscard]] std::span<const std::int32_t> last_tokens() const noexcept;
   [[nodiscard]] std::size_t arena_size() const noexcept;
-  [[nodiscard]] const SessionParams& params()
-      const noexcept;                                    // as given (world_model unset = auto)
-  [[nodiscard]] bool runs_world_model() const noexcept;  // SessionParams::world_model resolved
-  [[nodiscard]] KernelIsa isa() const noexcept;          // the one in use (never kAuto)
-  [[nodiscard]] Precision precision() const noexcept;    // the one in use (never kAuto)
+  // The params as given (world_model unset = the model decides); runs_world_model() is what
+  // was decided.
+  [[nodiscard]] const SessionParams& params() const noexcept;
+  [[nodiscard]] bool runs_world_model() const noexcept;
+  [[nodiscard]] KernelIsa isa() const noexcept;        // the one in use (never kAuto)
+  [[nodiscard]] Precision precision() const noexcept;  // the one in use (never kAuto)
   [[nodiscard]] const Model& model() const noexcept;
   // Per-block callback (trace.h); nullptr turns it off.
   void set_trace(BlockTrace* trace) noexcept;
