@@ -26,7 +26,7 @@ include(Schemas)
 
 include(GNUInstallDirs)
 add_subdirectory(runtime)
-install(FILES schema/occwm.fbs schema/occseq.fbs DESTINATION ${CMAKE_INSTALL_DATADIR}/occwm/schema)
+install(FILES schema/occwm.fbs schema/occseq.fbs schema/occsnap.fbs DESTINATION ${CMAKE_INSTALL_DATADIR}/occwm/schema)
 add_subdirectory(tools)
 add_subdirectory(examples)
 if(OCCWM_BUILD_PYTHON)

@@ -16,5 +16,6 @@ endfunction()
 
 occwm_flatbuffers_cpp(occseq)
 occwm_flatbuffers_cpp(occwm)
+occwm_flatbuffers_cpp(occsnap)
 get_property(_headers GLOBAL PROPERTY OCCWM_GENERATED_HEADERS)
 add_custom_target(occwm_schemas DEPENDS ${_headers})

@@ -28,6 +28,7 @@ target_sources(occwm_runtime_objects PRIVATE
   ${CMAKE_CURRENT_LIST_DIR}/src/engine/prepare.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/engine/session.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/engine/session_state.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/engine/session_committed.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/engine/status.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/engine/tokenizer_exec.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/engine/world_exec.cpp

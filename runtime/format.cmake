@@ -8,4 +8,5 @@ target_sources(occwm_runtime_objects PRIVATE
   ${CMAKE_CURRENT_LIST_DIR}/src/model_file_load.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/model_file_reader.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/model_file_tokenizer.cpp
-  ${CMAKE_CURRENT_LIST_DIR}/src/model_file_world.cpp)
+  ${CMAKE_CURRENT_LIST_DIR}/src/model_file_world.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/format/snapshot_file.cpp)

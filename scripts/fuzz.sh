@@ -9,7 +9,8 @@
 # model corpus: about 1,000 mutated model files of 20-60 KB that differ in few bytes: 39 MB as
 # files, 0.15 MB as one zstd stream, which sees across files; the session corpus: about 1,000
 # small programs).
-# OCCWM_FUZZ_TARGETS="model session": run only these targets (default: sequence model session).
+# OCCWM_FUZZ_TARGETS="model session": run only these targets (default: sequence model session
+# session-aligned snapshot).
 # OCCWM_FUZZ_JOBS=N: how many targets run at once (default: one per core).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -90,6 +91,10 @@ cp "$work/corpus_model/tiny-roboocc-geo.occwm" "$work/session-model.occwm"
 cp "$work/corpus_model/tiny-roboocc-aligned.occwm" "$work/session-aligned-model.occwm"
 export OCCWM_FUZZ_SESSION_MODEL="$work/session-model.occwm"
 mkdir -p "$work/corpus_session"
+# The snapshot fuzzer restores snapshots into a session of the same model; it writes its own
+# seed (a valid snapshot of that session) at start-up.
+mkdir -p "$work/corpus_snapshot"
+export OCCWM_FUZZ_SNAPSHOT_SEED="$work/corpus_snapshot/seed.occsnap"
 
 runs="${OCCWM_FUZZ_RUNS:-0}"
 
@@ -146,7 +151,7 @@ run_target() {
 
 # The targets run side by side, OCCWM_FUZZ_JOBS at a time (default: one per core); each keeps
 # its own time or execution budget. Reports are printed in the targets' order.
-targets=(${OCCWM_FUZZ_TARGETS:-sequence model session session-aligned})
+targets=(${OCCWM_FUZZ_TARGETS:-sequence model session session-aligned snapshot})
 max_jobs="${OCCWM_FUZZ_JOBS:-$(nproc)}"
 for target in "${targets[@]}"; do
   while [ "$(jobs -rp | wc -l)" -ge "$max_jobs" ]; do wait -n || true; done

@@ -18,6 +18,7 @@
 
 #include <atomic>
 #include <cstdint>
+#include <filesystem>
 #include <memory>
 #include <optional>
 #include <span>
@@ -249,6 +250,38 @@ class PySession {
     Entered e(busy_);
     session_.reset();
   }
+  // The snapshot as bytes (path None) or written atomically to `path`.
+  py::object save_snapshot(const py::object& path) {
+    Entered e(busy_);
+    if (path.is_none()) {
+      std::vector<std::uint8_t> bytes;
+      {
+        py::gil_scoped_release nogil;
+        bytes = session_.save_snapshot();
+      }
+      return py::bytes(reinterpret_cast<const char*>(bytes.data()), bytes.size());
+    }
+    const std::string p = py::str(path);
+    {
+      py::gil_scoped_release nogil;
+      session_.save_snapshot(std::filesystem::path(p));
+    }
+    return py::none();
+  }
+  // From bytes, or from a file path (str or os.PathLike).
+  void restore_snapshot(const py::object& source) {
+    Entered e(busy_);
+    if (py::isinstance<py::bytes>(source)) {
+      const std::string bytes = source.cast<std::string>();
+      py::gil_scoped_release nogil;
+      session_.restore_snapshot(std::span<const std::uint8_t>(
+          reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size()));
+      return;
+    }
+    const std::string p = py::str(source);
+    py::gil_scoped_release nogil;
+    session_.restore_snapshot(std::filesystem::path(p));
+  }
   [[nodiscard]] int frames_observed() const { return session_.frames_observed(); }
   [[nodiscard]] int world_steps() const { return session_.world_steps(); }
   [[nodiscard]] std::size_t arena_size() const { return session_.arena_size(); }
@@ -405,6 +438,12 @@ PYBIND11_MODULE(occwm_runtime, m) {
       .def("encode", &PySession::encode, py::arg("labels"), "labels -> codebook indices")
       .def("decode", &PySession::decode, py::arg("tokens"), "codebook indices -> labels")
       .def("reset", &PySession::reset)
+      .def("save_snapshot", &PySession::save_snapshot, py::arg("path") = py::none(),
+           "The committed streaming state as .occsnap bytes (path None) or written atomically "
+           "to path")
+      .def("restore_snapshot", &PySession::restore_snapshot, py::arg("source"),
+           "Restores a snapshot from bytes or a path; RuntimeError naming the problem (and the "
+           "session unchanged) for another model, world-model setting or a damaged file")
       .def_property_readonly("frames_observed", &PySession::frames_observed)
       .def_property_readonly("world_steps", &PySession::world_steps)
       .def_property_readonly("arena_size", &PySession::arena_size)

@@ -6,11 +6,13 @@
 #include <cstddef>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <memory>
 #include <mutex>
 #include <new>
 #include <span>
 #include <stdexcept>
+#include <vector>
 
 #include "c_api_internal.h"
 #include "occwm/error.h"
@@ -389,6 +391,62 @@ occwm_status occwm_session_runs_world_model(const occwm_session* session, int32_
   if (runs == nullptr) return null_arg("runs");
   *runs = session->session->runs_world_model() ? 1 : 0;
   return OCCWM_OK;
+}
+
+occwm_status occwm_session_save_snapshot(occwm_session* session, const char* path) {
+  if (session == nullptr) return null_arg("session");
+  if (path == nullptr) return null_arg("path", session);
+  return guarded(
+      [&] {
+        session->session->save_snapshot(std::filesystem::path(path));
+        return OCCWM_OK;
+      },
+      session);
+}
+
+occwm_status occwm_session_restore_snapshot(occwm_session* session, const char* path) {
+  if (session == nullptr) return null_arg("session");
+  if (path == nullptr) return null_arg("path", session);
+  return guarded(
+      [&] {
+        session->session->restore_snapshot(std::filesystem::path(path));
+        return OCCWM_OK;
+      },
+      session);
+}
+
+occwm_status occwm_session_save_snapshot_to_memory(occwm_session* session, void* data,
+                                                   size_t capacity, size_t* size) {
+  if (session == nullptr) return null_arg("session");
+  if (size == nullptr) return null_arg("size", session);
+  return guarded(
+      [&] {
+        const std::vector<std::uint8_t> bytes = session->session->save_snapshot();
+        *size = bytes.size();
+        if (data == nullptr) return OCCWM_OK;
+        if (capacity < bytes.size()) {
+          char msg[128];
+          std::snprintf(msg, sizeof msg, "snapshot: %zu bytes do not fit a buffer of %zu",
+                        bytes.size(), capacity);
+          return fail(OCCWM_OUT_OF_RANGE, msg, session);
+        }
+        std::memcpy(data, bytes.data(), bytes.size());
+        return OCCWM_OK;
+      },
+      session);
+}
+
+occwm_status occwm_session_restore_snapshot_from_memory(occwm_session* session, const void* data,
+                                                        size_t size) {
+  if (session == nullptr) return null_arg("session");
+  if (data == nullptr && size != 0) return null_arg("data", session);
+  return guarded(
+      [&] {
+        session->session->restore_snapshot(
+            std::span<const std::uint8_t>(static_cast<const std::uint8_t*>(data), size));
+        return OCCWM_OK;
+      },
+      session);
 }
 
 const char* occwm_session_last_error(const occwm_session* session) {

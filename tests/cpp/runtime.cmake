@@ -59,3 +59,8 @@ occwm_runtime_test(test_geo test_geo.cpp)
 occwm_runtime_test(test_geo_history test_geo_history.cpp)
 occwm_runtime_test(test_aligned_session test_aligned_session.cpp)
 occwm_runtime_test(test_aligned_kernels test_aligned_kernels.cpp)
+# Session snapshots: bit-for-bit resume, every refusal (reads the snapshot's FlatBuffer itself).
+occwm_runtime_test(test_snapshot test_snapshot.cpp)
+target_include_directories(test_snapshot PRIVATE ${OCCWM_GENERATED_DIR}/occwm/fbs)
+target_link_libraries(test_snapshot PRIVATE flatbuffers::flatbuffers PkgConfig::ZSTD)
+add_dependencies(test_snapshot occwm_schemas)

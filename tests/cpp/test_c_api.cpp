@@ -270,6 +270,60 @@ TEST(CApi, WorldModelSettingAndTheModelsDefault) {
 }
 
 #if defined(OCCWM_TEST_MODELS_DIR)
+TEST(CApi, SnapshotsRestoreBitForBitAndRefusalsCarryAMessage) {
+  CModel cm;
+  occwm_session *a = nullptr, *b = nullptr;
+  ASSERT_EQ(occwm_session_create(cm.m, nullptr, nullptr, 0, &a), OCCWM_OK);
+  ASSERT_EQ(occwm_session_create(cm.m, nullptr, nullptr, 0, &b), OCCWM_OK);
+  for (int t = 0; t < 3; ++t) {
+    const auto labels = stream_labels(t);
+    const occwm_pose pose = c_pose(t);
+    ASSERT_EQ(occwm_session_observe(a, labels.data(), labels.size(), &pose), OCCWM_OK);
+  }
+  size_t size = 0;
+  ASSERT_EQ(occwm_session_save_snapshot_to_memory(a, nullptr, 0, &size), OCCWM_OK);
+  ASSERT_GT(size, 16u);
+  std::vector<std::uint8_t> bytes(size);
+  EXPECT_EQ(occwm_session_save_snapshot_to_memory(a, bytes.data(), size - 1, &size),
+            OCCWM_OUT_OF_RANGE);
+  EXPECT_NE(std::string(occwm_session_last_error(a)).find("do not fit"), std::string::npos);
+  ASSERT_EQ(occwm_session_save_snapshot_to_memory(a, bytes.data(), bytes.size(), &size), OCCWM_OK);
+  // A damaged copy is refused with a message and b stays empty.
+  std::vector<std::uint8_t> damaged = bytes;
+  damaged[damaged.size() / 3] ^= 1;
+  EXPECT_EQ(occwm_session_restore_snapshot_from_memory(b, damaged.data(), damaged.size()),
+            OCCWM_FORMAT_ERROR);
+  EXPECT_NE(std::string(occwm_session_last_error(b)).find("checksum mismatch"), std::string::npos);
+  int32_t frames = -1;
+  ASSERT_EQ(occwm_session_frames_observed(b, &frames), OCCWM_OK);
+  EXPECT_EQ(frames, 0);
+  ASSERT_EQ(occwm_session_restore_snapshot_from_memory(b, bytes.data(), bytes.size()), OCCWM_OK)
+      << occwm_session_last_error(b);
+  const auto path = std::filesystem::temp_directory_path() / "occwm-c-api-snapshot.occsnap";
+  ASSERT_EQ(occwm_session_save_snapshot(a, path.c_str()), OCCWM_OK) << occwm_session_last_error(a);
+  occwm_session* c = nullptr;
+  ASSERT_EQ(occwm_session_create(cm.m, nullptr, nullptr, 0, &c), OCCWM_OK);
+  ASSERT_EQ(occwm_session_restore_snapshot(c, path.c_str()), OCCWM_OK)
+      << occwm_session_last_error(c);
+  std::filesystem::remove(path);
+  EXPECT_EQ(occwm_session_restore_snapshot(c, path.c_str()), OCCWM_IO_ERROR);
+  EXPECT_EQ(occwm_session_restore_snapshot(c, nullptr), OCCWM_INVALID_ARGUMENT);
+  // The three forecast alike.
+  std::vector<std::uint8_t> la(60 * 60 * 36), lb(la.size()), lc(la.size());
+  const occwm_pose next = c_pose(3);
+  for (auto [s, l] : {std::pair{a, &la}, std::pair{b, &lb}, std::pair{c, &lc}}) {
+    occwm_forecast f = {};
+    f.labels = l->data();
+    f.labels_size = l->size();
+    ASSERT_EQ(occwm_session_predict(s, &next, &f), OCCWM_OK) << occwm_session_last_error(s);
+  }
+  EXPECT_EQ(la, lb);
+  EXPECT_EQ(la, lc);
+  occwm_session_free(a);
+  occwm_session_free(b);
+  occwm_session_free(c);
+}
+
 TEST(CApi, LoadsConvertedModelFiles) {
   const std::filesystem::path file =
       std::filesystem::path(OCCWM_TEST_MODELS_DIR) / "small-roboocc.occwm";

@@ -145,6 +145,41 @@ def test_refused_calls_raise_and_change_nothing(repo_root, seq_path, tmp_path):
         runtime.Session(m, precision="fp8")
 
 
+def test_snapshot_restores_bit_for_bit_and_refusals_name_the_problem(repo_root, seq_path, tmp_path):
+    """A session saved after 6 frames and restored (from bytes and from a file) forecasts as the
+    uninterrupted one; another model's session and a damaged file are refused by name."""
+    frames = occseq.read_sequence(seq_path).frames
+    m = runtime.Model.load(str(repo_root / "models" / "roboocc-aligned-small.occwm"))
+    a = runtime.Session(m)
+    for f in frames[:6]:
+        a.observe(f.labels, pose(f))
+    data = a.save_snapshot()
+    assert isinstance(data, bytes) and data[4:8] == b"OCSN"
+    path = tmp_path / "a.occsnap"
+    a.save_snapshot(path)
+    b, c = runtime.Session(m), runtime.Session(m)
+    b.restore_snapshot(data)
+    c.restore_snapshot(path)
+    assert b.frames_observed == c.frames_observed == 6
+    for f in frames[6:9]:
+        for s in (a, b, c):
+            s.observe(f.labels, pose(f))
+    future = [pose(f) for f in frames[9:12]]
+    want = a.rollout(future)
+    assert np.array_equal(want, b.rollout(future))
+    assert np.array_equal(want, c.rollout(future))
+    small = runtime.Session(runtime.Model.load(str(repo_root / "models" / "roboocc-small.occwm")))
+    with pytest.raises(RuntimeError, match="taken with model 'roboocc-aligned-small'"):
+        small.restore_snapshot(data)
+    damaged = bytearray(data)
+    damaged[len(damaged) // 2] ^= 4
+    with pytest.raises(RuntimeError, match="checksum mismatch"):
+        b.restore_snapshot(bytes(damaged))
+    assert b.frames_observed == 9
+    with pytest.raises(RuntimeError, match="missing.occsnap"):
+        b.restore_snapshot(tmp_path / "missing.occsnap")
+
+
 def test_bf16_session_forecasts_near_fp32(repo_root, seq_path):
     frames = occseq.read_sequence(seq_path).frames
     m = runtime.Model.load(str(repo_root / "models" / "roboocc-small.occwm"))

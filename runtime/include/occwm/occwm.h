@@ -162,6 +162,20 @@ occwm_status occwm_session_reset(occwm_session* session);
 occwm_status occwm_session_frames_observed(const occwm_session* session, int32_t* frames);
 /* 1 when the session runs the world model (occwm_session_params.world_model resolved), else 0. */
 occwm_status occwm_session_runs_world_model(const occwm_session* session, int32_t* runs);
+/* Session snapshots (occwm/snapshot.h, docs/snapshot-format.md): the committed streaming state
+ * as a .occsnap file, so that a restarted process forecasts on where it stopped. Not step
+ * calls: they allocate. save writes atomically (temporary file + rename). restore refuses
+ * another model, another world-model setting, another format major or a damaged file with
+ * OCCWM_FORMAT_ERROR (the message names the problem) and then leaves the session unchanged; a
+ * restored session forecasts bit for bit what the saved one would have. In memory: *size gets
+ * the snapshot's byte count; with data NULL (or capacity too small: OCCWM_OUT_OF_RANGE) nothing
+ * is written. */
+occwm_status occwm_session_save_snapshot(occwm_session* session, const char* path);
+occwm_status occwm_session_restore_snapshot(occwm_session* session, const char* path);
+occwm_status occwm_session_save_snapshot_to_memory(occwm_session* session, void* data,
+                                                   size_t capacity, size_t* size);
+occwm_status occwm_session_restore_snapshot_from_memory(occwm_session* session, const void* data,
+                                                        size_t size);
 /* Message of the session's last failed call ("" if none). */
 const char* occwm_session_last_error(const occwm_session* session);
 

@@ -32,9 +32,11 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <filesystem>
 #include <memory>
 #include <optional>
 #include <span>
+#include <vector>
 
 #include "occwm/model.h"
 #include "occwm/status.h"
@@ -140,6 +142,16 @@ class Session {
                 std::span<float> class_probs = {}, std::span<float> class_logits = {}) noexcept;
   // Forgets the history (the next observe starts a new stream).
   void reset() noexcept;
+
+  // Snapshots (snapshot.h): the committed streaming state as a .occsnap file, and back. Not
+  // step calls: they allocate, and throw. save_snapshot(path) writes atomically (temporary file
+  // + rename; IoError). restore_snapshot throws FormatError naming the problem (another model,
+  // another world-model setting, a damaged file, ...) and then leaves the session unchanged; on
+  // success the session is where the saved one was (its speculative state dropped).
+  [[nodiscard]] std::vector<std::uint8_t> save_snapshot() const;
+  void save_snapshot(const std::filesystem::path& path) const;
+  void restore_snapshot(std::span<const std::uint8_t> bytes);
+  void restore_snapshot(const std::filesystem::path& path);
 
   [[nodiscard]] int frames_observed() const noexcept;  // since creation / reset
   [[nodiscard]] int world_steps() const noexcept;      // committed world steps

@@ -23,6 +23,21 @@ struct ArenaBreakdown {
 };
 ArenaBreakdown arena_breakdown(const Model& model, const SessionParams& params);
 
+// A session's committed streaming state (what a snapshot holds; format/snapshot_file.cpp):
+// views into the session, or into a decoded snapshot on restore.
+struct CommittedState {
+  std::span<const std::byte> arena;              // the arena's committed region
+  std::span<const std::int32_t> pending_tokens;  // empty unless the world model tokenises
+  int frames = 0;
+  long committed = 0;
+  FramePose pending_pose;
+  int hist_count = 0, hist_newest = 0;
+};
+
+// Numbers the layout of the committed region (plan.cpp): bump it when that layout changes, so
+// that snapshots of the old layout are refused instead of misread.
+inline constexpr std::uint32_t kCommittedStateLayout = 1;
+
 // The ISA a session with these params uses (throws std::invalid_argument when unavailable).
 kernels::Isa resolve_isa(KernelIsa requested);
 
@@ -54,6 +69,13 @@ class SessionState {
   Precision precision() const noexcept;
   const Model& model() const noexcept { return *model_; }
   void set_trace(BlockTrace* trace) noexcept { trace_ = trace; }
+
+  // The committed state, valid until the next call that changes the session.
+  CommittedState committed_state() const noexcept;
+  // Checks `c` against this session (region size, counters, history labels and poses, tokens,
+  // finite floats) and, when it fits, makes it the committed state (the speculative state is
+  // dropped). A refused state changes nothing.
+  Status restore_committed(const CommittedState& c) noexcept;
 
  private:
   Status check_labels(std::span<const std::uint8_t> labels) const noexcept;
