@@ -140,10 +140,40 @@ class Entered {
 class PySession {
  public:
   PySession(std::shared_ptr<PyModel> model, int threads, int max_rollout, const std::string& isa,
-            const std::string& precision, std::optional<bool> world_model)
+            const std::string& precision, std::optional<bool> world_model,
+            const std::string& pose_jump, double pose_jump_translation_m,
+            double pose_jump_rotation_deg, const std::string& unknown_frame)
       : model_(std::move(model)),
-        session_(model_->model(), SessionParams{threads, max_rollout, parse_isa(isa),
-                                                parse_precision(precision), world_model}) {}
+        session_(model_->model(),
+                 fault_params(SessionParams{threads, max_rollout, parse_isa(isa),
+                                            parse_precision(precision), world_model},
+                              pose_jump, pose_jump_translation_m, pose_jump_rotation_deg,
+                              unknown_frame)) {}
+
+  static SessionParams fault_params(SessionParams p, const std::string& pose_jump, double metres,
+                                    double degrees, const std::string& unknown_frame) {
+    if (pose_jump == "reset") {
+      p.pose_jump = PoseJumpPolicy::kReset;
+    } else if (pose_jump == "refuse") {
+      p.pose_jump = PoseJumpPolicy::kRefuse;
+    } else if (pose_jump == "ignore") {
+      p.pose_jump = PoseJumpPolicy::kIgnore;
+    } else {
+      throw py::value_error("pose_jump must be 'reset', 'refuse' or 'ignore', got '" + pose_jump +
+                            "'");
+    }
+    if (unknown_frame == "skip") {
+      p.unknown_frame = UnknownFramePolicy::kSkip;
+    } else if (unknown_frame == "observe") {
+      p.unknown_frame = UnknownFramePolicy::kObserve;
+    } else {
+      throw py::value_error("unknown_frame must be 'skip' or 'observe', got '" + unknown_frame +
+                            "'");
+    }
+    p.pose_jump_translation_m = metres;
+    p.pose_jump_rotation_deg = degrees;
+    return p;
+  }
 
   void observe(const LabelsIn& labels, const py::handle& pose) {
     const auto in = labels_view(labels, 1, "labels");
@@ -283,6 +313,7 @@ class PySession {
     session_.restore_snapshot(std::filesystem::path(p));
   }
   [[nodiscard]] int frames_observed() const { return session_.frames_observed(); }
+  [[nodiscard]] const Session& session() const { return session_; }
   [[nodiscard]] int world_steps() const { return session_.world_steps(); }
   [[nodiscard]] std::size_t arena_size() const { return session_.arena_size(); }
   [[nodiscard]] int threads() const { return session_.params().threads; }
@@ -419,13 +450,18 @@ PYBIND11_MODULE(occwm_runtime, m) {
 
   py::class_<PySession>(m, "Session", "One stream's state over a shared Model")
       .def(py::init<std::shared_ptr<PyModel>, int, int, const std::string&, const std::string&,
-                    std::optional<bool>>(),
+                    std::optional<bool>, const std::string&, double, double, const std::string&>(),
            py::arg("model"), py::kw_only(), py::arg("threads") = 1, py::arg("max_rollout") = 0,
            py::arg("isa") = "auto", py::arg("precision") = "auto",
-           py::arg("world_model") = py::none(),
+           py::arg("world_model") = py::none(), py::arg("pose_jump") = "reset",
+           py::arg("pose_jump_translation_m") = 1.0, py::arg("pose_jump_rotation_deg") = 60.0,
+           py::arg("unknown_frame") = "skip",
            "world_model=None: what the model's forecast needs (off for a geometry head that "
            "forecasts from the warp alone); False: no world model (observe skips the world step, "
-           "token outputs are refused; an aligned model's ablation); True: run it")
+           "token outputs are refused; an aligned model's ablation); True: run it. "
+           "pose_jump ('reset', 'refuse', 'ignore'): an observe whose camera moved more than "
+           "pose_jump_translation_m or turned more than pose_jump_rotation_deg since the last "
+           "frame; unknown_frame ('skip', 'observe'): an all-unknown frame")
       .def("observe", &PySession::observe, py::arg("labels"), py::arg("pose"),
            "Observe one frame: labels (X, Y, Z) uint8 (255 = unknown) at its pose")
       .def("observe_tokens", &PySession::observe_tokens, py::arg("tokens"), py::arg("pose"))
@@ -445,6 +481,22 @@ PYBIND11_MODULE(occwm_runtime, m) {
            "Restores a snapshot from bytes or a path; RuntimeError naming the problem (and the "
            "session unchanged) for another model, world-model setting or a damaged file")
       .def_property_readonly("frames_observed", &PySession::frames_observed)
+      .def_property_readonly(
+          "last_observe",
+          [](const PySession& p) { return observe_outcome_name(p.session().last_observe()); },
+          "What the latest observe did: 'none', 'observed', 'reset-by-pose-jump', "
+          "'skipped-unknown-frame'")
+      .def_property_readonly(
+          "faults",
+          [](const PySession& p) {
+            const FaultCounters f = p.session().faults();
+            py::dict d;
+            d["pose_jump_resets"] = f.pose_jump_resets;
+            d["pose_jumps_refused"] = f.pose_jumps_refused;
+            d["unknown_frames_skipped"] = f.unknown_frames_skipped;
+            return d;
+          },
+          "Perception faults met since creation")
       .def_property_readonly("world_steps", &PySession::world_steps)
       .def_property_readonly("arena_size", &PySession::arena_size)
       .def_property_readonly("threads", &PySession::threads)

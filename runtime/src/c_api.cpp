@@ -119,7 +119,13 @@ const char* read_params(const occwm_session_params* p, occwm::SessionParams* out
   // alone (0 = on, 1 = off, as its callers were told), with world_model (skip = 1 still means
   // off where world_model is AUTO).
   const bool has_skip = p->struct_size >= offsetof(occwm_session_params, world_model);
-  const bool has_world = p->struct_size >= sizeof(occwm_session_params);
+  const bool has_world = p->struct_size >= offsetof(occwm_session_params, pose_jump);
+  if (p->struct_size >= sizeof(occwm_session_params)) {  // the perception-fault policies
+    out->pose_jump = static_cast<occwm::PoseJumpPolicy>(p->pose_jump);
+    out->unknown_frame = static_cast<occwm::UnknownFramePolicy>(p->unknown_frame);
+    out->pose_jump_translation_m = p->pose_jump_translation_m;
+    out->pose_jump_rotation_deg = p->pose_jump_rotation_deg;
+  }
   const int32_t world = has_world ? p->world_model : OCCWM_WORLD_MODEL_AUTO;
   if (world == OCCWM_WORLD_MODEL_ON) {
     out->world_model = true;
@@ -279,6 +285,10 @@ void occwm_session_params_default(occwm_session_params* params) {
   params->world_model = !d.world_model.has_value() ? OCCWM_WORLD_MODEL_AUTO
                         : *d.world_model           ? OCCWM_WORLD_MODEL_ON
                                                    : OCCWM_WORLD_MODEL_OFF;
+  params->pose_jump = static_cast<int32_t>(d.pose_jump);
+  params->unknown_frame = static_cast<int32_t>(d.unknown_frame);
+  params->pose_jump_translation_m = d.pose_jump_translation_m;
+  params->pose_jump_rotation_deg = d.pose_jump_rotation_deg;
 }
 
 occwm_status occwm_session_arena_size(const occwm_model* model, const occwm_session_params* params,
@@ -390,6 +400,23 @@ occwm_status occwm_session_runs_world_model(const occwm_session* session, int32_
   if (session == nullptr) return null_arg("session");
   if (runs == nullptr) return null_arg("runs");
   *runs = session->session->runs_world_model() ? 1 : 0;
+  return OCCWM_OK;
+}
+
+occwm_status occwm_session_last_observe(const occwm_session* session, int32_t* outcome) {
+  if (session == nullptr) return null_arg("session");
+  if (outcome == nullptr) return null_arg("outcome");
+  *outcome = static_cast<int32_t>(session->session->last_observe());
+  return OCCWM_OK;
+}
+
+occwm_status occwm_session_faults(const occwm_session* session, occwm_faults* faults) {
+  if (session == nullptr) return null_arg("session");
+  if (faults == nullptr) return null_arg("faults");
+  const occwm::FaultCounters f = session->session->faults();
+  faults->pose_jump_resets = f.pose_jump_resets;
+  faults->pose_jumps_refused = f.pose_jumps_refused;
+  faults->unknown_frames_skipped = f.unknown_frames_skipped;
   return OCCWM_OK;
 }
 

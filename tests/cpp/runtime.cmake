@@ -27,6 +27,7 @@ occwm_runtime_test(test_label_conv test_label_conv.cpp)
 occwm_runtime_test(test_parity test_parity.cpp)
 occwm_runtime_test(test_session test_session.cpp)
 occwm_runtime_test(test_session_errors test_session_errors.cpp)
+occwm_runtime_test(test_session_faults test_session_faults.cpp)
 occwm_runtime_test(test_session_alloc test_session_alloc.cpp test_alloc_counter.cpp)
 # A long stream on one session (OCCWM_SOAK_STEPS, default 1,000; scripts/soak.sh runs 10,000).
 occwm_runtime_test(test_soak test_soak.cpp test_alloc_counter.cpp)

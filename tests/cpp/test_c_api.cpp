@@ -270,6 +270,59 @@ TEST(CApi, WorldModelSettingAndTheModelsDefault) {
 }
 
 #if defined(OCCWM_TEST_MODELS_DIR)
+// The perception-fault policies through the C struct (and its default for older callers), the
+// outcome of each observe and the counters.
+TEST(CApi, PerceptionFaultPoliciesOutcomesAndCounters) {
+  CModel cm;
+  occwm_session_params p;
+  occwm_session_params_default(&p);
+  EXPECT_EQ(p.pose_jump, OCCWM_POSE_JUMP_RESET);
+  EXPECT_EQ(p.unknown_frame, OCCWM_UNKNOWN_FRAME_SKIP);
+  EXPECT_EQ(p.pose_jump_translation_m, 1.0);
+  EXPECT_EQ(p.pose_jump_rotation_deg, 60.0);
+  p.pose_jump = OCCWM_POSE_JUMP_REFUSE;
+  occwm_session* s = nullptr;
+  ASSERT_EQ(occwm_session_create(cm.m, &p, nullptr, 0, &s), OCCWM_OK) << occwm_last_error();
+  int32_t outcome = -1;
+  ASSERT_EQ(occwm_session_last_observe(s, &outcome), OCCWM_OK);
+  EXPECT_EQ(outcome, OCCWM_OBSERVE_NONE);
+  const auto labels = stream_labels(0);
+  occwm_pose pose = c_pose(0);
+  ASSERT_EQ(occwm_session_observe(s, labels.data(), labels.size(), &pose), OCCWM_OK);
+  pose.cam_to_world[3] += 5.0;
+  pose.grid_to_world[3] += 5.0;
+  EXPECT_EQ(occwm_session_observe(s, labels.data(), labels.size(), &pose),
+            OCCWM_FAILED_PRECONDITION);
+  EXPECT_NE(std::string(occwm_session_last_error(s)).find("relocalisation"), std::string::npos);
+  const std::vector<std::uint8_t> unknown(labels.size(), 255);
+  ASSERT_EQ(occwm_session_observe(s, unknown.data(), unknown.size(), &pose), OCCWM_OK);
+  ASSERT_EQ(occwm_session_last_observe(s, &outcome), OCCWM_OK);
+  EXPECT_EQ(outcome, OCCWM_OBSERVE_SKIPPED_UNKNOWN);
+  occwm_faults f;
+  ASSERT_EQ(occwm_session_faults(s, &f), OCCWM_OK);
+  EXPECT_EQ(f.pose_jumps_refused, 1);
+  EXPECT_EQ(f.unknown_frames_skipped, 1);
+  EXPECT_EQ(f.pose_jump_resets, 0);
+  occwm_session_free(s);
+  // A struct of an older caller (up to world_model) gets the default policy: reset.
+  occwm_session_params_default(&p);
+  p.pose_jump = OCCWM_POSE_JUMP_REFUSE;
+  p.struct_size = static_cast<uint32_t>(offsetof(occwm_session_params, pose_jump));
+  ASSERT_EQ(occwm_session_create(cm.m, &p, nullptr, 0, &s), OCCWM_OK) << occwm_last_error();
+  pose = c_pose(0);
+  ASSERT_EQ(occwm_session_observe(s, labels.data(), labels.size(), &pose), OCCWM_OK);
+  pose.cam_to_world[3] += 5.0;
+  pose.grid_to_world[3] += 5.0;
+  ASSERT_EQ(occwm_session_observe(s, labels.data(), labels.size(), &pose), OCCWM_OK);
+  ASSERT_EQ(occwm_session_last_observe(s, &outcome), OCCWM_OK);
+  EXPECT_EQ(outcome, OCCWM_OBSERVE_RESET_BY_POSE_JUMP);
+  occwm_session_free(s);
+  occwm_session_params_default(&p);
+  p.pose_jump = 5;
+  EXPECT_EQ(occwm_session_create(cm.m, &p, nullptr, 0, &s), OCCWM_INVALID_ARGUMENT);
+  EXPECT_NE(std::string(occwm_last_error()).find("pose_jump"), std::string::npos);
+}
+
 TEST(CApi, SnapshotsRestoreBitForBitAndRefusalsCarryAMessage) {
   CModel cm;
   occwm_session *a = nullptr, *b = nullptr;

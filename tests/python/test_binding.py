@@ -180,6 +180,35 @@ def test_snapshot_restores_bit_for_bit_and_refusals_name_the_problem(repo_root, 
         b.restore_snapshot(tmp_path / "missing.occsnap")
 
 
+def test_perception_fault_policies(repo_root, seq_path):
+    """A relocalisation jump resets (default) or is refused; an all-unknown frame is skipped;
+    the outcome and the counters are visible."""
+    frames = occseq.read_sequence(seq_path).frames
+    m = runtime.Model.load(str(repo_root / "models" / "roboocc-aligned-small.occwm"))
+    s = runtime.Session(m)
+    assert s.last_observe == "none"
+    for f in frames[:3]:
+        s.observe(f.labels, pose(f))
+    assert s.last_observe == "observed"
+    far = frames[3].cam_to_world.copy(), frames[3].grid_to_world.copy()
+    far[0][0, 3] += 4.0
+    far[1][0, 3] += 4.0
+    s.observe(frames[3].labels, far)
+    assert (s.last_observe, s.frames_observed) == ("reset-by-pose-jump", 1)
+    s.observe(np.full_like(frames[4].labels, 255), far)
+    assert (s.last_observe, s.frames_observed) == ("skipped-unknown-frame", 1)
+    assert s.faults == {"pose_jump_resets": 1, "pose_jumps_refused": 0, "unknown_frames_skipped": 1}
+    strict = runtime.Session(m, pose_jump="refuse", pose_jump_translation_m=0.5)
+    strict.observe(frames[0].labels, pose(frames[0]))
+    with pytest.raises(runtime.Error, match="failed precondition: .*relocalisation"):
+        strict.observe(frames[3].labels, far)
+    assert strict.frames_observed == 1 and strict.faults["pose_jumps_refused"] == 1
+    with pytest.raises(ValueError, match="pose_jump"):
+        runtime.Session(m, pose_jump="teleport")
+    with pytest.raises(ValueError, match="unknown_frame"):
+        runtime.Session(m, unknown_frame="guess")
+
+
 def test_bf16_session_forecasts_near_fp32(repo_root, seq_path):
     frames = occseq.read_sequence(seq_path).frames
     m = runtime.Model.load(str(repo_root / "models" / "roboocc-small.occwm"))

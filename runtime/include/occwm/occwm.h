@@ -70,6 +70,31 @@ typedef enum occwm_world_model {
   OCCWM_WORLD_MODEL_OFF = 2
 } occwm_world_model;
 
+/* Perception faults (SessionParams in occwm/session.h, docs/runtime.md "Perception faults"). */
+typedef enum occwm_pose_jump {
+  OCCWM_POSE_JUMP_RESET = 0,  /* forget the history, the frame starts a new stream (reported) */
+  OCCWM_POSE_JUMP_REFUSE = 1, /* refuse the observe: OCCWM_FAILED_PRECONDITION, unchanged */
+  OCCWM_POSE_JUMP_IGNORE = 2  /* no check */
+} occwm_pose_jump;
+
+typedef enum occwm_unknown_frame {
+  OCCWM_UNKNOWN_FRAME_SKIP = 0,   /* an all-unknown frame is not observed (reported) */
+  OCCWM_UNKNOWN_FRAME_OBSERVE = 1 /* observed as any other */
+} occwm_unknown_frame;
+
+typedef enum occwm_observe_outcome {
+  OCCWM_OBSERVE_NONE = 0, /* nothing observed since creation / reset */
+  OCCWM_OBSERVE_OBSERVED = 1,
+  OCCWM_OBSERVE_RESET_BY_POSE_JUMP = 2,
+  OCCWM_OBSERVE_SKIPPED_UNKNOWN = 3
+} occwm_observe_outcome;
+
+typedef struct occwm_faults {
+  int32_t pose_jump_resets;
+  int32_t pose_jumps_refused;
+  int32_t unknown_frames_skipped;
+} occwm_faults;
+
 typedef struct occwm_session_params {
   uint32_t struct_size;     /* sizeof(occwm_session_params), set by occwm_session_params_default */
   int32_t threads;          /* kernel threads, >= 1 (results do not depend on it) */
@@ -79,6 +104,11 @@ typedef struct occwm_session_params {
   int32_t skip_world_model; /* superseded by world_model; 1: off (as OCCWM_WORLD_MODEL_OFF) where
                                world_model is AUTO; 0 in a struct without world_model: on */
   int32_t world_model;      /* occwm_world_model (absent from older callers: skip_world_model) */
+  /* Perception faults (absent from older callers: the defaults below). */
+  int32_t pose_jump;              /* occwm_pose_jump (RESET) */
+  int32_t unknown_frame;          /* occwm_unknown_frame (SKIP) */
+  double pose_jump_translation_m; /* a jump: the camera moved more than this (1.0 m) */
+  double pose_jump_rotation_deg;  /* or turned more than this (60 degrees) between frames */
 } occwm_session_params;
 
 /* Row-major 4x4 rigid transforms of one frame. */
@@ -162,6 +192,10 @@ occwm_status occwm_session_reset(occwm_session* session);
 occwm_status occwm_session_frames_observed(const occwm_session* session, int32_t* frames);
 /* 1 when the session runs the world model (occwm_session_params.world_model resolved), else 0. */
 occwm_status occwm_session_runs_world_model(const occwm_session* session, int32_t* runs);
+/* What the latest observe / observe_tokens did (occwm_observe_outcome), and the faults met since
+ * the session was created. */
+occwm_status occwm_session_last_observe(const occwm_session* session, int32_t* outcome);
+occwm_status occwm_session_faults(const occwm_session* session, occwm_faults* faults);
 /* Session snapshots (occwm/snapshot.h, docs/snapshot-format.md): the committed streaming state
  * as a .occsnap file, so that a restarted process forecasts on where it stopped. Not step
  * calls: they allocate. save writes atomically (temporary file + rename). restore refuses

@@ -63,6 +63,36 @@ enum class KernelIsa : int { kAuto = 0, kPortable = 1, kAvx2 = 2, kAvx512 = 3 };
 // "bf16").
 enum class Precision : int { kAuto = 0, kFp32 = 1, kBf16 = 2 };
 
+// What observe does with a frame whose camera moved more than SessionParams' limits from the
+// previous observed frame (a relocalisation jump, a teleport, or frames missed across a fast
+// turn): the world model and the history vote were made for one frame's motion.
+enum class PoseJumpPolicy : int {
+  kReset = 0,   // forget the history and start a new stream with this frame (reported)
+  kRefuse = 1,  // refuse the observe (kFailedPrecondition); the session is unchanged
+  kIgnore = 2,  // no check: fuse it as any other frame
+};
+
+// What observe does with a frame in which every voxel is unknown (a perception dropout).
+enum class UnknownFramePolicy : int {
+  kSkip = 0,     // not observed, as a missed frame: the session is unchanged (reported)
+  kObserve = 1,  // observed as any other frame (its history slot holds no knowledge)
+};
+
+// The outcome of the latest observe / observe_tokens (Session::last_observe()).
+enum class ObserveOutcome : int {
+  kNone = 0,             // nothing observed since creation / reset
+  kObserved = 1,         // the frame joined the history
+  kResetByPoseJump = 2,  // the pose jumped: the history was forgotten, the frame starts anew
+  kSkippedUnknown = 3,   // an all-unknown frame, not observed
+};
+
+// Faults met since the session was created (reset() does not clear them).
+struct FaultCounters {
+  int pose_jump_resets = 0;
+  int pose_jumps_refused = 0;
+  int unknown_frames_skipped = 0;
+};
+
 struct SessionParams {
   int threads = 1;  // OpenMP threads of every kernel (results do not depend on it)
   // The longest rollout the session plans scratch state for (predict counts as 1); 0 means any
@@ -86,6 +116,13 @@ struct SessionParams {
   // geometry head with token input).
   // true: run it even where the labels do not need it (tokens of a warp-only geometry model).
   std::optional<bool> world_model = std::nullopt;
+  // Perception faults (docs/runtime.md "Perception faults"). A pose jump: the camera moved more
+  // than pose_jump_translation_m or turned more than pose_jump_rotation_deg between two
+  // observed frames (the benchmark's tracks move at most 0.38 m / 27 degrees per frame).
+  PoseJumpPolicy pose_jump = PoseJumpPolicy::kReset;
+  double pose_jump_translation_m = 1.0;
+  double pose_jump_rotation_deg = 60.0;
+  UnknownFramePolicy unknown_frame = UnknownFramePolicy::kSkip;
 };
 
 // Caller-provided outputs of predict (one frame) / rollout (k frames, frame-major). Every span
@@ -154,7 +191,11 @@ class Session {
   void restore_snapshot(const std::filesystem::path& path);
 
   [[nodiscard]] int frames_observed() const noexcept;  // since creation / reset
-  [[nodiscard]] int world_steps() const noexcept;      // committed world steps
+  // What the latest observe / observe_tokens did (a refused call leaves it as it was), and the
+  // faults met so far (SessionParams' policies).
+  [[nodiscard]] ObserveOutcome last_observe() const noexcept;
+  [[nodiscard]] FaultCounters faults() const noexcept;
+  [[nodiscard]] int world_steps() const noexcept;  // committed world steps
   // Tokens of the latest observed frame (empty before the first observe, and always in a session
   // without the world model, which does not tokenise what it observes).
   [[nodiscard]] std::span<const std::int32_t> last_tokens() const noexcept;
@@ -174,6 +215,7 @@ class Session {
 };
 
 const char* kernel_isa_name(KernelIsa isa) noexcept;
-const char* precision_name(Precision precision) noexcept;  // "auto", "fp32", "bf16"
+const char* observe_outcome_name(ObserveOutcome outcome) noexcept;  // "observed", ...
+const char* precision_name(Precision precision) noexcept;           // "auto", "fp32", "bf16"
 
 }  // namespace occwm

@@ -61,6 +61,22 @@ Status Session::decode(std::span<const std::int32_t> tokens, std::span<std::uint
 void Session::reset() noexcept { s_->reset(); }
 int Session::frames_observed() const noexcept { return s_->frames_observed(); }
 int Session::world_steps() const noexcept { return s_->world_steps(); }
+ObserveOutcome Session::last_observe() const noexcept { return s_->last_observe(); }
+FaultCounters Session::faults() const noexcept { return s_->faults(); }
+
+const char* observe_outcome_name(ObserveOutcome outcome) noexcept {
+  switch (outcome) {
+    case ObserveOutcome::kNone:
+      return "none";
+    case ObserveOutcome::kObserved:
+      return "observed";
+    case ObserveOutcome::kResetByPoseJump:
+      return "reset-by-pose-jump";
+    case ObserveOutcome::kSkippedUnknown:
+      return "skipped-unknown-frame";
+  }
+  return "?";
+}
 std::span<const std::int32_t> Session::last_tokens() const noexcept { return s_->last_tokens(); }
 std::size_t Session::arena_size() const noexcept { return s_->arena_size(); }
 const SessionParams& Session::params() const noexcept { return s_->params(); }

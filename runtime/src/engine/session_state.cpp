@@ -1,5 +1,7 @@
 #include "engine/session_state.h"
 
+#include <algorithm>
+#include <cmath>
 #include <cstdlib>
 #include <cstring>
 #include <limits>
@@ -40,6 +42,16 @@ void check_params(const SessionParams& p) {
   if (p.threads < 1 || p.threads > kMaxThreads)
     throw std::invalid_argument("SessionParams.threads must be 1.." + std::to_string(kMaxThreads));
   if (p.max_rollout < 0) throw std::invalid_argument("SessionParams.max_rollout must be >= 0");
+  if (p.pose_jump != PoseJumpPolicy::kReset && p.pose_jump != PoseJumpPolicy::kRefuse &&
+      p.pose_jump != PoseJumpPolicy::kIgnore)
+    throw std::invalid_argument("SessionParams.pose_jump is not a PoseJumpPolicy value");
+  if (!(p.pose_jump_translation_m > 0.0) || !(p.pose_jump_rotation_deg > 0.0) ||
+      !std::isfinite(p.pose_jump_translation_m) || !std::isfinite(p.pose_jump_rotation_deg))
+    throw std::invalid_argument(
+        "SessionParams.pose_jump_translation_m / _rotation_deg must be > 0");
+  if (p.unknown_frame != UnknownFramePolicy::kSkip &&
+      p.unknown_frame != UnknownFramePolicy::kObserve)
+    throw std::invalid_argument("SessionParams.unknown_frame is not an UnknownFramePolicy value");
 }
 
 double mib(std::size_t bytes) { return static_cast<double>(bytes) / (1024.0 * 1024.0); }
@@ -296,6 +308,8 @@ void SessionState::append(const FramePose& pose) noexcept {
 Status SessionState::observe(std::span<const std::uint8_t> labels, const FramePose& pose) noexcept {
   if (Status s = check_labels(labels); !s) return s;
   if (Status s = check_pose(pose, "observe: pose"); !s) return s;
+  bool proceed = true;
+  if (Status s = admit(labels, pose, "observe", &proceed); !s || !proceed) return s;
   commit_pending(pose);
   // Tokens feed the world model only: a session without it keeps the frame and nothing else.
   if (world_ && p_->has_tok) encode_into(labels.data(), b_.pending_tokens);
@@ -316,6 +330,16 @@ Status no_tokenizer(const char* what) {
 Status SessionState::observe_tokens(std::span<const std::int32_t> tokens,
                                     const FramePose& pose) noexcept {
   if (!p_->has_tok) return no_tokenizer("observe_tokens");
+  if (Status s = check_tokens(tokens, "observe_tokens"); !s) return s;
+  if (Status s = check_pose(pose, "observe_tokens: pose"); !s) return s;
+  bool proceed = true;
+  if (Status s = admit({}, pose, "observe_tokens", &proceed); !s) return s;
+  return observe_tokens_unchecked(tokens, pose);
+}
+
+// A forecast fed back (observe_forecast) is the caller's own plan: no fault policy applies.
+Status SessionState::observe_tokens_unchecked(std::span<const std::int32_t> tokens,
+                                              const FramePose& pose) noexcept {
   if (Status s = check_tokens(tokens, "observe_tokens"); !s) return s;
   if (Status s = check_pose(pose, "observe_tokens: pose"); !s) return s;
   commit_pending(pose);
@@ -339,7 +363,7 @@ Status SessionState::observe_forecast(std::span<const std::int32_t> tokens,
     append(pose);
     return Status::ok();
   }
-  if (!p_->has_geo) return observe_tokens(tokens, pose);
+  if (!p_->has_geo) return observe_tokens_unchecked(tokens, pose);
   // A warp-only head's session without the world model has no tokens to feed back.
   if (!world_ && !tokens.empty()) {
     return Status::error(StatusCode::kFailedPrecondition,
@@ -593,12 +617,60 @@ Status SessionState::decode(std::span<const std::int32_t> tokens, std::span<std:
   return Status::ok();
 }
 
+Status SessionState::admit(std::span<const std::uint8_t> labels, const FramePose& pose,
+                           const char* what, bool* proceed) noexcept {
+  *proceed = true;
+  if (!labels.empty() && params_.unknown_frame == UnknownFramePolicy::kSkip) {
+    const std::uint8_t unknown = static_cast<std::uint8_t>(p_->tok.unknown_label);
+    bool all_unknown = true;
+    for (const std::uint8_t v : labels) {
+      if (v != unknown) {
+        all_unknown = false;
+        break;
+      }
+    }
+    if (all_unknown) {
+      ++faults_.unknown_frames_skipped;
+      last_observe_ = ObserveOutcome::kSkippedUnknown;
+      *proceed = false;
+      return Status::ok();
+    }
+  }
+  if (frames_ > 0 && params_.pose_jump != PoseJumpPolicy::kIgnore) {
+    double rel[16];
+    relative_transform(pending_pose_.cam_to_world, pose.cam_to_world, rel);
+    const double dist = std::sqrt(rel[3] * rel[3] + rel[7] * rel[7] + rel[11] * rel[11]);
+    const double cos_angle = std::clamp((rel[0] + rel[5] + rel[10] - 1.0) / 2.0, -1.0, 1.0);
+    const double deg = std::acos(cos_angle) * 57.29577951308232;
+    if (dist > params_.pose_jump_translation_m || deg > params_.pose_jump_rotation_deg) {
+      if (params_.pose_jump == PoseJumpPolicy::kRefuse) {
+        ++faults_.pose_jumps_refused;
+        return Status::error(StatusCode::kFailedPrecondition,
+                             "%s: the camera moved %.3g m and turned %.3g degrees since the last "
+                             "frame (limits %.3g m, %.3g degrees): a relocalisation? Reset the "
+                             "session or raise SessionParams.pose_jump_* limits",
+                             what, dist, deg, params_.pose_jump_translation_m,
+                             params_.pose_jump_rotation_deg);
+      }
+      const FaultCounters kept = faults_;
+      reset();
+      faults_ = kept;
+      ++faults_.pose_jump_resets;
+      last_observe_ = ObserveOutcome::kResetByPoseJump;
+      return Status::ok();
+    }
+  }
+  last_observe_ = ObserveOutcome::kObserved;
+  return Status::ok();
+}
+
 void SessionState::reset() noexcept {
   frames_ = 0;
   committed_ = 0;
   head_valid_ = false;
   hist_count_ = 0;
   hist_newest_ = 0;
+  last_observe_ = ObserveOutcome::kNone;
   std::memset(arena_ + b_.state_begin, 0, b_.state_end - b_.state_begin);
 }
 

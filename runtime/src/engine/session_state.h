@@ -61,6 +61,8 @@ class SessionState {
 
   int frames_observed() const noexcept { return frames_; }
   int world_steps() const noexcept { return static_cast<int>(committed_); }
+  ObserveOutcome last_observe() const noexcept { return last_observe_; }
+  FaultCounters faults() const noexcept { return faults_; }
   bool runs_world_model() const noexcept { return world_; }
   std::span<const std::int32_t> last_tokens() const noexcept;
   std::size_t arena_size() const noexcept { return arena_size_; }
@@ -79,6 +81,13 @@ class SessionState {
 
  private:
   Status check_labels(std::span<const std::uint8_t> labels) const noexcept;
+  // The perception-fault policies for an observed frame at `pose` (labels: empty for tokens):
+  // ok and *proceed = false for a skipped frame; an error for a refused pose jump; otherwise
+  // ok, after a reset when the pose jumped.
+  Status admit(std::span<const std::uint8_t> labels, const FramePose& pose, const char* what,
+               bool* proceed) noexcept;
+  Status observe_tokens_unchecked(std::span<const std::int32_t> tokens,
+                                  const FramePose& pose) noexcept;
   Status check_tokens(std::span<const std::int32_t> tokens, const char* what) const noexcept;
   Status check_forecast(const ForecastBuffers& out, std::size_t frames) const noexcept;
   // The world step of the pending frame with the condition pending pose -> next (observe).
@@ -136,6 +145,8 @@ class SessionState {
   static constexpr int kMaxHistory = GeoHeadGraph::kMaxHistory;
   int hist_count_ = 0, hist_newest_ = 0;
   BlockTrace* trace_ = nullptr;
+  ObserveOutcome last_observe_ = ObserveOutcome::kNone;
+  FaultCounters faults_;
 };
 
 }  // namespace occwm::engine
