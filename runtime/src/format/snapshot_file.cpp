@@ -18,7 +18,7 @@ namespace {
 
 constexpr char kTrailerMagic[8] = {'O', 'C', 'S', 'N', 'S', 'U', 'M', '1'};
 constexpr std::size_t kTrailerSize = 16;
-constexpr int kZstdLevel = 3;
+constexpr int kZstdLevel = 1;  // the rings are floats: higher levels gain < 1 % and cost 2x
 // Far above any state the runtime plans (a few MiB), so that a crafted size is refused before
 // anything is allocated for it.
 constexpr std::uint64_t kMaxStateBytes = std::uint64_t{1} << 32;
