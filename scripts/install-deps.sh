@@ -15,6 +15,12 @@ PACKAGES=(
   # PyTorch reference and its tests (used through /usr/bin/python3)
   python3 python3-numpy python3-torch python3-flatbuffers python3-zstandard python3-pytest
   libopenblas0-pthread
+  # the ROS 1 node (ros/): roscpp, tf2, the message headers and generators, roscore, rosbag and
+  # rospy for its test
+  libroscpp-dev libstd-msgs-dev libsensor-msgs-dev libvisualization-msgs-dev libgeometry-msgs-dev
+  libtf2-ros-dev libtf2-msgs-dev ros-std-msgs python3-gencpp python3-genpy python3-genmsg
+  python3-roslaunch python3-rospy python3-rosbag python3-tf2-msgs python3-geometry-msgs
+  python3-std-msgs
 )
 
 missing=()
