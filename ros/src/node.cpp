@@ -39,6 +39,7 @@ OccwmNode::OccwmNode(ros::NodeHandle& nh, const NodeParams& params) : params_(pa
   forecast_pub_ = nh.advertise<occwm_msgs::OccupancyFrame>("forecast", 4);
   cloud_pub_ = nh.advertise<sensor_msgs::PointCloud2>("forecast_cloud", 4);
   markers_pub_ = nh.advertise<visualization_msgs::MarkerArray>("forecast_markers", 4);
+  observed_markers_pub_ = nh.advertise<visualization_msgs::MarkerArray>("observed_markers", 4);
   status_pub_ = nh.advertise<std_msgs::String>("status", 16, /*latch=*/true);
   frames_sub_ = nh.subscribe("frames", 16, &OccwmNode::on_frame, this);
   plan_sub_ = nh.subscribe("planned_poses", 4, &OccwmNode::on_plan, this);
@@ -117,6 +118,13 @@ void OccwmNode::on_frame(const occwm_msgs::OccupancyFrame::ConstPtr& msg) {
   }
   last_stamp_ = h.stamp;
   last_header_ = h;
+  if (observed_markers_pub_.getNumSubscribers() > 0) {  // the frame as observed, for RViz
+    std_msgs::Header wh = h;
+    wh.frame_id = params_.world_frame;
+    visualization_msgs::MarkerArray markers;
+    fill_markers(markers, wh, engine_->facts(), pose, msg->labels.data(), "occwm_observed");
+    observed_markers_pub_.publish(markers);
+  }
   ++counters_.observed;
   if (engine_->counts().reset_by_pose_jump)
     ROS_WARN("occwm: frame %u: the pose jumped; the history was reset", h.seq);

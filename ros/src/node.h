@@ -74,7 +74,7 @@ class OccwmNode {
   tf2_ros::Buffer tf_buffer_;
   std::unique_ptr<tf2_ros::TransformListener> tf_listener_;
   ros::Subscriber frames_sub_, plan_sub_;
-  ros::Publisher forecast_pub_, cloud_pub_, markers_pub_, status_pub_;
+  ros::Publisher forecast_pub_, cloud_pub_, markers_pub_, observed_markers_pub_, status_pub_;
   ros::ServiceServer forecast_srv_;
   std::optional<occwm_msgs::PoseSequence> plan_;
   std::vector<std::uint8_t> forecast_labels_;
