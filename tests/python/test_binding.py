@@ -145,7 +145,8 @@ def test_refused_calls_raise_and_change_nothing(repo_root, seq_path, tmp_path):
         runtime.Session(m, precision="fp8")
 
 
-def test_snapshot_restores_bit_for_bit_and_refusals_name_the_problem(repo_root, seq_path, tmp_path):
+def test_snapshot_restores_bit_for_bit_and_refusals_name_the_problem(repo_root, seq_path, tmp_path,
+                                                                    run_occwm):
     """A session saved after 6 frames and restored (from bytes and from a file) forecasts as the
     uninterrupted one; another model's session and a damaged file are refused by name."""
     frames = occseq.read_sequence(seq_path).frames
@@ -157,6 +158,10 @@ def test_snapshot_restores_bit_for_bit_and_refusals_name_the_problem(repo_root, 
     assert isinstance(data, bytes) and data[4:8] == b"OCSN"
     path = tmp_path / "a.occsnap"
     a.save_snapshot(path)
+    info = json.loads(run_occwm("inspect", str(path), "--json").stdout)
+    assert (info["kind"], info["model"]["name"], info["frames_observed"], info["world_steps"]) == (
+        "session snapshot", "roboocc-aligned-small", 6, 5)
+    assert info["file_bytes"] == len(data) and info["world_model"] is True
     b, c = runtime.Session(m), runtime.Session(m)
     b.restore_snapshot(data)
     c.restore_snapshot(path)

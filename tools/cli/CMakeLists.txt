@@ -6,6 +6,7 @@ add_executable(occwm
   cmd_eval.cpp
   cmd_convert.cpp
   cmd_inspect.cpp
+  inspect_snapshot.cpp
   cmd_predict.cpp
   cmd_bench.cpp
   load_option.cpp)

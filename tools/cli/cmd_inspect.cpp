@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "commands.h"
+#include "inspect_snapshot.h"
 #include "occwm/model_file.h"
 
 namespace occwm::cli {
@@ -351,13 +352,20 @@ struct InspectArgs {
 
 void register_inspect(CLI::App& app) {
   auto* cmd = app.add_subcommand(
-      "inspect", "Verify a .occwm model file and print its metadata, blocks and tensors");
+      "inspect",
+      "Verify a .occwm model file and print its metadata, blocks and tensors (or a .occsnap "
+      "session snapshot's description)");
   auto a = std::make_shared<InspectArgs>();
-  cmd->add_option("file", a->file, "Model file (.occwm)")->required();
+  cmd->add_option("file", a->file, "Model file (.occwm) or session snapshot (.occsnap)")
+      ->required();
   cmd->add_flag("--json", a->json, "Print one JSON object");
   cmd->add_flag("--summary", a->summary,
                 "Text: only the metadata and totals (no block and tensor lists)");
   cmd->callback([a] {
+    if (is_snapshot_file(a->file)) {
+      inspect_snapshot(a->file, a->json);
+      return;
+    }
     const ModelFile f = open_model_file(a->file);
     const json j = describe(a->file, f);
     if (a->json) {
