@@ -54,8 +54,8 @@ void observe(Session& s, int from, int to) {
 }
 
 // Session a observes frames 0..k-1 (and forecasts speculatively when `speculate`), is saved and
-// restored into a fresh session b; both then observe k..n-1 and must forecast alike at every
-// frame.
+// restored into a fresh session b; both then observe k..n-1 and must forecast alike and hold the
+// same committed state at every frame.
 void expect_resumes(const std::shared_ptr<const Model>& m, const SessionParams& p, int k, int n,
                     bool speculate) {
   Session a(m, p);
@@ -69,12 +69,15 @@ void expect_resumes(const std::shared_ptr<const Model>& m, const SessionParams& 
   EXPECT_TRUE(std::ranges::equal(b.last_tokens(), a.last_tokens()));
   // Saving the restored session gives the same file.
   EXPECT_EQ(b.save_snapshot(), bytes);
+  // Right after the restore (b has no speculative step to reuse), then the committed states
+  // frame by frame, then the forecasts again at the end.
+  if (k > 0) {
+    EXPECT_TRUE(forecast(a, k) == forecast(b, k)) << "frame " << k;
+  }
   for (int t = k; t < n; ++t) {
-    if (t > 0) {
-      EXPECT_TRUE(forecast(a, t) == forecast(b, t)) << "frame " << t;
-    }
     observe(a, t, t + 1);
     observe(b, t, t + 1);
+    EXPECT_TRUE(a.save_snapshot() == b.save_snapshot()) << "after frame " << t;
   }
   EXPECT_TRUE(forecast(a, n) == forecast(b, n));
 }
@@ -207,9 +210,10 @@ Bytes rewrite(const Bytes& file, const std::function<void(Fields&)>& change) {
   return out;
 }
 
-// Expects `bytes` to be refused with a FormatError containing `what`, and `s` unchanged
-// (it forecasts as `twin`, which was never offered the snapshot).
-void expect_refused(Session& s, Session& twin, const Bytes& bytes, const std::string& what, int t) {
+// Expects `bytes` to be refused with a FormatError containing `what`, and `s` unchanged: its
+// committed state (its own snapshot) is still its twin's, which was never offered the file.
+void expect_refused(Session& s, Session& twin, const Bytes& bytes, const std::string& what,
+                    int /*t*/) {
   try {
     s.restore_snapshot(bytes);
     ADD_FAILURE() << "accepted; expected a refusal naming: " << what;
@@ -219,7 +223,7 @@ void expect_refused(Session& s, Session& twin, const Bytes& bytes, const std::st
   }
   EXPECT_EQ(s.frames_observed(), twin.frames_observed());
   EXPECT_EQ(s.world_steps(), twin.world_steps());
-  EXPECT_TRUE(forecast(s, t) == forecast(twin, t)) << what;
+  EXPECT_TRUE(s.save_snapshot() == twin.save_snapshot()) << what;
 }
 
 TEST(Snapshot, EveryRefusalNamesItsProblemAndChangesNothing) {
@@ -274,7 +278,8 @@ TEST(Snapshot, EveryRefusalNamesItsProblemAndChangesNothing) {
   observe(off, 0, 3);
   expect_refused(s, twin, off.save_snapshot(), "world model off; this session runs it on", 2);
 
-  // After all that, the good one restores.
+  // After all that, s forecasts as its twin, and the good one restores.
+  EXPECT_TRUE(forecast(s, 2) == forecast(twin, 2));
   s.restore_snapshot(good);
   EXPECT_TRUE(forecast(s, 6) == forecast(a, 6));
 }
