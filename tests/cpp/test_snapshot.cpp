@@ -212,8 +212,7 @@ Bytes rewrite(const Bytes& file, const std::function<void(Fields&)>& change) {
 
 // Expects `bytes` to be refused with a FormatError containing `what`, and `s` unchanged: its
 // committed state (its own snapshot) is still its twin's, which was never offered the file.
-void expect_refused(Session& s, Session& twin, const Bytes& bytes, const std::string& what,
-                    int /*t*/) {
+void expect_refused(Session& s, Session& twin, const Bytes& bytes, const std::string& what) {
   try {
     s.restore_snapshot(bytes);
     ADD_FAILURE() << "accepted; expected a refusal naming: " << what;
@@ -239,28 +238,27 @@ TEST(Snapshot, EveryRefusalNamesItsProblemAndChangesNothing) {
 
   Bytes damaged = good;
   damaged[damaged.size() / 2] ^= 0x10;
-  expect_refused(s, twin, damaged, "checksum mismatch", 2);
+  expect_refused(s, twin, damaged, "checksum mismatch");
   expect_refused(s, twin, Bytes(good.begin(), good.begin() + good.size() / 2),
-                 "no checksum trailer", 2);
-  expect_refused(s, twin, Bytes(5, 0), "too short", 2);
-  expect_refused(s, twin, Bytes(100, 7), "not an occwm session snapshot", 2);
-  expect_refused(s, twin, rewrite(good, [](Fields& f) { f.major = 2; }), "newer than this reader",
-                 2);
+                 "no checksum trailer");
+  expect_refused(s, twin, Bytes(5, 0), "too short");
+  expect_refused(s, twin, Bytes(100, 7), "not an occwm session snapshot");
+  expect_refused(s, twin, rewrite(good, [](Fields& f) { f.major = 2; }), "newer than this reader");
   expect_refused(s, twin, rewrite(good, [](Fields& f) { f.model_name = "another"; }),
-                 "taken with model 'another'", 2);
+                 "taken with model 'another'");
   expect_refused(s, twin, rewrite(good, [](Fields& f) { f.world_model = false; }),
-                 "world model off; this session runs it on", 2);
-  expect_refused(s, twin, rewrite(good, [](Fields& f) { f.layout = 99; }), "state layout 99", 2);
+                 "world model off; this session runs it on");
+  expect_refused(s, twin, rewrite(good, [](Fields& f) { f.layout = 99; }), "state layout 99");
   expect_refused(s, twin, rewrite(good, [](Fields& f) { f.state_size += 8; }),
-                 "bytes; this session", 2);
+                 "bytes; this session");
   expect_refused(s, twin, rewrite(good, [](Fields& f) { f.state.resize(f.state.size() / 2); }),
-                 "state", 2);
-  expect_refused(s, twin, rewrite(good, [](Fields& f) { f.frames = -1; }), "negative counters", 2);
+                 "state");
+  expect_refused(s, twin, rewrite(good, [](Fields& f) { f.frames = -1; }), "negative counters");
   expect_refused(s, twin, rewrite(good, [](Fields& f) { f.steps = 2; }),
-                 "2 committed world steps after 6 frames", 2);
-  expect_refused(s, twin, rewrite(good, [](Fields& f) { f.hist_newest = 4; }), "history ring", 2);
+                 "2 committed world steps after 6 frames");
+  expect_refused(s, twin, rewrite(good, [](Fields& f) { f.hist_newest = 4; }), "history ring");
   expect_refused(s, twin, rewrite(good, [](Fields& f) { f.tokens.assign(900, 0); }),
-                 "pending tokens", 2);
+                 "pending tokens");
 
   // Another model of the same layout (its name differs), and one of another layout.
   auto g = std::make_shared<ModelGraph>(*aligned_graph(w));
@@ -268,15 +266,15 @@ TEST(Snapshot, EveryRefusalNamesItsProblemAndChangesNothing) {
   Session other(Model::from_graph(g), {}), other_twin(Model::from_graph(g), {});
   observe(other, 0, 1);
   observe(other_twin, 0, 1);
-  expect_refused(other, other_twin, good, "this session runs 'renamed'", 1);
+  expect_refused(other, other_twin, good, "this session runs 'renamed'");
   Session paper(small_model(), {}), paper_twin(small_model(), {});
   observe(paper, 0, 1);
   observe(paper_twin, 0, 1);
-  expect_refused(paper, paper_twin, good, "bytes; this session", 1);
+  expect_refused(paper, paper_twin, good, "bytes; this session");
   // The ablation's snapshot does not restore a session that runs the world model.
   Session off(m, world(false));
   observe(off, 0, 3);
-  expect_refused(s, twin, off.save_snapshot(), "world model off; this session runs it on", 2);
+  expect_refused(s, twin, off.save_snapshot(), "world model off; this session runs it on");
 
   // After all that, s forecasts as its twin, and the good one restores.
   EXPECT_TRUE(forecast(s, 2) == forecast(twin, 2));
@@ -310,16 +308,16 @@ TEST(Snapshot, StateValuesAreCheckedNotTrusted) {
                    const float nan = std::numeric_limits<float>::quiet_NaN();
                    std::memcpy(b.data(), &nan, sizeof nan);
                  }),
-                 "non-finite value at byte 0", 1);
+                 "non-finite value at byte 0");
   // The region ends with the history's labels (4 frames) and then their poses.
   const std::size_t last_label = raw.size() - 4 * sizeof(FramePose) - 1;
   expect_refused(s, twin, with_state([&](Bytes& b) { b[last_label] = 200; }),
-                 "history frame 3, voxel 129599 is 200", 1);
+                 "history frame 3, voxel 129599 is 200");
   expect_refused(s, twin, with_state([&](Bytes& b) {
                    const double bad = 2.0;  // a scaled rotation
                    std::memcpy(b.data() + raw.size() - sizeof(FramePose), &bad, sizeof bad);
                  }),
-                 "history pose", 1);
+                 "history pose");
 }
 
 }  // namespace
