@@ -38,6 +38,21 @@ def quaternion(m: np.ndarray) -> tuple:
     return ((r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s, (r[1, 0] - r[0, 1]) / s)
 
 
+def observed(f):
+    """What the robot perceived of an occwm.sequence frame: (labels, cam_to_world, grid_to_world),
+    the observation channel where the frame has one, poses as float64 4x4."""
+    labels = f.observed if f.observed is not None else f.labels
+    cam = f.observed_cam_to_world if f.observed_cam_to_world is not None else f.cam_to_world
+    grid = f.observed_grid_to_world if f.observed_grid_to_world is not None else f.grid_to_world
+    return labels, np.asarray(cam, dtype=np.float64), np.asarray(grid, dtype=np.float64)
+
+
+def pose_msg(cam: np.ndarray, grid: np.ndarray):
+    """An occwm_msgs/FramePose of two 4x4 matrices."""
+    from occwm_msgs.msg import FramePose
+    return FramePose(cam_to_world=cam.reshape(-1).tolist(), grid_to_world=grid.reshape(-1).tolist())
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--sequence", required=True, help="the scene (.occseq)")
@@ -56,22 +71,13 @@ def main(argv=None) -> int:
     import rosbag
     import rospy
     from geometry_msgs.msg import TransformStamped
-    from occwm_msgs.msg import FramePose, OccupancyFrame, PoseSequence
+    from occwm_msgs.msg import OccupancyFrame, PoseSequence
     from tf2_msgs.msg import TFMessage
 
     from occwm import sequence as occseq
 
     seq = occseq.read_sequence(args.sequence)
     frames = seq.frames[: args.frames] if args.frames > 0 else seq.frames
-
-    def observed(f):
-        labels = f.observed if f.observed is not None else f.labels
-        cam = f.observed_cam_to_world if f.observed_cam_to_world is not None else f.cam_to_world
-        grid = f.observed_grid_to_world if f.observed_grid_to_world is not None else f.grid_to_world
-        return labels, np.asarray(cam, dtype=np.float64), np.asarray(grid, dtype=np.float64)
-
-    def pose_msg(cam, grid):
-        return FramePose(cam_to_world=cam.reshape(-1).tolist(), grid_to_world=grid.reshape(-1).tolist())
 
     drop = {int(x) for x in args.drop.split(",") if x.strip()}
     tmp = args.out + ".tmp"

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # occwm_rosbag beside this script
 
 
 def free_port() -> int:
@@ -71,7 +72,8 @@ def main(argv=None) -> int:
             time.sleep(0.1)
         import rospy
         from geometry_msgs.msg import TransformStamped
-        from occwm_msgs.msg import FramePose, OccupancyFrame, PoseSequence
+        from occwm_msgs.msg import OccupancyFrame, PoseSequence
+        from occwm_rosbag import observed, pose_msg  # the same reading of a frame as the bag writer
         from tf2_msgs.msg import TFMessage
         from visualization_msgs.msg import Marker, MarkerArray
 
@@ -80,15 +82,6 @@ def main(argv=None) -> int:
         rospy.init_node("occwm_render", disable_signals=True)
         start([args.node, "__name:=occwm", "__ns:=/occwm", f"_model:={args.model}", "_use_tf:=false"], "node")
         frames = occseq.read_sequence(args.sequence).frames
-
-        def observed(f):
-            lab = f.observed if f.observed is not None else f.labels
-            cam = f.observed_cam_to_world if f.observed_cam_to_world is not None else f.cam_to_world
-            grid = f.observed_grid_to_world if f.observed_grid_to_world is not None else f.grid_to_world
-            return lab, np.asarray(cam, np.float64), np.asarray(grid, np.float64)
-
-        def pose_msg(cam, grid):
-            return FramePose(cam_to_world=cam.reshape(-1).tolist(), grid_to_world=grid.reshape(-1).tolist())
 
         # the forecast shifted beside the observed frame; the ceiling (class 1) left out of both,
         # so that the room's inside shows

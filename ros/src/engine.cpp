@@ -4,7 +4,6 @@
 #include <stdexcept>
 
 #include "occwm/model.h"
-#include "occwm/sequence.h"
 #include "occwm/session.h"
 #include "occwm/snapshot.h"
 
@@ -89,29 +88,6 @@ void Engine::save_snapshot(const std::string& path) const {
 
 void Engine::restore_snapshot(const std::string& path) {
   impl_->session->restore_snapshot(std::filesystem::path(path));
-}
-
-Scene read_scene(const std::string& path) {
-  const Sequence seq = read_sequence(path);
-  Scene s;
-  s.id = seq.scene_id;
-  s.dims = seq.grid.dims;
-  s.voxel_size = seq.grid.voxel_size;
-  for (const Frame& f : seq.frames) {
-    SceneFrame out;
-    out.index = f.index;
-    const auto labels = observed_labels(f);
-    out.labels.assign(labels.begin(), labels.end());
-    out.in_view = f.in_view;
-    const auto& c = observed_cam_to_world(f);
-    const auto& g = observed_grid_to_world(f);
-    for (std::size_t i = 0; i < 16; ++i) {
-      out.pose.cam_to_world[i] = static_cast<double>(c[i]);
-      out.pose.grid_to_world[i] = static_cast<double>(g[i]);
-    }
-    s.frames.push_back(std::move(out));
-  }
-  return s;
 }
 
 }  // namespace occwm::ros_node

@@ -60,19 +60,4 @@ class Engine {
   ModelFacts facts_;
 };
 
-// A scene (.occseq) as the robot perceived it (the observation channel where a frame has one),
-// for the rosbag writer and the tests.
-struct SceneFrame {
-  std::uint32_t index = 0;
-  std::vector<std::uint8_t> labels, in_view;
-  Pose pose;
-};
-struct Scene {
-  std::string id;
-  std::array<int, 3> dims{};
-  float voxel_size = 0.0f;
-  std::vector<SceneFrame> frames;
-};
-Scene read_scene(const std::string& path);  // throws std::exception
-
 }  // namespace occwm::ros_node

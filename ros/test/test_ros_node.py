@@ -37,7 +37,7 @@ sys.path.insert(0, str(REPO / "tools" / "python"))
 
 rospy = pytest.importorskip("rospy", reason="ROS 1 (python3-rospy) is not installed")
 from occwm import sequence as occseq  # noqa: E402
-from occwm_msgs.msg import FramePose, OccupancyFrame  # noqa: E402
+from occwm_msgs.msg import OccupancyFrame  # noqa: E402
 from occwm_msgs.srv import Forecast  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 from tf2_msgs.msg import TFMessage  # noqa: E402
@@ -149,8 +149,8 @@ def frame_msg(f, stamp, dims=(60, 60, 36)) -> OccupancyFrame:
     m.header.frame_id = "world"
     m.dims = list(dims)
     m.voxel_size = 0.08
-    m.pose = FramePose(cam_to_world=np.asarray(f.cam_to_world, np.float64).reshape(-1).tolist(),
-                       grid_to_world=np.asarray(f.grid_to_world, np.float64).reshape(-1).tolist())
+    _, cam, grid = occwm_rosbag.observed(f)
+    m.pose = occwm_rosbag.pose_msg(cam, grid)
     m.labels = np.ascontiguousarray(f.labels, np.uint8).reshape(-1).tobytes()
     return m
 
@@ -287,8 +287,7 @@ def test_killed_node_resumes_from_its_snapshot(ros_env, scene, tmp_path):
         rospy.wait_for_service("/occwm/forecast", timeout=20)
         call = rospy.ServiceProxy("/occwm/forecast", Forecast)
         f = frames[9]
-        res = call([FramePose(cam_to_world=np.asarray(f.cam_to_world, np.float64).reshape(-1).tolist(),
-                              grid_to_world=np.asarray(f.grid_to_world, np.float64).reshape(-1).tolist())])
+        res = call([occwm_rosbag.pose_msg(*occwm_rosbag.observed(f)[1:])])
         assert res.ok, res.message
         assert np.array_equal(labels_of(res.forecasts[0]), cli[f.index]), "resumed forecast differs"
     finally:

@@ -334,20 +334,17 @@ Status SessionState::observe_tokens(std::span<const std::int32_t> tokens,
   if (Status s = check_pose(pose, "observe_tokens: pose"); !s) return s;
   bool proceed = true;
   if (Status s = admit({}, pose, "observe_tokens", &proceed); !s) return s;
-  return observe_tokens_unchecked(tokens, pose);
+  append_tokens(tokens, pose);
+  return Status::ok();
 }
 
-// A forecast fed back (observe_forecast) is the caller's own plan: no fault policy applies.
-Status SessionState::observe_tokens_unchecked(std::span<const std::int32_t> tokens,
-                                              const FramePose& pose) noexcept {
-  if (Status s = check_tokens(tokens, "observe_tokens"); !s) return s;
-  if (Status s = check_pose(pose, "observe_tokens: pose"); !s) return s;
+void SessionState::append_tokens(std::span<const std::int32_t> tokens,
+                                 const FramePose& pose) noexcept {
   commit_pending(pose);
   std::memmove(b_.pending_tokens, tokens.data(), tokens.size() * sizeof(std::int32_t));
   // Without labels, the geometry head warps the tokenizer's reconstruction of the tokens.
   if (p_->has_geo) decode_into(b_.pending_tokens, history_push(pose), nullptr, nullptr);
   append(pose);
-  return Status::ok();
 }
 
 Status SessionState::observe_forecast(std::span<const std::int32_t> tokens,
@@ -363,7 +360,13 @@ Status SessionState::observe_forecast(std::span<const std::int32_t> tokens,
     append(pose);
     return Status::ok();
   }
-  if (!p_->has_geo) return observe_tokens_unchecked(tokens, pose);
+  if (!p_->has_geo) {  // observe_tokens, but a forecast fed back is the caller's own plan: no
+                       // fault policy applies
+    if (Status s = check_tokens(tokens, "observe_forecast"); !s) return s;
+    if (Status s = check_pose(pose, "observe_forecast: pose"); !s) return s;
+    append_tokens(tokens, pose);
+    return Status::ok();
+  }
   // A warp-only head's session without the world model has no tokens to feed back.
   if (!world_ && !tokens.empty()) {
     return Status::error(StatusCode::kFailedPrecondition,

@@ -86,8 +86,8 @@ class SessionState {
   // ok, after a reset when the pose jumped.
   Status admit(std::span<const std::uint8_t> labels, const FramePose& pose, const char* what,
                bool* proceed) noexcept;
-  Status observe_tokens_unchecked(std::span<const std::int32_t> tokens,
-                                  const FramePose& pose) noexcept;
+  // Observes checked tokens (observe_tokens after the fault policies, observe_forecast without).
+  void append_tokens(std::span<const std::int32_t> tokens, const FramePose& pose) noexcept;
   Status check_tokens(std::span<const std::int32_t> tokens, const char* what) const noexcept;
   Status check_forecast(const ForecastBuffers& out, std::size_t frames) const noexcept;
   // The world step of the pending frame with the condition pending pose -> next (observe).
