@@ -14,6 +14,9 @@
 //                           tokenises), 1 = predict (tokens only), 2 = predict (decoded
 //                           labels), 3 = rollout of 6 decoded steps; after 16 frames of history;
 //                           bf16 1 = Precision::kBf16.
+//   BM_AlignedInputs/<isa>/<history>  the aligned model's history warp (kernels::aligned_inputs)
+//                           on its 60 x 60 x 36 grid, 13 classes: a room of boxes seen from a
+//                           robot moving ~1.1 voxels a frame; isa 0 = portable, 2 = avx512.
 // Counters: GFLOP/s for the convs (2 x MACs), ms per call for the steps.
 #define EIGEN_DONT_PARALLELIZE 1
 #include <benchmark/benchmark.h>
@@ -25,10 +28,12 @@
 #include <vector>
 
 #include "engine/session_state.h"
+#include "kernels/aligned.h"
 #include "kernels/conv.h"
 #include "kernels/gemm.h"
 #include "kernels/isa.h"
 #include "kernels/reference.h"
+#include "occwm/model_graph.h"
 #include "occwm/session.h"
 
 #if __has_include("test_golden_model.h")
@@ -202,6 +207,59 @@ void conv_args(benchmark::internal::Benchmark* b) {
     for (int impl = 0; impl <= 5; ++impl) b->Args({s, impl});
 }
 BENCHMARK(BM_Conv)->Apply(conv_args)->Unit(benchmark::kMillisecond)->MinTime(0.3);
+
+void BM_AlignedInputs(benchmark::State& state) {
+  const Isa isa = state.range(0) == 2 ? Isa::kAvx512 : Isa::kPortable;
+  const int history = static_cast<int>(state.range(1));
+  if (!isa_supported(isa)) {
+    state.SkipWithError("ISA not supported on this CPU");
+    return;
+  }
+  AlignedShape s;
+  s.nx = 60;
+  s.ny = 60;
+  s.nz = 36;
+  s.classes = 13;
+  const long voxels = static_cast<long>(s.nx) * s.ny * s.nz;
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<int> cls(1, 12), pos(0, 59), len(2, 14);
+  std::vector<std::vector<std::uint8_t>> frames(static_cast<size_t>(history));
+  std::vector<GeoSource> src;
+  for (int i = 0; i < history; ++i) {
+    auto& lab = frames[static_cast<size_t>(i)];
+    lab.assign(static_cast<size_t>(voxels), 0);
+    for (long v = 0; v < voxels; ++v)  // the floor and what lies beyond the view: unknown
+      if (v % s.nz < 2 || (v / (s.ny * s.nz)) > 50) lab[static_cast<size_t>(v)] = 255;
+    for (int b = 0; b < 30; ++b) {
+      const int c = cls(rng), x0 = pos(rng), y0 = pos(rng), z0 = pos(rng) % 30;
+      const int lx = len(rng), ly = len(rng), lz = len(rng);
+      for (int x = x0; x < std::min(60, x0 + lx); ++x)
+        for (int y = y0; y < std::min(60, y0 + ly); ++y)
+          for (int z = z0; z < std::min(36, z0 + lz); ++z)
+            lab[static_cast<size_t>((x * 60 + y) * 36 + z)] = static_cast<std::uint8_t>(c);
+    }
+    GeoWarp w;
+    w.t[0] = -1.1 * (i + 1);
+    w.t[1] = 0.35 * (i + 1);
+    w.t[2] = 0.3 * std::sin(i);
+    src.push_back({lab.data(), w});
+  }
+  std::vector<float> features(static_cast<size_t>(s.cells_x()) * s.cells_y() * s.features());
+  std::vector<float> prior(static_cast<size_t>(voxels) * s.classes),
+      known(static_cast<size_t>(voxels));
+  Exec e;
+  e.isa = isa;
+  const AlignedPrior rule{0.8f, 0.01f, true};
+  for (auto _ : state) {
+    aligned_inputs(src.data(), history, s, rule, features.data(), prior.data(), known.data(), e);
+    benchmark::DoNotOptimize(prior.data());
+  }
+  state.SetLabel(std::string(isa_name(isa)));
+}
+BENCHMARK(BM_AlignedInputs)
+    ->ArgsProduct({{0, 2}, {16, 32}})
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(0.5);
 
 #if defined(OCCWM_BENCH_STEPS)
 void BM_Step(benchmark::State& state) {

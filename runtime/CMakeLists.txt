@@ -2,24 +2,29 @@
 # library the in-tree tools use (occwm_runtime, alias occwm::runtime) and the shared library an
 # embedder gets from the installed package (occwm_runtime_shared). runtime/install.cmake exports
 # both: occwm::runtime (shared) and occwm::runtime_static.
+# runtime/src is one folder per layer (docs/runtime.md "Map"): format/ (the model, sequence and
+# snapshot files, their codec), engine/ (prepare, plan, sessions, executors), kernels/, capi/
+# (the C firewall), support/ (geometry checks, file helpers and metrics the tools share).
 add_library(occwm_runtime_objects OBJECT
-  src/file_io.cpp
-  src/geometry.cpp
-  src/metrics.cpp
-  src/sequence_io.cpp
-  src/sequence_c_api.cpp
-  src/sequence_trailer.cpp
-  src/zstd_codec.cpp)
-# Components add their sources: the model file loader (format.cmake) and the inference engine
-# (engine.cmake).
+  src/support/file_io.cpp
+  src/support/geometry.cpp
+  src/support/metrics.cpp
+  src/capi/occwm.cpp
+  src/capi/occwm_sequence.cpp)
+# Components add their sources: the file formats (format.cmake) and the inference engine with
+# its kernels (engine.cmake).
 include(${CMAKE_CURRENT_SOURCE_DIR}/format.cmake OPTIONAL)
 include(${CMAKE_CURRENT_SOURCE_DIR}/engine.cmake OPTIONAL)
 set_target_properties(occwm_runtime_objects PROPERTIES POSITION_INDEPENDENT_CODE ON)
 # occwm_version() reports the project version (the package's and the soname's).
 target_compile_definitions(occwm_runtime_objects PRIVATE OCCWM_VERSION_STRING="${PROJECT_VERSION}")
 add_dependencies(occwm_runtime_objects occwm_schemas)
+# include/ is the embedding API (installed); internal/ holds the in-tree headers the tools and
+# tests share with the runtime (the block IR, the model-file loader, file and metric helpers),
+# never installed.
 target_include_directories(occwm_runtime_objects
   PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+         $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/internal>
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${OCCWM_GENERATED_DIR}/occwm/fbs)
 # Eigen is an implementation detail: no installed header but the optional geometry_eigen.h
 # includes it.
@@ -34,7 +39,8 @@ set(OCCWM_RUNTIME_LINK_DEPS flatbuffers::flatbuffers PkgConfig::ZSTD OpenMP::Ope
 function(occwm_runtime_library target kind)
   add_library(${target} ${kind} $<TARGET_OBJECTS:occwm_runtime_objects>)
   target_include_directories(${target} PUBLIC
-    $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
+    $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+    $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/internal> $<INSTALL_INTERFACE:include>)
   # The C++ headers use std::span; the C headers need only C99.
   target_compile_features(${target} PUBLIC cxx_std_20)
   set_target_properties(${target} PROPERTIES OUTPUT_NAME occwm)

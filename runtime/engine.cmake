@@ -10,6 +10,7 @@ target_sources(occwm_runtime_objects PRIVATE
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/gemm_portable.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/geo.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/aligned.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/aligned_avx512.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/geo_history.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/geo_reference.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/isa.cpp
@@ -19,7 +20,6 @@ target_sources(occwm_runtime_objects PRIVATE
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/parallel.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/reference.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/thread_pool.cpp
-  ${CMAKE_CURRENT_LIST_DIR}/src/c_api.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/engine/log.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/engine/model.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/engine/model_load.cpp
@@ -43,3 +43,7 @@ set_source_files_properties(${CMAKE_CURRENT_LIST_DIR}/src/kernels/ops.cpp
 # so that its labels equal the portable kernel's: no contraction into FMAs there.
 set_source_files_properties(${CMAKE_CURRENT_LIST_DIR}/src/kernels/ops_avx512.cpp
   PROPERTIES COMPILE_OPTIONS "-fno-trapping-math;-ffp-contract=off")
+# The aligned history warp: the AVX-512 lanes and the portable loop compute each voxel's vote in
+# the reference's double arithmetic (aligned_detail.h), equal bit for bit on any build.
+set_source_files_properties(${CMAKE_CURRENT_LIST_DIR}/src/kernels/aligned.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/aligned_avx512.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The recipe of the aligned world model (variant roboocc-aligned; docs/results-mini.md "Aligned
 # world model", docs/training.md): the benchmark's tracks, the training caches, the stages
-# A -> B -> C (each starting from the one before; C is the shipped roboocc-aligned-small),
+# A -> B -> C -> G (each starting from the one before; G is the shipped roboocc-aligned-small),
 # export and conversion; WITH_D=1 also trains design D (not shipped) after C. Every step skips
 # what exists and every stage passes --resume: run the script again after an interruption and it
 # continues where it stopped.
@@ -13,6 +13,8 @@
 #   A  the world model over the aligned history, log prior: 350 steps of a 900-step schedule
 #   B  + the per-voxel fusion MLP (16 hidden): 300 steps
 #   C  + the prior over the known mass (prior_known): 300 steps
+#   G  + the residual gate (gate_power 2: the world model's residual times (1 - m)^2, m the
+#      vote's class mass): 300 steps, lr 5e-4
 #   D  + voxel context in the fusion (separable 3x3x3 blocks, dilations 1 and 2): 240 steps
 #      (WITH_D=1 only; it did not pay for its cost, docs/results-mini.md)
 # Environment: THREADS (2), WITH_D (0). The sample stream is reseeded at every checkpoint, so --ckpt-every is
@@ -65,12 +67,15 @@ stage B --init "$RUNS/aligned-A/aligned.pt" --aligned '{"fusion_hidden": 16}' --
   --warmup-steps 20 --lr 7e-4 --decoded-steps 4 --eval-every 0 --ckpt-every 50
 stage C --init "$RUNS/aligned-B/aligned.pt" --aligned '{"fusion_hidden": 16, "prior_known": true}' \
   --steps 300 --warmup-steps 20 --lr 7e-4 --decoded-steps 4 --eval-every 0 --ckpt-every 50
+stage G --init "$RUNS/aligned-C/aligned.pt" \
+  --aligned '{"fusion_hidden": 16, "prior_known": true, "gate_power": 2.0}' \
+  --steps 300 --warmup-steps 20 --lr 5e-4 --decoded-steps 4 --eval-every 0 --ckpt-every 50
 if [ "${WITH_D:-0}" = 1 ]; then
   stage D --init "$RUNS/aligned-C/aligned.pt" \
     --aligned '{"fusion_hidden": 16, "prior_known": true, "fusion_dilations": [1, 2]}' \
     --steps 240 --warmup-steps 10 --lr 5e-4 --decoded-steps 3 --eval-every 0 --ckpt-every 40
 fi
 
-"$PY" -m occwm.export_aligned --model "$RUNS/aligned-C/aligned.pt" --out "$OUT" --name aligned-small
+"$PY" -m occwm.export_aligned --model "$RUNS/aligned-G/aligned.pt" --out "$OUT" --name aligned-small
 "$OCCWM" convert "$OUT" -o "$OUT.occwm" --name "$(basename "$OUT")"
 echo "$(stamp) done: $OUT.occwm; score it with scripts/model-tables.sh $OUT.occwm" >&2

@@ -4,6 +4,7 @@
 #include <stdexcept>
 
 #include "occwm/model.h"
+#include "occwm/model_graph.h"
 #include "occwm/session.h"
 #include "occwm/snapshot.h"
 

@@ -71,7 +71,7 @@ add_test(NAME apps_embed_c_geo COMMAND occwm_embed ${_geo} ${_apps_seq} 1000 1)
 set_tests_properties(apps_embed_c_geo PROPERTIES FIXTURES_REQUIRED occwm_apps_data
   LABELS cli PASS_REGULAR_EXPRESSION "worst .* ms per observe[+]predict.*heap in use before / after the loop")
 
-# The default model, roboocc-aligned-small (format 1.3, no tokenizer, 13 classes on 12-class
+# The default model, roboocc-aligned-small (format 1.4, no tokenizer, 13 classes on 12-class
 # data): predict (a rollout fuses the observed frames), eval with its ablation, bench, and the
 # embedding example with default session params (the model decides: its world model runs).
 set(_aligned ${PROJECT_SOURCE_DIR}/models/roboocc-aligned-small.occwm)

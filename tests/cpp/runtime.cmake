@@ -40,6 +40,27 @@ target_compile_options(occwm_c_header_check PRIVATE -std=c11 -Wall -Wextra -Wped
 occwm_runtime_test(test_c_api test_c_api.cpp)
 target_link_libraries(test_c_api PRIVATE occwm_c_header_check)
 
+# The C header's own example, cut from its opening comment (the lines indented under "Example"),
+# compiled as C11 and run on the shipped default model (as model.occwm in its directory).
+set(_hdr ${OCCWM_RUNTIME_TEST_DIR}/../../runtime/include/occwm/occwm.h)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${_hdr})
+file(READ ${_hdr} _hdr_text)
+string(REGEX MATCH " \\* Example[^\n]*\n[^\n]*\n \\*\n(( \\*   [^\n]*\n)+)" _ex "${_hdr_text}")
+if(NOT CMAKE_MATCH_1)
+  message(FATAL_ERROR "occwm.h: no example found in its opening comment")
+endif()
+string(REGEX REPLACE " \\*   " "" _ex_body "${CMAKE_MATCH_1}")
+set(_ex_dir ${CMAKE_CURRENT_BINARY_DIR}/c_header_example.d)
+file(WRITE ${_ex_dir}/c_header_example.inc.tmp "${_ex_body}")
+configure_file(${_ex_dir}/c_header_example.inc.tmp ${_ex_dir}/c_header_example.inc COPYONLY)
+file(CREATE_LINK ${CMAKE_SOURCE_DIR}/models/roboocc-aligned-small.occwm ${_ex_dir}/model.occwm SYMBOLIC)
+add_executable(c_header_example ${OCCWM_RUNTIME_TEST_DIR}/c_header_example.c)
+target_include_directories(c_header_example PRIVATE ${_ex_dir})
+target_compile_options(c_header_example PRIVATE -std=c11 -Wall -Wextra -Wpedantic -Werror)
+target_link_libraries(c_header_example PRIVATE occwm::runtime)
+add_test(NAME CApi.HeaderExampleRuns COMMAND c_header_example WORKING_DIRECTORY ${_ex_dir})
+set_tests_properties(CApi.HeaderExampleRuns PROPERTIES LABELS cpp TIMEOUT 120)
+
 # The same parity checks on the converted golden-weight model files (loader + converter +
 # runtime end to end), when the model file fixture (model_file.cmake) is part of the build.
 if(DEFINED OCCWM_TEST_MODELS_DIR)
@@ -60,6 +81,7 @@ occwm_runtime_test(test_geo test_geo.cpp)
 occwm_runtime_test(test_geo_history test_geo_history.cpp)
 occwm_runtime_test(test_aligned_session test_aligned_session.cpp)
 occwm_runtime_test(test_aligned_kernels test_aligned_kernels.cpp)
+occwm_runtime_test(test_aligned_isa test_aligned_isa.cpp)
 # Session snapshots: bit-for-bit resume, every refusal (reads the snapshot's FlatBuffer itself).
 occwm_runtime_test(test_snapshot test_snapshot.cpp)
 target_include_directories(test_snapshot PRIVATE ${OCCWM_GENERATED_DIR}/occwm/fbs)

@@ -5,6 +5,7 @@
 // thread-count invariance.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <filesystem>
@@ -37,14 +38,7 @@ FramePose pose_of(const std::vector<float>& m, std::size_t at) {
   return p;
 }
 
-AlignedShape shape() {
-  AlignedShape s;
-  s.nx = kNx;
-  s.ny = kNy;
-  s.nz = kNz;
-  s.classes = kClasses;
-  return s;
-}
+AlignedShape shape() { return {kNx, kNy, kNz, kClasses}; }  // unknown 255, pool 2
 
 struct Inputs {
   std::vector<float> features, prior, known;
@@ -177,8 +171,8 @@ TEST(AlignedKernels, FinishMatchesTheReference) {
     std::vector<float> logits(static_cast<std::size_t>(n) * kClasses);
     std::vector<std::uint8_t> labels(static_cast<std::size_t>(n), 255);
     Exec e;
-    kernels::aligned_finish(decoded.data(), prior.data(), nullptr, s, kPriorScale, nullptr, classes,
-                            logits.data(), labels.data(), e);
+    kernels::aligned_finish(decoded.data(), prior.data(), nullptr, s, kPriorScale, 0.0f, nullptr,
+                            classes, logits.data(), labels.data(), e);
     EXPECT_LT(worst_channels_last(ref_l, logits, n), 1e-5);
     EXPECT_EQ(labels_differing(golden().at("labels_" + std::to_string(classes)).values(), labels),
               0);
@@ -206,7 +200,7 @@ TEST(AlignedKernels, FusionMatchesTheReference) {
   f.b_out = b_out.data();
   std::vector<float> logits(static_cast<std::size_t>(n) * kClasses);
   std::vector<std::uint8_t> labels(static_cast<std::size_t>(n), 255);
-  kernels::aligned_finish(decoded.data(), prior.data(), nullptr, s, kPriorScale, &f, kClasses,
+  kernels::aligned_finish(decoded.data(), prior.data(), nullptr, s, kPriorScale, 0.0f, &f, kClasses,
                           logits.data(), labels.data(), Exec{});
   EXPECT_LT(worst_channels_last(g.at("logits_fused").floats(), logits, n), 1e-5);
   EXPECT_EQ(labels_differing(g.at("labels_fused_13").values(), labels), 0);
@@ -216,8 +210,8 @@ TEST(AlignedKernels, FusionMatchesTheReference) {
   const auto w_k = g.at("fusion_known.in.weight").floats();
   f.known_input = true;
   f.w_in = w_k.data();
-  kernels::aligned_finish(decoded.data(), in.prior.data(), in.known.data(), s, kPriorScale, &f,
-                          kClasses, logits.data(), labels.data(), Exec{});
+  kernels::aligned_finish(decoded.data(), in.prior.data(), in.known.data(), s, kPriorScale, 0.0f,
+                          &f, kClasses, logits.data(), labels.data(), Exec{});
   EXPECT_LT(worst_channels_last(g.at("logits_fused_known").floats(), logits, n), 1e-4);
   EXPECT_EQ(labels_differing(g.at("labels_fused_known_13").values(), labels), 0);
 }
@@ -242,8 +236,8 @@ TEST(AlignedKernels, GivenFusionOutputEqualsThePerVoxelMlp) {
   const int ni = f.inputs(kClasses), nh = f.hidden;
   std::vector<float> direct(static_cast<std::size_t>(n) * kClasses), given(direct.size());
   std::vector<std::uint8_t> la(static_cast<std::size_t>(n)), lb(la.size());
-  kernels::aligned_finish(decoded.data(), in.prior.data(), in.known.data(), s, kPriorScale, &f,
-                          kClasses, direct.data(), la.data(), Exec{});
+  kernels::aligned_finish(decoded.data(), in.prior.data(), in.known.data(), s, kPriorScale, 0.0f,
+                          &f, kClasses, direct.data(), la.data(), Exec{});
   for (int threads : {1, 2}) {
     Exec e;
     e.threads = threads;
@@ -271,8 +265,8 @@ TEST(AlignedKernels, GivenFusionOutputEqualsThePerVoxelMlp) {
     }
     kernels::AlignedFusion fo = f;
     fo.output = out.data();
-    kernels::aligned_finish(decoded.data(), in.prior.data(), in.known.data(), s, kPriorScale, &fo,
-                            kClasses, given.data(), lb.data(), e);
+    kernels::aligned_finish(decoded.data(), in.prior.data(), in.known.data(), s, kPriorScale, 0.0f,
+                            &fo, kClasses, given.data(), lb.data(), e);
     double worst = 0.0;
     for (std::size_t i = 0; i < given.size(); ++i)
       worst = std::max(worst, static_cast<double>(std::fabs(given[i] - direct[i])));
@@ -281,13 +275,52 @@ TEST(AlignedKernels, GivenFusionOutputEqualsThePerVoxelMlp) {
   }
 }
 
+// The residual gate: s prior + (1 - m)^power (decoded (+ fusion)), with the per-voxel MLP and
+// without a fusion, against the reference's logits and labels.
+TEST(AlignedKernels, GatedFinishMatchesTheReference) {
+  const AlignedShape s = shape();
+  const int n = kNx * kNy * kNz;
+  const auto& g = golden();
+  const float power = std::stof(g.metadata.at("gate_power"));
+  const auto decoded = g.at("decoded").floats();
+  const Inputs in = run_inputs(3, 1, true);
+  const auto w_k = g.at("fusion_known.in.weight").floats(), b_in = g.at("fusion.in.bias").floats();
+  const auto w_out = g.at("fusion.out.weight").floats(), b_out = g.at("fusion.out.bias").floats();
+  kernels::AlignedFusion f;
+  f.hidden = static_cast<int>(b_in.size());
+  f.known_input = true;
+  f.w_in = w_k.data();
+  f.b_in = b_in.data();
+  f.w_out = w_out.data();
+  f.b_out = b_out.data();
+  std::vector<float> logits(static_cast<std::size_t>(n) * kClasses);
+  std::vector<std::uint8_t> labels(static_cast<std::size_t>(n), 255);
+  for (int threads : {1, 2}) {
+    Exec e;
+    e.threads = threads;
+    kernels::aligned_finish(decoded.data(), in.prior.data(), in.known.data(), s, kPriorScale, power,
+                            &f, kClasses, logits.data(), labels.data(), e);
+    EXPECT_LT(worst_channels_last(g.at("logits_gated_known").floats(), logits, n), 1e-4);
+    EXPECT_EQ(labels_differing(g.at("labels_gated_known_13").values(), labels), 0);
+    kernels::aligned_finish(decoded.data(), in.prior.data(), in.known.data(), s, kPriorScale, power,
+                            nullptr, kClasses, logits.data(), labels.data(), e);
+    EXPECT_LT(worst_channels_last(g.at("logits_gated").floats(), logits, n), 1e-4);
+    EXPECT_EQ(labels_differing(g.at("labels_gated_13").values(), labels), 0);
+  }
+  // The gate needs the class mass: without it nothing is written.
+  std::fill(labels.begin(), labels.end(), std::uint8_t{255});
+  kernels::aligned_finish(decoded.data(), in.prior.data(), nullptr, s, kPriorScale, power, nullptr,
+                          kClasses, nullptr, labels.data(), Exec{});
+  EXPECT_EQ(std::count(labels.begin(), labels.end(), std::uint8_t{255}), n);
+}
+
 TEST(AlignedKernels, AblationIsThePriorAlone) {
   const AlignedShape s = shape();
   const int n = kNx * kNy * kNz;
   const Inputs in = run_inputs(3, 1, true);
   std::vector<float> logits(static_cast<std::size_t>(n) * kClasses);
   std::vector<std::uint8_t> labels(static_cast<std::size_t>(n), 255);
-  kernels::aligned_finish(nullptr, in.prior.data(), in.known.data(), s, kPriorScale, nullptr,
+  kernels::aligned_finish(nullptr, in.prior.data(), in.known.data(), s, kPriorScale, 0.0f, nullptr,
                           kClasses, logits.data(), labels.data(), Exec{});
   for (std::size_t i = 0; i < logits.size(); ++i) ASSERT_EQ(logits[i], kPriorScale * in.prior[i]);
 }

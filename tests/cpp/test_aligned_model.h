@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "occwm/model.h"
+#include "occwm/model_graph.h"
 #include "test_geo_model.h"
 #include "test_golden_model.h"
 

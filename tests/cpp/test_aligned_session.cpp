@@ -5,6 +5,7 @@
 
 #include <vector>
 
+#include "occwm/model_graph.h"
 #include "test_aligned_model.h"
 #include "test_session_util.h"
 

@@ -10,8 +10,9 @@
 #include <string>
 #include <vector>
 
-#include "c_api_internal.h"
+#include "capi/internal.h"
 #include "occwm/occwm.h"
+#include "test_aligned_model.h"
 #include "test_geo_model.h"
 #include "test_session_util.h"
 
@@ -49,6 +50,24 @@ TEST(CApi, ModelInfo) {
   EXPECT_EQ(info.history_window, 16);
   EXPECT_EQ(occwm_model_get_info(nullptr, &info), OCCWM_INVALID_ARGUMENT);
   EXPECT_NE(std::string(occwm_last_error()).find("model"), std::string::npos);
+}
+
+TEST(CApi, HeadKindNamesWhatDecodesTheForecast) {
+  const auto kind = [](const std::shared_ptr<const Model>& model) {
+    occwm_model* m = wrap_model_for_c(model);
+    int32_t k = -1;
+    EXPECT_EQ(occwm_model_head_kind(m, &k), OCCWM_OK);
+    EXPECT_EQ(occwm_model_head_kind(m, nullptr), OCCWM_INVALID_ARGUMENT);
+    occwm_model_free(m);
+    return k;
+  };
+  EXPECT_EQ(kind(small_model()), OCCWM_HEAD_TOKENS);
+  EXPECT_EQ(kind(geo_model()), OCCWM_HEAD_GEOMETRY);
+  EXPECT_EQ(kind(aligned_model()), OCCWM_HEAD_ALIGNED);
+  EXPECT_EQ(aligned_model()->head_kind(), HeadKind::kAligned);
+  int32_t k = -1;
+  EXPECT_EQ(occwm_model_head_kind(nullptr, &k), OCCWM_INVALID_ARGUMENT);
+  EXPECT_EQ(k, -1);
 }
 
 TEST(CApi, StreamWithCallerArenaMatchesTheCppApi) {
@@ -96,6 +115,63 @@ TEST(CApi, StreamWithCallerArenaMatchesTheCppApi) {
   EXPECT_EQ(frames, 0);
   occwm_session_free(s);
   std::free(arena);
+}
+
+// The tokenizer through the C API: the C++ session's encode / decode, its refusals as statuses.
+TEST(CApi, EncodeDecodeMatchTheCppSession) {
+  CModel cm;
+  occwm_session* s = nullptr;
+  ASSERT_EQ(occwm_session_create(cm.m, nullptr, nullptr, 0, &s), OCCWM_OK) << occwm_last_error();
+  Session cpp(small_model());
+  const auto labels = stream_labels(2);
+  std::vector<int32_t> tokens(900, -1), want(900, -2);
+  ASSERT_EQ(occwm_session_encode(s, labels.data(), labels.size(), tokens.data(), tokens.size()),
+            OCCWM_OK)
+      << occwm_session_last_error(s);
+  ASSERT_TRUE(cpp.encode(labels, want));
+  EXPECT_EQ(tokens, want);
+  const std::size_t v = labels.size(), k = static_cast<std::size_t>(small_model()->num_classes());
+  std::vector<uint8_t> got(v, 255), ref(v, 254);
+  std::vector<float> probs(v * k, -1.0f), ref_probs(v * k, -2.0f);
+  ASSERT_EQ(occwm_session_decode(s, tokens.data(), tokens.size(), got.data(), got.size(),
+                                 probs.data(), probs.size()),
+            OCCWM_OK);
+  ASSERT_TRUE(cpp.decode(tokens, ref, ref_probs));
+  EXPECT_EQ(got, ref);
+  EXPECT_EQ(probs, ref_probs);
+  std::vector<uint8_t> only(v, 255);  // labels only
+  ASSERT_EQ(
+      occwm_session_decode(s, tokens.data(), tokens.size(), only.data(), only.size(), nullptr, 0),
+      OCCWM_OK);
+  EXPECT_EQ(only, ref);
+  // Refusals: a short buffer, NULL pointers, a code out of range; the session still streams.
+  EXPECT_EQ(occwm_session_encode(s, labels.data(), labels.size(), tokens.data(), 899),
+            OCCWM_INVALID_ARGUMENT);
+  EXPECT_NE(std::string(occwm_session_last_error(s)).find("tokens"), std::string::npos);
+  EXPECT_EQ(occwm_session_encode(s, nullptr, 0, tokens.data(), tokens.size()),
+            OCCWM_INVALID_ARGUMENT);
+  EXPECT_EQ(
+      occwm_session_decode(s, tokens.data(), tokens.size(), got.data(), got.size(), nullptr, 5),
+      OCCWM_INVALID_ARGUMENT);
+  std::vector<int32_t> bad = tokens;
+  bad[7] = 1 << 20;
+  EXPECT_NE(occwm_session_decode(s, bad.data(), bad.size(), got.data(), got.size(), nullptr, 0),
+            OCCWM_OK);
+  const occwm_pose pose = c_pose(0);
+  EXPECT_EQ(occwm_session_observe(s, labels.data(), labels.size(), &pose), OCCWM_OK);
+  occwm_session_free(s);
+  // A model without a tokenizer refuses both.
+  occwm_model* am = wrap_model_for_c(aligned_model());
+  occwm_session* as = nullptr;
+  ASSERT_EQ(occwm_session_create(am, nullptr, nullptr, 0, &as), OCCWM_OK) << occwm_last_error();
+  EXPECT_EQ(occwm_session_encode(as, labels.data(), labels.size(), tokens.data(), tokens.size()),
+            OCCWM_UNSUPPORTED);
+  EXPECT_NE(std::string(occwm_session_last_error(as)).find("tokenizer"), std::string::npos);
+  EXPECT_EQ(
+      occwm_session_decode(as, tokens.data(), tokens.size(), got.data(), got.size(), nullptr, 0),
+      OCCWM_UNSUPPORTED);
+  occwm_session_free(as);
+  occwm_model_free(am);
 }
 
 TEST(CApi, ErrorsAreStatusesWithMessages) {

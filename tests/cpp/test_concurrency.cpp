@@ -9,7 +9,7 @@
 #include <thread>
 #include <vector>
 
-#include "c_api_internal.h"
+#include "capi/internal.h"
 #include "occwm/occwm.h"
 #include "test_geo_model.h"
 #include "test_session_util.h"

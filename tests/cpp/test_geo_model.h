@@ -11,6 +11,7 @@
 #include "kernels/geo.h"
 
 #include "occwm/model.h"
+#include "occwm/model_graph.h"
 #include "occwm/session.h"
 #include "test_golden_model.h"
 

@@ -7,6 +7,7 @@
 #include <map>
 #include <stdexcept>
 
+#include "occwm/model_graph.h"
 #include "test_sha256.h"
 
 #ifndef OCCWM_GOLDEN_DIR

@@ -1,5 +1,5 @@
-// Model format 1.3, the roboocc-aligned model: the shipped file loads without a tokenizer, and
-// damaged aligned blocks and fields are refused with messages that name the problem.
+// Model format 1.3 / 1.4, the roboocc-aligned model: the shipped file loads without a tokenizer,
+// and damaged aligned blocks and fields are refused with messages that name the problem.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -30,7 +30,8 @@ void expect_refused(const Bytes& bytes, const std::string& needle) {
 TEST(ModelFileAligned, TheShippedAlignedModelLoadsWithoutATokenizer) {
   const ModelGraph g = load_model_from_memory(aligned_file());
   EXPECT_EQ(g.info.format_major, 1u);
-  EXPECT_EQ(g.info.format_minor, 3u);
+  EXPECT_EQ(g.info.format_minor, 4u);  // its residual gate
+  EXPECT_EQ(g.aligned.gate_power, 2.0f);
   EXPECT_FALSE(g.has_tokenizer);
   ASSERT_TRUE(g.has_world_model);
   ASSERT_TRUE(g.has_aligned);
@@ -55,8 +56,31 @@ TEST(ModelFileAligned, AnAlignedModelNeedsFormat13AndRefusesNewerMinors) {
   }
   {
     test::ModelFileEditor e(aligned_file());
+    e.root["version_minor"] = 5;
+    expect_refused(e.build(), "this reader knows up to 1.4");
+  }
+}
+
+TEST(ModelFileAligned, TheResidualGateNeedsFormat14AndAPowerInRange) {
+  {
+    test::ModelFileEditor e(aligned_file());
     e.root["version_minor"] = 4;
-    expect_refused(e.build(), "this reader knows up to 1.3");
+    e.root["aligned"]["gate_power"] = 2.0;
+    const ModelGraph g = load_model_from_memory(e.build());
+    EXPECT_EQ(g.info.format_minor, 4u);
+    EXPECT_EQ(g.aligned.gate_power, 2.0f);
+  }
+  {
+    test::ModelFileEditor e(aligned_file());
+    e.root["version_minor"] = 3;
+    e.root["aligned"]["gate_power"] = 2.0;
+    expect_refused(e.build(), "residual gate needs model format 1.4, the file says 1.3");
+  }
+  for (const double bad : {-1.0, 9.0}) {
+    test::ModelFileEditor e(aligned_file());
+    e.root["version_minor"] = 4;
+    e.root["aligned"]["gate_power"] = bad;
+    expect_refused(e.build(), "is outside [0, 8]");
   }
 }
 

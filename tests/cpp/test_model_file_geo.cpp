@@ -136,8 +136,8 @@ TEST(ModelFileGeo, BadHistoryFieldsAreRefusedByName) {
   }
   {
     auto e = history_head();
-    e.root["version_minor"] = 4;
-    expect_refused(e.build(), "this reader knows up to 1.3");
+    e.root["version_minor"] = 5;
+    expect_refused(e.build(), "this reader knows up to 1.4");
   }
   {
     auto e = history_head();

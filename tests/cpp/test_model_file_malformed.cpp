@@ -8,6 +8,7 @@
 
 #include <cstring>
 #include <random>
+#include <string>
 
 #include "occwm/error.h"
 #include "occwm/model_file.h"
@@ -134,7 +135,8 @@ TEST(ModelFileMalformed, NewerMajorVersionNamesBothVersions) {
   auto e = editor();
   e.root["version_major"] = 2;
   e.root["version_minor"] = 3;
-  expect_refused(e.build(), "model format version 2.3 is newer than this reader (1.3)");
+  expect_refused(e.build(), "model format version 2.3 is newer than this reader (1." +
+                                std::to_string(kModelFormatMinor) + ")");
   e.root["version_major"] = 0;
   expect_refused(e.build(), "missing model format version");
   // A newer minor version is readable (a file without a geometry head).

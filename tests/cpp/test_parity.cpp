@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "engine/pose.h"
+#include "occwm/model_graph.h"
 #include "occwm/session.h"
 #include "test_golden_model.h"
 #include "test_parity_util.h"

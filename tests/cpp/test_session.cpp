@@ -8,6 +8,7 @@
 
 #include "engine/pose.h"
 #include "engine/session_state.h"
+#include "occwm/model_graph.h"
 #include "test_full_recompute.h"
 #include "test_session_util.h"
 

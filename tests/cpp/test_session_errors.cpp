@@ -6,6 +6,7 @@
 #include <limits>
 #include <string>
 
+#include "occwm/model_graph.h"
 #include "test_session_util.h"
 
 namespace occwm::testing {

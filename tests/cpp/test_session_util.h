@@ -8,6 +8,7 @@
 #include <memory>
 #include <vector>
 
+#include "occwm/model_graph.h"
 #include "occwm/session.h"
 #include "test_golden_model.h"
 #include "test_safetensors.h"

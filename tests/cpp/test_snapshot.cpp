@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "format/zstd_codec.h"
 #include "occsnap_generated.h"
 #include "occwm/error.h"
 #include "occwm/model_file.h"
@@ -17,7 +18,6 @@
 #include "test_aligned_model.h"
 #include "test_geo_model.h"
 #include "test_session_util.h"
-#include "zstd_codec.h"
 
 namespace occwm::testing {
 namespace {

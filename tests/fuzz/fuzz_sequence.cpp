@@ -8,10 +8,10 @@
 #include <span>
 #include <vector>
 
+#include "format/sequence/trailer.h"
 #include "occwm/error.h"
 #include "occwm/runtime_log.h"
 #include "occwm/sequence.h"
-#include "sequence_trailer.h"
 
 namespace {
 

@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "occwm/model.h"
+#include "occwm/model_graph.h"
 #include "occwm/session.h"
 
 namespace {

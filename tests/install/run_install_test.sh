@@ -2,8 +2,10 @@
 # Installs the build tree into a temporary prefix and builds out-of-tree consumers against it,
 # the way an embedder would: through find_package(occwm CONFIG) and through pkg-config.
 #   run_install_test.sh BUILD_DIR SOURCE_DIR MODEL.occwm SEQUENCE.occseq WORK_DIR
-# Checks: the package files and the soname are there, no installed header but geometry_eigen.h
-# includes Eigen, every consumer builds with only the prefix on its paths and forecasts.
+# Checks: the package files and the soname are there, the installed headers are exactly the
+# embedding API, no installed header but geometry_eigen.h
+# includes Eigen, every installed header compiles on its own (the C ones also as C99), every
+# consumer builds with only the prefix on its paths and forecasts.
 set -euo pipefail
 build=$1 src=$2 model=$3 seq=$4 work=$5
 rm -rf "$work"
@@ -28,6 +30,33 @@ soname=$(objdump -p "$prefix/$libdir/liboccwm.so" | awk '/SONAME/ {print $2}')
 eigen_headers=$(grep -l "Eigen/" "$prefix"/include/occwm/*.h | grep -v geometry_eigen.h || true)
 [ -z "$eigen_headers" ] || fail "installed headers include Eigen: $eigen_headers"
 cli_version=$("$prefix/bin/occwm" --version) || fail "the installed CLI does not run"
+
+echo "== the installed headers are the embedding API, nothing more" >&2
+# (The block IR, the model-file loader and the tools' file / metric helpers live in
+# runtime/internal, in-tree only.)
+embedding_api="classes.h error.h geometry.h geometry_eigen.h grid.h limits.h load_options.h model.h
+model_info.h occwm.h occwm_sequence.h runtime_log.h sequence.h session.h session_params.h
+snapshot.h status.h trace.h"
+installed=$(cd "$prefix/include" && find . -type f | sed 's|^\./||' | sort | tr '\n' ' ')
+wanted=$(for h in $embedding_api; do echo "occwm/$h"; done | sort | tr '\n' ' ')
+[ "$installed" = "$wanted" ] || fail "installed headers differ from the embedding API:
+  installed: $installed
+  expected:  $wanted"
+
+echo "== every installed header compiles on its own (C++20; the C API's also as C99)" >&2
+for h in "$prefix"/include/occwm/*.h; do
+  name=$(basename "$h")
+  extra=()
+  [ "$name" = geometry_eigen.h ] && extra=(-I/usr/include/eigen3)
+  printf '#include "occwm/%s"\n' "$name" > "$work/one_header.cpp"
+  c++ -std=c++20 -fsyntax-only -Wall -Wextra -Werror -I"$prefix/include" "${extra[@]}" \
+    "$work/one_header.cpp" || fail "$name does not compile on its own (C++20)"
+done
+for name in occwm.h occwm_sequence.h; do
+  printf '#include "occwm/%s"\n' "$name" > "$work/one_header.c"
+  cc -std=c99 -pedantic -fsyntax-only -Wall -Wextra -Werror -I"$prefix/include" \
+    "$work/one_header.c" || fail "$name does not compile on its own (C99)"
+done
 
 echo "== find_package consumer" >&2
 cmake -S "$src/tests/install/consumer" -B "$work/consumer" -G Ninja \

@@ -1,6 +1,6 @@
-"""The C++ runtime runs the aligned world model (variant roboocc-aligned, model format 1.3) as the
-reference does: a model of random weights (prior over the known mass, fusion MLP with two
-voxel-context blocks), exported,
+"""The C++ runtime runs the aligned world model (variant roboocc-aligned, model format 1.3, 1.4
+with the residual gate) as the reference does: a model of random weights (prior over the known
+mass, fusion MLP with two voxel-context blocks; and one with the residual gate), exported,
 converted and scored by `occwm eval --model` must give the reference's exact streaming scores
 (occwm.train.eval_aligned.exact_scores) on both protocols, on a 12-class track (the model's
 person class left out of the argmax) and on the people track (13 classes).
@@ -28,14 +28,12 @@ def occwm_bin() -> str:
     return b
 
 
-@pytest.fixture(scope="module")
-def model_file(tmp_path_factory):
-    out = tmp_path_factory.mktemp("aligned")
+def random_model(tmp_path_factory, name: str, **aligned):
+    out = tmp_path_factory.mktemp(name)
     torch.manual_seed(3)
     wcfg = WorldModelConfig(dim=16, enc_layers=1, mid_blocks=1, dec_layers=1, num_heads=2,
                             ffn_dim=32, pose_hidden=16, mid_groups=4)
-    m = AlignedWorld(wcfg, AlignedConfig(fusion_hidden=8, prior_known=True,
-                                         fusion_dilations=(1, 2))).eval()
+    m = AlignedWorld(wcfg, AlignedConfig(fusion_hidden=8, prior_known=True, **aligned)).eval()
     with torch.no_grad():  # a world model whose output changes labels, not the zero-init head
         m.unpool.weight.normal_(0.0, 0.5)
         m.unpool.bias.normal_(0.0, 0.5)
@@ -44,11 +42,21 @@ def model_file(tmp_path_factory):
         for pt in m.fuse_points:  # zero-initialised: the blocks would be the identity
             pt.weight.normal_(0.0, 0.3)
             pt.bias.normal_(0.0, 0.1)
-    export(m, out / "export", "aligned-test")
-    path = out / "aligned-test.occwm"
+    export(m, out / "export", name)
+    path = out / f"{name}.occwm"
     subprocess.run([occwm_bin(), "convert", str(out / "export"), "-o", str(path)], check=True,
                    capture_output=True)
     return m, path
+
+
+@pytest.fixture(scope="module")
+def model_file(tmp_path_factory):
+    return random_model(tmp_path_factory, "aligned-test", fusion_dilations=(1, 2))
+
+
+@pytest.fixture(scope="module")
+def gated_file(tmp_path_factory):
+    return random_model(tmp_path_factory, "aligned-gated", gate_power=2.0)
 
 
 def synth(tmp_path_factory, track: str) -> Path:
@@ -74,5 +82,20 @@ def test_runtime_equals_the_reference(model_file, tmp_path_factory, track):
     for task, key in (("next", "next"), ("autoregressive", "ar")):
         rt = runtime_scores(path, data, task)
         got = rt["pooled"] if task == "autoregressive" else rt  # the reference pools the steps
+        assert abs(got["iou"] - ref[f"{key}_iou"]) <= TOL, (task, got["iou"], ref[f"{key}_iou"])
+        assert abs(got["miou"] - ref[f"{key}_miou"]) <= TOL, (task, got["miou"], ref[f"{key}_miou"])
+
+
+def test_gated_runtime_equals_the_reference(gated_file, tmp_path_factory):
+    model, path = gated_file
+    info = json.loads(subprocess.run([occwm_bin(), "inspect", str(path), "--json"], check=True,
+                                     capture_output=True, text=True).stdout)
+    assert info["format_version"] == "1.4", info["format_version"]
+    data = synth(tmp_path_factory, "tiny-view")
+    torch.set_num_threads(1)
+    ref = exact_scores(model, data / "val", 0)
+    for task, key in (("next", "next"), ("autoregressive", "ar")):
+        rt = runtime_scores(path, data, task)
+        got = rt["pooled"] if task == "autoregressive" else rt
         assert abs(got["iou"] - ref[f"{key}_iou"]) <= TOL, (task, got["iou"], ref[f"{key}_iou"])
         assert abs(got["miou"] - ref[f"{key}_miou"]) <= TOL, (task, got["miou"], ref[f"{key}_miou"])

@@ -341,13 +341,13 @@ def people_seq(tmp_path_factory, run_occwm) -> Path:
 
 
 def test_aligned_model_equals_cli_and_refuses_tokens(run_occwm, tmp_path, repo_root, people_seq):
-    """The aligned model (format 1.3, no tokenizer) through the binding: next-state and rollout
+    """The aligned model (format 1.4, no tokenizer) through the binding: next-state and rollout
     forecasts equal `occwm predict`'s bit for bit (on the people track: the model's 13 classes
     are the data's, so neither restricts them); token calls raise with the runtime's message."""
     seq_path = people_seq
     path = repo_root / "models" / "roboocc-aligned-small.occwm"
     m = runtime.Model.load(str(path))
-    assert m.format_version == "1.3" and m.num_classes == 13 and m.has_world_model
+    assert m.format_version == "1.4" and m.num_classes == 13 and m.has_world_model
     frames = occseq.read_sequence(seq_path).frames
     (tmp_path / "next").mkdir()
     (tmp_path / "ar").mkdir()

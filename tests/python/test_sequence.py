@@ -931,7 +931,7 @@ def _bypass_validation(monkeypatch, seq):
     """The bytes of seq as the writer lays them out, without its checks (for files the writer
     refuses to produce)."""
     with monkeypatch.context() as m:
-        m.setattr(S, "validate_sequence", lambda *a, **k: None)
+        m.setattr(S.io, "validate_sequence", lambda *a, **k: None)  # the encoder's own check
         return S.encode_sequence(seq)
 
 

@@ -5,6 +5,7 @@
 #include <stdexcept>
 #include <vector>
 
+#include "occwm/model_graph.h"
 #include "occwm/session.h"
 
 namespace occwm::bench {

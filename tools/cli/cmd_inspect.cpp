@@ -132,6 +132,11 @@ void aligned_blocks(std::vector<Block>& out, const ModelGraph& g) {
     }
     out.push_back({ap + "fusion_out", "Linear", linear(a.fusion_out)});
   }
+  if (a.gate_power > 0.0f)
+    out.push_back({ap + "gate",
+                   "AlignedGate",
+                   {{"power", num(a.gate_power)},
+                    {"rule", "prior_scale p + (1 - m)^power residual, m the known mass"}}});
 }
 
 std::vector<Block> blocks_of(const ModelGraph& g) {

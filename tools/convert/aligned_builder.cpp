@@ -35,7 +35,8 @@ Offset<fbm::AlignedHead> build_aligned_head(BlockBuilder& b, const AlignedConfig
   const auto grid_v = fb.CreateVector(grid);
   return fbm::CreateAlignedHead(fb, grid_v, k, unknown_label, c.pool, c.history,
                                 static_cast<float>(c.empty_scale), static_cast<float>(c.prior_eps),
-                                c.prior_known, embed, unpool, prior, fin, fout, blocks_v);
+                                c.prior_known, embed, unpool, prior, fin, fout, blocks_v,
+                                static_cast<float>(c.gate_power));
 }
 
 }  // namespace occwm::convert

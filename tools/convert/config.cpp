@@ -2,6 +2,7 @@
 #include "config.h"
 
 #include "occwm/error.h"
+#include "occwm/limits.h"
 
 namespace occwm::convert {
 namespace {
@@ -123,11 +124,11 @@ WorldConfig read_world_config(const json& j, const std::string& where) {
 AlignedConfig read_aligned_config(const json& j, const std::string& where) {
   AlignedConfig c;
   c.grid = int_list<3>(j, "grid", where, 1, 1024);
-  c.num_classes = json_int(j, "num_classes", where, 2, 32);
+  c.num_classes = json_int(j, "num_classes", where, 2, kMaxClasses);
   c.pool = json_int(j, "pool", where, 1, 16);
   if (c.grid[0] % c.pool != 0 || c.grid[1] % c.pool != 0)
     throw FormatError(where + ": grid X and Y must be multiples of 'pool'");
-  c.history = json_int(j, "history", where, 1, 64);
+  c.history = json_int(j, "history", where, 1, kMaxHistory);
   c.empty_scale = json_number(j, "empty_scale", where);
   if (!(c.empty_scale > 0.0 && c.empty_scale <= 1.0))
     throw FormatError(where + ": 'empty_scale' must be in (0, 1]");
@@ -150,6 +151,11 @@ AlignedConfig read_aligned_config(const json& j, const std::string& where) {
     }
     if (!c.fusion_dilations.empty() && c.fusion_hidden == 0)
       throw FormatError(where + ": 'fusion_dilations' need 'fusion_hidden' > 0");
+  }
+  if (j.contains("gate_power")) {
+    c.gate_power = json_number(j, "gate_power", where);
+    if (!(c.gate_power >= 0.0 && c.gate_power <= 8.0))
+      throw FormatError(where + ": 'gate_power' must be in [0, 8]");
   }
   return c;
 }
@@ -176,7 +182,7 @@ GeoConfig read_geo_config(const json& j, const std::string& where) {
         json_int(holder, "d", where + ".dilations[" + std::to_string(i) + "]", 1, 8));
   }
   // Format 1.2 fields; an export written before them has none and means format 1.1's head.
-  if (j.contains("history")) c.history = json_int(j, "history", where, 1, 64);
+  if (j.contains("history")) c.history = json_int(j, "history", where, 1, kMaxHistory);
   if (j.contains("prior")) {
     const std::string prior = json_string(j, "prior", where);
     if (prior != "nearest" && prior != "soft")

@@ -49,6 +49,7 @@ struct AlignedConfig {
   double empty_scale = 0.8, prior_eps = 0.01;
   bool prior_known = false;           // absent from the first exports: false
   std::vector<int> fusion_dilations;  // voxel context blocks of the fusion (absent: none)
+  double gate_power = 0.0;            // the residual gate, format 1.4 (absent: none, 1.3)
 };
 
 // `where` names the JSON object for messages (e.g. "model.json: config.tokenizer").

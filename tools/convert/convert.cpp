@@ -70,7 +70,7 @@ std::vector<std::uint8_t> lay_out(flatbuffers::FlatBufferBuilder& fb,
   // placeholder makes sure the field is stored.
   // A file says the oldest minor whose readers run it right (`minor`: 1.0 without a geometry
   // head, 1.1 for a head without history or soft prior, 1.2 with them, 1.3 for an aligned
-  // model), so that older readers keep loading what they can.
+  // model, 1.4 for one with a residual gate), so that older readers keep loading what they can.
   const auto root = fbm::CreateModel(fb, kModelFormatMajor, minor, meta, tok, world, tensors_v,
                                      buffers_v, /*weights_offset=*/1,
                                      /*weights_size=*/at, geo, aligned);
@@ -130,7 +130,7 @@ std::vector<std::uint8_t> convert_aligned(const std::filesystem::path& export_di
     throw FormatError(export_dir.string() + ": " + e.what());
   }
   const auto meta = build_metadata(fb, in.doc, options, wc.attn_window);
-  auto out = lay_out(fb, meta, {}, world, {}, aligned, 3, pool.outputs());
+  auto out = lay_out(fb, meta, {}, world, {}, aligned, ac.gate_power > 0.0 ? 4 : 3, pool.outputs());
   check_loads(export_dir, out);
   return out;
 }

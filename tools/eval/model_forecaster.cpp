@@ -2,6 +2,8 @@
 
 #include <stdexcept>
 
+#include "occwm/model_graph.h"
+
 namespace occwm::eval {
 
 namespace {

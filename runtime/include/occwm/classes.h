@@ -4,6 +4,8 @@
 #include <cstdint>
 #include <string_view>
 
+#include "occwm/limits.h"  // kMaxClasses
+
 namespace occwm {
 
 inline constexpr std::uint8_t kEmpty = 0;
@@ -13,7 +15,6 @@ inline constexpr std::uint8_t kUnknown = 255;
 // run 0..classes-1 of the table in use, at most kMaxClasses.
 inline constexpr int kNumClasses = 12;
 inline constexpr int kNumSemantic = 11;  // classes 1..11 of the standard table
-inline constexpr int kMaxClasses = 32;   // capacity of the metrics and readers
 inline constexpr std::uint8_t kPerson = 12;
 
 enum class Label : std::uint8_t {

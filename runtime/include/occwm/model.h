@@ -9,13 +9,23 @@
 #include <span>
 
 #include "occwm/load_options.h"
-#include "occwm/model_graph.h"
+#include "occwm/model_info.h"
 
 namespace occwm {
+
+// The block IR a model executes (occwm/model_graph.h: an in-tree header, not installed).
+struct ModelGraph;
 
 namespace engine {
 struct Prepared;
 }
+
+// What turns a model's world-model output (or its warp) into voxel labels.
+enum class HeadKind : int {
+  kTokens = 0,    // the paper's variants: forecast tokens decoded by the tokenizer
+  kGeometry = 1,  // roboocc-geo: a geometry head over the warped history (geo_head)
+  kAligned = 2,   // roboocc-aligned: the voxel head over the vote's prior (no tokenizer)
+};
 
 class Model {
  public:
@@ -33,9 +43,10 @@ class Model {
   Model(const Model&) = delete;
   Model& operator=(const Model&) = delete;
 
-  [[nodiscard]] const ModelGraph& graph() const noexcept { return *graph_; }
-  [[nodiscard]] const ModelInfo& info() const noexcept { return graph_->info; }
-  [[nodiscard]] bool has_world_model() const noexcept { return graph_->has_world_model; }
+  // The graph (for the in-tree tools: converter, inspector; needs occwm/model_graph.h).
+  [[nodiscard]] const ModelGraph& graph() const noexcept;
+  [[nodiscard]] const ModelInfo& info() const noexcept;
+  [[nodiscard]] bool has_world_model() const noexcept;
   [[nodiscard]] bool uses_pose() const noexcept;
   // What SessionParams::world_model left unset resolves to: whether the model's forecast needs
   // its world model (false for a geometry head without token input, and without a world model).
@@ -45,6 +56,7 @@ class Model {
   [[nodiscard]] int token_count() const noexcept;  // 30 * 30, flat x * 30 + y
   [[nodiscard]] int codebook_size() const noexcept;
   [[nodiscard]] int num_classes() const noexcept;
+  [[nodiscard]] HeadKind head_kind() const noexcept;
   // Frames of history a world step attends to (attn_window W); 0 without a world model.
   [[nodiscard]] int history_window() const noexcept;
   // How many past frames can influence a forecast at all: the sum over the world model's blocks

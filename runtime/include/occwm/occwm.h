@@ -3,19 +3,35 @@
  * buffers. No C++ exception ever crosses it; the library logs nothing unless
  * occwm_set_log_level() is called.
  *
+ * Example (tests/cpp/c_header_example.c compiles these lines as they stand and runs them on the
+ * shipped default model):
+ *
  *   occwm_model* model;
- *   if (occwm_model_load("model.occwm", &model) != OCCWM_OK) puts(occwm_last_error());
+ *   if (occwm_model_load("model.occwm", &model) != OCCWM_OK) {
+ *     puts(occwm_last_error());
+ *     return 1;
+ *   }
+ *   occwm_model_info info;
+ *   occwm_model_get_info(model, &info);  // info.voxel_count voxels a frame
  *   occwm_session_params p;
  *   occwm_session_params_default(&p);
  *   size_t bytes;
  *   occwm_session_arena_size(model, &p, &bytes);
- *   void* arena = aligned_alloc(64, bytes);            (or a static buffer, 64-byte aligned)
+ *   void* arena = aligned_alloc(64, (bytes + 63) / 64 * 64);  // or a static 64-byte aligned buffer
  *   occwm_session* s;
  *   occwm_session_create(model, &p, arena, bytes, &s);
- *   occwm_model_info info;  occwm_model_get_info(model, &info);   (info.voxel_count voxels)
- *   occwm_session_observe(s, labels, info.voxel_count, &pose);  (every frame)
- *   occwm_forecast f = {0};  f.labels = out; f.labels_size = info.voxel_count;
- *   occwm_session_predict(s, &next_pose, &f);
+ *   occwm_session_observe(s, labels, info.voxel_count, &pose);  // every frame
+ *   occwm_forecast f = {0};
+ *   f.labels = out;  // info.voxel_count bytes
+ *   f.labels_size = info.voxel_count;
+ *   if (occwm_session_predict(s, &next_pose, &f) != OCCWM_OK) puts(occwm_session_last_error(s));
+ *   occwm_session_free(s);
+ *   free(arena);
+ *   occwm_model_free(model);
+ *
+ * Every call returns an occwm_status; when it is not OCCWM_OK the message is in
+ * occwm_last_error() (this thread's last failure) and, for a session call, also in
+ * occwm_session_last_error(session).
  *
  * Threading: a model may be shared by sessions in any threads; a session is used by one thread
  * at a time. Step calls (observe, predict, rollout, reset) allocate nothing.
@@ -162,6 +178,14 @@ occwm_status occwm_model_load_from_memory(const void* data, size_t size, occwm_m
 void occwm_model_free(occwm_model* model); /* NULL is a no-op; sessions keep the model alive */
 occwm_status occwm_model_get_info(const occwm_model* model, occwm_model_info* info);
 
+/* What turns the model's output into voxel labels (occwm::HeadKind). */
+typedef enum occwm_head_kind {
+  OCCWM_HEAD_TOKENS = 0,   /* the paper's variants: forecast tokens, decoded by the tokenizer */
+  OCCWM_HEAD_GEOMETRY = 1, /* roboocc-geo: a geometry head over the warped history */
+  OCCWM_HEAD_ALIGNED = 2   /* roboocc-aligned: a voxel head over the history vote (no tokens) */
+} occwm_head_kind;
+occwm_status occwm_model_head_kind(const occwm_model* model, int32_t* kind);
+
 void occwm_session_params_default(occwm_session_params* params);
 occwm_status occwm_session_arena_size(const occwm_model* model, const occwm_session_params* params,
                                       size_t* bytes);
@@ -188,6 +212,16 @@ occwm_status occwm_session_predict(occwm_session* session, const occwm_pose* nex
                                    const occwm_forecast* out);
 occwm_status occwm_session_rollout(occwm_session* session, const occwm_pose* future_poses, size_t k,
                                    const occwm_forecast* out);
+/* The tokenizer alone (Session::encode / decode), stateless: a frame's labels (voxel_count,
+ * 0..num_classes-1 or 255 unknown) -> its tokens (token_count), and tokens -> labels and, when
+ * class_probs is not NULL, probabilities (voxel_count x num_classes, [voxel][class]). A model
+ * without a tokenizer (OCCWM_HEAD_ALIGNED) refuses both with OCCWM_UNSUPPORTED. Step calls:
+ * they allocate nothing and leave the session's stream as it was. */
+occwm_status occwm_session_encode(occwm_session* session, const uint8_t* labels, size_t label_count,
+                                  int32_t* tokens, size_t token_count);
+occwm_status occwm_session_decode(occwm_session* session, const int32_t* tokens, size_t token_count,
+                                  uint8_t* labels, size_t label_count, float* class_probs,
+                                  size_t class_probs_size);
 occwm_status occwm_session_reset(occwm_session* session);
 occwm_status occwm_session_frames_observed(const occwm_session* session, int32_t* frames);
 /* 1 when the session runs the world model (occwm_session_params.world_model resolved), else 0. */

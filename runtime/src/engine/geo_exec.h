@@ -8,7 +8,7 @@
 #include "engine/blocks.h"
 #include "engine/state.h"
 #include "kernels/geo.h"
-#include "occwm/session.h"
+#include "occwm/session_params.h"
 
 namespace occwm::engine {
 

@@ -6,6 +6,7 @@
 
 #include "engine/log.h"
 #include "engine/prepared.h"
+#include "occwm/model_graph.h"
 
 namespace occwm {
 
@@ -28,6 +29,9 @@ std::shared_ptr<const Model> Model::from_graph(std::shared_ptr<const ModelGraph>
 }
 
 bool Model::world_model_by_default() const noexcept { return prep_->world_by_default(); }
+const ModelGraph& Model::graph() const noexcept { return *graph_; }
+const ModelInfo& Model::info() const noexcept { return graph_->info; }
+bool Model::has_world_model() const noexcept { return graph_->has_world_model; }
 bool Model::uses_pose() const noexcept { return prep_->has_world && prep_->world.uses_pose; }
 
 int Model::voxel_count() const noexcept { return prep_->tok.gx * prep_->tok.gy * prep_->tok.gz; }
@@ -37,6 +41,12 @@ int Model::token_count() const noexcept { return prep_->tok.hx * prep_->tok.hy; 
 int Model::codebook_size() const noexcept { return prep_->tok.codes; }
 
 int Model::num_classes() const noexcept { return prep_->tok.classes; }
+
+HeadKind Model::head_kind() const noexcept {
+  return prep_->has_aligned ? HeadKind::kAligned
+         : prep_->has_geo   ? HeadKind::kGeometry
+                            : HeadKind::kTokens;
+}
 
 int Model::history_window() const noexcept { return prep_->has_world ? prep_->world.window : 0; }
 

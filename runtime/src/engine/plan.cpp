@@ -134,11 +134,13 @@ void plan_aligned(Bump& b, const AlignedP& a, AlignedBufs& o) {
   o.decoded = b.take<float>(cells * static_cast<std::size_t>(s.pool * s.pool) * s.nz * k);
   o.logits = b.take<float>(voxels * k);
   if (a.has_fusion) {
-    const std::size_t h = static_cast<std::size_t>(a.fusion.hidden);
-    o.xin = b.take<float>(voxels * static_cast<std::size_t>(a.fusion.inputs(s.classes)));
-    o.h0 = b.take<float>(voxels * h);
     o.fout = b.take<float>(voxels * k);
+    // Without voxel-context blocks the MLP runs per voxel in one pass
+    // (kernels::aligned_fusion_output); with them, as GEMMs over its input rows and hidden volume.
     if (!a.fusion_blocks.empty()) {
+      const std::size_t h = static_cast<std::size_t>(a.fusion.hidden);
+      o.xin = b.take<float>(voxels * static_cast<std::size_t>(a.fusion.inputs(s.classes)));
+      o.h0 = b.take<float>(voxels * h);
       o.h1 = b.take<float>(voxels * h);
       o.u = b.take<float>(voxels * h);
     }

@@ -3,7 +3,7 @@
 
 #include <array>
 
-#include "occwm/session.h"
+#include "occwm/session_params.h"
 #include "occwm/status.h"
 
 namespace occwm::engine {

@@ -350,6 +350,9 @@ AlignedP prepare_aligned(const AlignedGraph& g, const TokenizerP& t, const World
   a.unpool = pack_linear(g.unpool, w.dim, per_cell, n + ".unpool");
   need(std::isfinite(g.prior_scale), n, "prior_scale is not finite");
   a.prior_scale = g.prior_scale;
+  need(g.gate_power >= 0.0f && g.gate_power <= AlignedGraph::kMaxGatePower, n,
+       "gate_power out of range");
+  a.gate_power = g.gate_power;
   a.has_fusion = g.has_fusion;
   if (a.has_fusion) {
     const int k = g.num_classes, in = 2 * k + (g.prior_known ? 1 : 0);

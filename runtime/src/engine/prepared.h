@@ -157,6 +157,7 @@ struct AlignedP {
   PackedWeights embed;   // (C, 2 (K + 2) Z)
   PackedWeights unpool;  // (pool^2 Z K, C)
   float prior_scale = 0.0f;
+  float gate_power = 0.0f;  // the residual gate (0: none)
   bool has_fusion = false;
   kernels::AlignedFusion fusion;         // the weights in place (the per-voxel reference path)
   PackedWeights fusion_in, fusion_out;   // the same, packed: the engine's GEMMs over the voxels

@@ -1,5 +1,5 @@
 // A session's committed streaming state as one unit: read out for a snapshot, checked and put
-// back on restore (session_state.h CommittedState; the file: format/snapshot_file.cpp).
+// back on restore (session_state.h CommittedState; the file: format/snapshot/file.cpp).
 #include <cmath>
 #include <cstring>
 #include <limits>

@@ -515,7 +515,12 @@ void SessionState::aligned_finish(std::uint8_t* labels, float* probs) noexcept {
   const int k = a.shape.classes;
   auto stage = [&]() noexcept {
     kernels::AlignedFusion fusion = a.fusion;
-    if (world_ && a.has_fusion) {
+    if (world_ && a.has_fusion && a.fusion_blocks.empty()) {
+      // The per-voxel fusion MLP in one pass (no input rows, no hidden volume).
+      kernels::aligned_fusion_output(ab.decoded, ab.prior, ab.known, a.shape, a.fusion, ab.fout,
+                                     exec_);
+      fusion.output = ab.fout;
+    } else if (world_ && a.has_fusion) {
       // The fusion MLP as GEMMs over every voxel, the voxel-context blocks on its hidden volume.
       const int in = a.fusion.inputs(k), hid = a.fusion.hidden;
       kernels::aligned_fusion_inputs(ab.decoded, ab.prior, ab.known, a.shape, a.fusion.known_input,
@@ -531,7 +536,7 @@ void SessionState::aligned_finish(std::uint8_t* labels, float* probs) noexcept {
       fusion.output = ab.fout;
     }
     kernels::aligned_finish(world_ ? ab.decoded : nullptr, ab.prior, ab.known, a.shape,
-                            a.prior_scale, a.has_fusion ? &fusion : nullptr, k,
+                            a.prior_scale, a.gate_power, a.has_fusion ? &fusion : nullptr, k,
                             probs != nullptr ? ab.logits : nullptr, labels, exec_);
     if (probs != nullptr) kernels::softmax_rows(voxels_, k, ab.logits, probs, exec_);
     const int row = a.shape.nz * k;

@@ -23,7 +23,7 @@ struct ArenaBreakdown {
 };
 ArenaBreakdown arena_breakdown(const Model& model, const SessionParams& params);
 
-// A session's committed streaming state (what a snapshot holds; format/snapshot_file.cpp):
+// A session's committed streaming state (what a snapshot holds; format/snapshot/file.cpp):
 // views into the session, or into a decoded snapshot on restore.
 struct CommittedState {
   std::span<const std::byte> arena;              // the arena's committed region

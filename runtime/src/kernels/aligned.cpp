@@ -1,97 +1,28 @@
-// The aligned world model's history warp and voxel finish (kernels/aligned.h). One portable
-// body, as geo_history.cpp: per voxel the work is gathers and scalar double arithmetic.
+// The aligned world model's history warp and voxel finish (kernels/aligned.h). The warp's
+// per-voxel arithmetic is aligned_detail.h's; on AVX-512 the sources' histograms of eight voxels
+// of a column are accumulated in vector lanes (aligned_avx512.cpp), with the same results.
 #include "kernels/aligned.h"
 
+#include <algorithm>
 #include <cmath>
 
+#include "kernels/aligned_avx512.h"
+#include "kernels/aligned_detail.h"
 #include "kernels/geo_grid.h"
 #include "kernels/parallel.h"
 
 namespace occwm::kernels {
 namespace {
 
+using aligned_detail::kLanes;
 using geo_detail::argmax_lowest;
-using geo_detail::grid_index;
-
-inline void source_point(const GeoWarp& w, double cx, double cy, double cz, double q[3]) {
-  for (int a = 0; a < 3; ++a) q[a] = ((w.r[a][0] * cx + w.r[a][1] * cy) + w.t[a]) + w.r[a][2] * cz;
-}
-
-inline int code_of(const std::uint8_t* labels, const AlignedShape& s, long x, long y, long z) {
-  if (x < 0 || y < 0 || z < 0 || x >= s.nx || y >= s.ny || z >= s.nz) return s.classes + 1;
-  const int v = labels[(x * s.ny + y) * s.nz + z];
-  return v == s.unknown ? s.classes : v;
-}
-
-// acc[k] += float(the trilinear code histogram of one source at q)[k], corners in (dx, dy, dz)
-// order in double; `own` (optional) receives that float histogram (zero elsewhere).
-inline void add_histogram(const std::uint8_t* labels, const AlignedShape& s, const double q[3],
-                          double* acc, float* own) {
-  long u0[3];
-  double w1[3];
-  const int n[3] = {s.nx, s.ny, s.nz};
-  for (int a = 0; a < 3; ++a) {
-    const double u = q[a] - 0.5;
-    const double f = std::floor(u);
-    u0[a] = grid_index(f, n[a]);
-    w1[a] = u - f;
-  }
-  int codes[8];
-  int c = 0;
-  bool uniform = true;
-  if (u0[0] >= 0 && u0[1] >= 0 && u0[2] >= 0 && u0[0] + 1 < s.nx && u0[1] + 1 < s.ny &&
-      u0[2] + 1 < s.nz) {
-    // The whole 2 x 2 x 2 neighbourhood inside the grid (most voxels): no bounds checks.
-    const long sy = s.nz, sx = static_cast<long>(s.ny) * s.nz;
-    const std::uint8_t* b = labels + u0[0] * sx + u0[1] * sy + u0[2];
-    const long off[8] = {0, 1, sy, sy + 1, sx, sx + 1, sx + sy, sx + sy + 1};
-    for (; c < 8; ++c) {
-      const int v = b[off[c]];
-      codes[c] = v == s.unknown ? s.classes : v;
-      uniform = uniform && codes[c] == codes[0];
-    }
-  } else {
-    for (int dx = 0; dx < 2; ++dx)
-      for (int dy = 0; dy < 2; ++dy)
-        for (int dz = 0; dz < 2; ++dz, ++c) {
-          codes[c] = code_of(labels, s, u0[0] + dx, u0[1] + dy, u0[2] + dz);
-          uniform = uniform && codes[c] == codes[0];
-        }
-  }
-  if (uniform) {
-    // One code at every corner (most voxels: open space, walls, unknown): the double sum of the
-    // eight weights is 1 within a few ulps, which rounds to exactly 1.0f.
-    acc[codes[0]] += 1.0;
-    if (own != nullptr) own[codes[0]] = 1.0f;
-    return;
-  }
-  double hist[kAlignedMaxCodes];
-  c = 0;
-  for (int dx = 0; dx < 2; ++dx)
-    for (int dy = 0; dy < 2; ++dy)
-      for (int dz = 0; dz < 2; ++dz, ++c) {
-        const double wt =
-            ((dx ? w1[0] : 1.0 - w1[0]) * (dy ? w1[1] : 1.0 - w1[1])) * (dz ? w1[2] : 1.0 - w1[2]);
-        const int k = codes[c];
-        bool seen = false;
-        for (int i = 0; i < c; ++i) seen = seen || codes[i] == k;
-        hist[k] = seen ? hist[k] + wt : wt;
-      }
-  for (int i = 0; i < 8; ++i) {
-    const int k = codes[i];
-    bool first = true;
-    for (int j = 0; j < i; ++j) first = first && codes[j] != k;
-    if (!first) continue;
-    const float h = static_cast<float>(hist[k]);
-    acc[k] += static_cast<double>(h);
-    if (own != nullptr) own[k] = h;
-  }
-}
 
 void input_rows(int cx0, int cx1, const GeoSource* src, int count, const AlignedShape& s,
-                const AlignedPrior& rule, float* features, float* prior, float* known) {
+                const AlignedPrior& rule, bool avx512, float* features, float* prior,
+                float* known) {
   const int K = s.classes, codes = s.codes(), nz = s.nz, F = s.features(), p = s.pool;
   const float inv_cell = 1.0f / static_cast<float>(p * p);
+  const float log_eps = std::log(rule.eps);
   for (int cx = cx0; cx < cx1; ++cx)
     for (int cy = 0; cy < s.cells_y(); ++cy) {
       float* feat = features + (static_cast<long>(cx) * s.cells_y() + cy) * F;
@@ -99,35 +30,38 @@ void input_rows(int cx0, int cx1, const GeoSource* src, int count, const Aligned
       for (int px = 0; px < p; ++px)
         for (int py = 0; py < p; ++py) {
           const int x = cx * p + px, y = cy * p + py;
-          for (int z = 0; z < nz; ++z) {
-            const double c[3] = {x + 0.5, y + 0.5, z + 0.5};
-            double acc[kAlignedMaxCodes];
-            float newest[kAlignedMaxCodes];
-            for (int k = 0; k < codes; ++k) {  // only the codes in use (no memset of the rest)
-              acc[k] = 0.0;
-              newest[k] = 0.0f;
+          // kLanes voxels of the column at a time: the sources' histograms summed per voxel
+          // (newest first), then each voxel's vote.
+          for (int z0 = 0; z0 < nz; z0 += kLanes) {
+            const int lanes = std::min(kLanes, nz - z0);
+            // Code-major: acc[k][l], lane l the voxel z0 + l.
+            alignas(64) double acc[kAlignedMaxCodes][kLanes];
+            alignas(64) float newest[kAlignedMaxCodes][kLanes];
+            for (int k = 0; k < codes; ++k)  // only the codes in use
+              for (int l = 0; l < kLanes; ++l) {
+                acc[k][l] = 0.0;
+                newest[k][l] = 0.0f;
+              }
+            if (!avx512 || !avx512::aligned_votes(src, count, s, x, y, z0, lanes, acc, newest)) {
+              for (int l = 0; l < lanes; ++l) {
+                const double c[3] = {x + 0.5, y + 0.5, z0 + l + 0.5};
+                for (int i = 0; i < count; ++i) {
+                  double q[3];
+                  aligned_detail::source_point(src[i].warp, c[0], c[1], c[2], q);
+                  aligned_detail::add_histogram(src[i].labels, s, q, &acc[0][l],
+                                                i == 0 ? &newest[0][l] : nullptr, kLanes);
+                }
+              }
             }
-            for (int i = 0; i < count; ++i) {
-              double q[3];
-              source_point(src[i].warp, c[0], c[1], c[2], q);
-              add_histogram(src[i].labels, s, q, acc, i == 0 ? newest : nullptr);
+            const long v0 = (static_cast<long>(x) * s.ny + y) * nz + z0;
+            if (!avx512 || !avx512::aligned_finish_lanes(acc, newest, count, s, rule, log_eps, z0,
+                                                         lanes, feat, prior + v0 * K,
+                                                         known != nullptr ? known + v0 : nullptr)) {
+              for (int l = 0; l < lanes; ++l)
+                aligned_detail::finish_voxel(&acc[0][l], &newest[0][l], kLanes, count, s, rule,
+                                             log_eps, z0 + l, feat, prior + (v0 + l) * K,
+                                             known != nullptr ? known + v0 + l : nullptr);
             }
-            const long v = (static_cast<long>(x) * s.ny + y) * nz + z;
-            float vote[kAlignedMaxCodes];
-            float mass = 0.0f;
-            for (int k = 0; k < codes; ++k) {
-              vote[k] = static_cast<float>(acc[k] / count);
-              feat[k * nz + z] += vote[k];
-              feat[(codes + k) * nz + z] += newest[k];
-              if (k < K) mass += vote[k];
-            }
-            const float div = rule.known && mass > 0.0f ? mass : 1.0f;
-            float* pr = prior + v * K;
-            for (int k = 0; k < K; ++k) {
-              const float pk = k == 0 ? vote[k] * rule.empty_scale : vote[k];
-              pr[k] = std::log((rule.known ? pk / div : pk) + rule.eps);
-            }
-            if (known != nullptr) known[v] = mass;
           }
         }
       for (int f = 0; f < F; ++f) feat[f] *= inv_cell;
@@ -169,17 +103,20 @@ void aligned_inputs(const GeoSource* sources, int count, const AlignedShape& s,
   parallel_ranges(
       s.cells_x(), exec.threads,
       [&](int x0, int x1) {
-        input_rows(x0, x1, sources, count, s, prior_rule, features, prior, known);
+        input_rows(x0, x1, sources, count, s, prior_rule, exec.isa == Isa::kAvx512, features, prior,
+                   known);
       },
       static_cast<long>(s.nx) * s.ny * s.nz * (s.codes() + 40L * count));
 }
 
 void aligned_finish(const float* decoded, const float* prior, const float* known,
-                    const AlignedShape& s, float prior_scale, const AlignedFusion* fusion,
-                    int label_classes, float* logits, std::uint8_t* labels,
-                    const Exec& exec) noexcept {
+                    const AlignedShape& s, float prior_scale, float gate_power,
+                    const AlignedFusion* fusion, int label_classes, float* logits,
+                    std::uint8_t* labels, const Exec& exec) noexcept {
   if (fusion != nullptr && (fusion->hidden < 1 || fusion->hidden > kAlignedMaxFusion)) return;
   if (fusion != nullptr && fusion->known_input && known == nullptr) return;
+  const bool gated = gate_power > 0.0f && decoded != nullptr;
+  if (gated && known == nullptr) return;
   if (decoded == nullptr) fusion = nullptr;  // the ablation: the prior alone
   const int K = s.classes, nz = s.nz, p = s.pool;
   const int n = label_classes < 1 || label_classes > K ? K : label_classes;
@@ -199,7 +136,8 @@ void aligned_finish(const float* decoded, const float* prior, const float* known
               } else {
                 const float* d =
                     decoded + cell + (static_cast<long>((x % p) * p + (y % p)) * nz + z) * K;
-                for (int c = 0; c < K; ++c) l[c] = d[c] + prior_scale * pr[c];
+                // The residual, and without a gate the prior in it (the reference's order).
+                for (int c = 0; c < K; ++c) l[c] = gated ? d[c] : d[c] + prior_scale * pr[c];
                 if (fusion != nullptr && fusion->output != nullptr) {
                   const float* f = fusion->output + v * K;
                   for (int c = 0; c < K; ++c) l[c] += f[c];
@@ -207,6 +145,10 @@ void aligned_finish(const float* decoded, const float* prior, const float* known
                   float h[kAlignedMaxFusion];
                   fuse_hidden(*fusion, K, d, pr, fusion->known_input ? known[v] : 0.0f, h);
                   fuse_out(*fusion, K, h, l);
+                }
+                if (gated) {
+                  const float g = std::pow(1.0f - std::clamp(known[v], 0.0f, 1.0f), gate_power);
+                  for (int c = 0; c < K; ++c) l[c] = prior_scale * pr[c] + g * l[c];
                 }
               }
               if (logits != nullptr)
@@ -216,6 +158,41 @@ void aligned_finish(const float* decoded, const float* prior, const float* known
           }
       },
       static_cast<long>(s.nx) * s.ny * nz * K * 3);
+}
+
+void aligned_fusion_output(const float* decoded, const float* prior, const float* known,
+                           const AlignedShape& s, const AlignedFusion& fusion, float* out,
+                           const Exec& exec) noexcept {
+  if (fusion.hidden < 1 || fusion.hidden > kAlignedMaxFusion) return;
+  if (fusion.known_input && known == nullptr) return;
+  const int K = s.classes, nz = s.nz, p = s.pool;
+  const long per_cell = static_cast<long>(p) * p * nz * K;
+  parallel_ranges(
+      s.nx, exec.threads,
+      [&](int x0, int x1) {
+        if (exec.isa == Isa::kAvx512 &&
+            avx512::aligned_fusion_rows(x0, x1, decoded, prior, known, s, fusion, out))
+          return;
+        float h[kAlignedMaxFusion];
+        for (int x = x0; x < x1; ++x)
+          for (int y = 0; y < s.ny; ++y) {
+            const long cell = (static_cast<long>(x / p) * s.cells_y() + y / p) * per_cell;
+            for (int z = 0; z < nz; ++z) {
+              const long v = (static_cast<long>(x) * s.ny + y) * nz + z;
+              const float* d =
+                  decoded + cell + (static_cast<long>((x % p) * p + (y % p)) * nz + z) * K;
+              fuse_hidden(fusion, K, d, prior + v * K, fusion.known_input ? known[v] : 0.0f, h);
+              float* o = out + v * K;
+              for (int c = 0; c < K; ++c) {  // fuse_out's sums, stored
+                const float* w = fusion.w_out + static_cast<long>(c) * fusion.hidden;
+                float a = fusion.b_out[c];
+                for (int j = 0; j < fusion.hidden; ++j) a += w[j] * h[j];
+                o[c] = a;
+              }
+            }
+          }
+      },
+      static_cast<long>(s.nx) * s.ny * nz * fusion.hidden * (2 * K + 2));
 }
 
 void aligned_fusion_inputs(const float* decoded, const float* prior, const float* known,

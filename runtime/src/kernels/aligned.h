@@ -9,10 +9,11 @@
 
 #include "kernels/geo.h"
 #include "kernels/types.h"
+#include "occwm/limits.h"
 
 namespace occwm::kernels {
 
-inline constexpr int kAlignedMaxClasses = 32;
+inline constexpr int kAlignedMaxClasses = occwm::kMaxClasses;
 inline constexpr int kAlignedMaxCodes = kAlignedMaxClasses + 2;  // classes, unknown, outside
 
 struct AlignedShape {
@@ -51,10 +52,10 @@ void aligned_inputs(const GeoSource* sources, int count, const AlignedShape& s,
 
 // The per-voxel fusion MLP of the voxel head (AlignedConfig.fusion_hidden):
 // f = w_out ReLU(w_in [decoded (K), prior (K) (, m)] + b_in) + b_out, row-major weights.
-// The engine runs the MLP as GEMMs over every voxel (aligned_fusion_inputs, then the two
-// linears, with the voxel-context blocks of AlignedConfig.fusion_dilations between them, the
-// geometry head's kernels) and passes its result as `output`; without it aligned_finish runs
-// the MLP per voxel (the portable reference path).
+// The engine computes the MLP's output once per voxel (aligned_fusion_output) or, with the
+// voxel-context blocks of AlignedConfig.fusion_dilations, as GEMMs over every voxel
+// (aligned_fusion_inputs, the two linears, the geometry head's blocks between them), and passes
+// it as `output`; without it aligned_finish runs the MLP per voxel itself.
 struct AlignedFusion {
   int hidden = 0;                 // <= kAlignedMaxFusion
   bool known_input = false;       // the vote's class mass m is the last input (prior_known)
@@ -73,15 +74,27 @@ void aligned_fusion_inputs(const float* decoded, const float* prior, const float
                            const AlignedShape& s, bool known_input, float* x,
                            const Exec& exec) noexcept;
 
+// The fusion MLP's output of every voxel, out[v] = w_out ReLU(w_in [decoded, prior (, m)] +
+// b_in) + b_out ([voxels][K], `fusion.output` of aligned_finish), in the order of
+// aligned_finish's own per-voxel MLP (each sum in input order, separate multiplies and adds),
+// so equal to it bit for bit on every ISA. AVX-512 (hidden and K at most 16): one voxel's
+// hidden units, then its classes, in the lanes.
+void aligned_fusion_output(const float* decoded, const float* prior, const float* known,
+                           const AlignedShape& s, const AlignedFusion& fusion, float* out,
+                           const Exec& exec) noexcept;
+
 // The voxel head's finish: decoded (cells x pool^2 Z K, entry ((px * pool + py) * Z + z) * K + c
 // of a cell the logit of class c at the voxel (cell_x * pool + px, cell_y * pool + py, z)) ->
 // logits[v][c] = decoded + prior_scale * prior[v][c] (+ the fusion MLP's output when `fusion`
 // is not nullptr; `known` = m of aligned_inputs when fusion->known_input; logits may be
 // nullptr) and labels[v] = argmax over the first `label_classes` <= K classes (lowest index on
 // ties). decoded == nullptr: the ablation, logits = prior_scale * prior (no fusion).
+// gate_power > 0 (AlignedConfig.gate_power; needs `known`): the world model's residual fades
+// where the history knew the voxel: logits = prior_scale * prior + g (decoded (+ fusion)),
+// g = (1 - clamp(m, 0, 1))^gate_power; 0: no gate, the sums in the order above.
 void aligned_finish(const float* decoded, const float* prior, const float* known,
-                    const AlignedShape& s, float prior_scale, const AlignedFusion* fusion,
-                    int label_classes, float* logits, std::uint8_t* labels,
-                    const Exec& exec) noexcept;
+                    const AlignedShape& s, float prior_scale, float gate_power,
+                    const AlignedFusion* fusion, int label_classes, float* logits,
+                    std::uint8_t* labels, const Exec& exec) noexcept;
 
 }  // namespace occwm::kernels

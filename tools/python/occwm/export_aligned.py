@@ -52,7 +52,8 @@ def model_json(model: AlignedWorld, sd, name: str, provenance: dict) -> dict:
             "file": "world_model.safetensors", "tensors": tensor_table(sd),
             "input": "the history warped into the next grid: the vote's and the newest frame's code "
                      "histograms (K classes, unknown, outside), pooled 2 x 2 in x, y -> embed",
-            "output": "norm -> unpool to pool^2 Z K logits per cell, + prior_scale log(vote + eps)",
+            "output": "norm -> unpool to pool^2 Z K logits per cell, + prior_scale log(vote + eps)"
+                      + (f"; the residual times (1 - m)^{a.gate_power}" if a.gate_power > 0 else ""),
         },
         "dropped_tensors": "BatchNorm num_batches_tracked (training counters)",
         "provenance": provenance,

@@ -19,13 +19,14 @@ import numpy as np
 import torch
 
 from occwm.export import save_safetensors
-from occwm.model.aligned import AlignedConfig, known_mass, log_prior, unpool_cells
+from occwm.model.aligned import AlignedConfig, known_mass, log_prior, residual_gate, unpool_cells
 from occwm.model.aligned_inputs import history_inputs
 
 GRID = (8, 6, 4)
 CLASSES = 13
 VOXEL = 0.08
 EMPTY_SCALE, EPS, PRIOR_SCALE = 0.8, 0.01, 1.75
+GATE_POWER = 2.0
 
 
 def grid_pose(yaw_deg: float, t) -> np.ndarray:
@@ -89,6 +90,16 @@ def tensors() -> dict:
     out.update({"prior_known_3": kprior.contiguous(), "known_3": m[0].contiguous(),
                 "fusion_known.in.weight": w_k, "logits_fused_known": fk.contiguous(),
                 "labels_fused_known_13": fk.argmax(0).to(torch.uint8).contiguous()})
+    # The residual gate (gate_power = GATE_POWER): s prior + (1 - m)^power (decoded (+ fusion)).
+    gate = residual_gate(m, GATE_POWER)
+    resid = unpool_cells(u, acfg) + \
+        (w_out @ torch.relu(w_k @ xk + b_in[:, None]) + b_out[:, None]).reshape(logits.shape)
+    gk = PRIOR_SCALE * kprior + gate * resid
+    gd = PRIOR_SCALE * kprior + gate * unpool_cells(u, acfg)
+    out.update({"logits_gated_known": gk.contiguous(),
+                "labels_gated_known_13": gk.argmax(0).to(torch.uint8).contiguous(),
+                "logits_gated": gd.contiguous(),
+                "labels_gated_13": gd.argmax(0).to(torch.uint8).contiguous()})
     return out
 
 
@@ -96,7 +107,8 @@ def write(out_dir) -> Path:
     d = Path(out_dir)
     d.mkdir(parents=True, exist_ok=True)
     meta = {"grid": "x".join(map(str, GRID)), "classes": str(CLASSES), "voxel_size": str(VOXEL),
-            "empty_scale": str(EMPTY_SCALE), "eps": str(EPS), "prior_scale": str(PRIOR_SCALE)}
+            "empty_scale": str(EMPTY_SCALE), "eps": str(EPS), "prior_scale": str(PRIOR_SCALE),
+            "gate_power": str(GATE_POWER)}
     path = d / "kernels.safetensors"
     save_safetensors(path, tensors(), meta)
     return path

@@ -13,6 +13,7 @@ code histograms per voxel come out of it, each over K classes, unknown and outsi
               over the sequence of steps, CCSA conditioned on the pose t -> t+1)
     u       = W_out LayerNorm(h) + b                                (2 * 2 * Z * K per cell)
     logits  = unpool(u) + prior_scale * log(vote_classes * [empty_scale, 1, ..., 1] + prior_eps)
+              (with a gate: prior_scale * log(...) + (1 - m)^gate_power (unpool(u) + fusion))
 
 W_out starts at zero, so the untrained model forecasts what history-vote does (the vote's
 argmax, empty x empty_scale; a voxel no frame knows has equal logits: empty, the lowest
@@ -67,6 +68,13 @@ class AlignedConfig:
     # h = ReLU(h + pointwise(depthwise_3x3x3,d(h))) at full resolution (the geometry head's
     # block), its pointwise zero-initialised (the block starts as the identity). () = none.
     fusion_dilations: tuple = ()
+    # The world model's residual (decoded + fusion) gated by what no history frame knew:
+    # logits = s prior + (1 - m)^gate_power (decoded + fusion), m the vote's class mass clamped
+    # to [0, 1]; 0 = no gate (the residual everywhere, designs A-F). Where every frame of the
+    # history saw the voxel the vote decides; where none did the world model does; between,
+    # the residual fades. Design C lost class detail where the vote is right (the voxels at
+    # class boundaries, high m and split classes): the gate keeps it there.
+    gate_power: float = 0.0
 
     def __post_init__(self) -> None:
         self.grid = tuple(self.grid)
@@ -81,6 +89,8 @@ class AlignedConfig:
             raise ValueError(f"aligned: history must be 1..64 frames, got {self.history}")
         if not 0.0 < self.prior_eps <= 1.0:
             raise ValueError(f"aligned: prior_eps must be in (0, 1], got {self.prior_eps}")
+        if not 0.0 <= self.gate_power <= 8.0:
+            raise ValueError(f"aligned: gate_power must be in [0, 8], got {self.gate_power}")
         if not 2 <= self.num_classes <= 32:
             raise ValueError(f"aligned: {self.num_classes} classes, expected 2..32")
 
@@ -121,6 +131,11 @@ def known_mass(vote: torch.Tensor) -> torch.Tensor:
     """vote (..., K, X, Y, Z) -> its class mass m (..., 1, X, Y, Z): the share of the history's
     frames that knew the voxel."""
     return vote.sum(-4, keepdim=True)
+
+
+def residual_gate(known: torch.Tensor, power: float) -> torch.Tensor:
+    """m (..., 1, X, Y, Z) -> the residual's gate (1 - clamp(m, 0, 1))^power."""
+    return (1.0 - known.clamp(0.0, 1.0)) ** power
 
 
 def log_prior(vote: torch.Tensor, acfg: AlignedConfig) -> torch.Tensor:
@@ -197,19 +212,23 @@ class AlignedWorld(nn.Module):
 
     def combine(self, decoded: torch.Tensor, prior: torch.Tensor,
                 known: Optional[torch.Tensor] = None) -> torch.Tensor:
-        """decoded, prior (..., K, X, Y, Z), known (..., 1, X, Y, Z) with prior_known -> the
-        logits: decoded + s prior [+ fusion of decoded, prior (and known)]."""
-        logits = decoded + self.prior_scale * prior
-        if self.acfg.fusion_hidden <= 0:
-            return logits
-        lead = decoded.shape[:-4]
-        parts = [decoded, prior] + ([known] if self.acfg.prior_known else [])
-        x = torch.cat(parts, -4).reshape((-1, self.acfg.fusion_in) + decoded.shape[-3:])
-        h = torch.relu(self.fuse_in(x))
-        for conv, pt in zip(self.fuse_convs, self.fuse_points):
-            h = torch.relu(h + pt(conv(h)))
-        f = self.fuse_out(h)
-        return logits + f.reshape(lead + f.shape[1:])
+        """decoded, prior (..., K, X, Y, Z), known (..., 1, X, Y, Z) (the vote's class mass m)
+        -> the logits: s prior + g (decoded [+ fusion of decoded, prior (and m)]), g = (1 -
+        m)^gate_power (1 without a gate)."""
+        gated = self.acfg.gate_power > 0
+        resid = decoded if gated else decoded + self.prior_scale * prior  # C's order of sums
+        if self.acfg.fusion_hidden > 0:
+            lead = decoded.shape[:-4]
+            parts = [decoded, prior] + ([known] if self.acfg.prior_known else [])
+            x = torch.cat(parts, -4).reshape((-1, self.acfg.fusion_in) + decoded.shape[-3:])
+            h = torch.relu(self.fuse_in(x))
+            for conv, pt in zip(self.fuse_convs, self.fuse_points):
+                h = torch.relu(h + pt(conv(h)))
+            f = self.fuse_out(h)
+            resid = resid + f.reshape(lead + f.shape[1:])
+        if not gated:
+            return resid
+        return self.prior_scale * prior + residual_gate(known, self.acfg.gate_power) * resid
 
     def known(self, vote: torch.Tensor) -> torch.Tensor:
         return known_mass(vote)

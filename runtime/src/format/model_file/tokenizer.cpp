@@ -2,7 +2,7 @@
 #include <array>
 #include <string>
 
-#include "model_file_internal.h"
+#include "format/model_file/internal.h"
 
 namespace occwm::detail {
 namespace {

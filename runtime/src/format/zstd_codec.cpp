@@ -1,4 +1,4 @@
-#include "zstd_codec.h"
+#include "format/zstd_codec.h"
 
 #include <zstd.h>
 

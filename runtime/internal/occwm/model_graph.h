@@ -16,7 +16,9 @@
 #include <string>
 #include <vector>
 
-#include "occwm/sequence.h"  // ClassInfo: the same class table entry as the sequence files
+#include "occwm/limits.h"
+#include "occwm/model_info.h"
+#include "occwm/sequence.h"
 
 namespace occwm {
 
@@ -219,7 +221,7 @@ struct GeoHeadGraph {
   // head_unknown_only the head's logits decide only where no source is known; a rollout feeds
   // its forecasts back (history 1) or fuses the observed frames at every step.
   enum class Prior { kNearest = 0, kSoft = 1 };
-  static constexpr int kMaxHistory = 64;  // the loader's limit; sessions size their sources by it
+  static constexpr int kMaxHistory = occwm::kMaxHistory;  // sessions size their sources by it
   int history = 1;
   Prior prior = Prior::kNearest;
   float empty_scale = 1.0f;
@@ -240,12 +242,14 @@ struct GeoHeadGraph {
 // model's output cells, after head_norm, are decoded by `unpool` to pool^2 Z K logits per cell
 // and finished per voxel: logits = unpool + prior_scale * log(p + prior_eps) (+ the fusion
 // MLP), p the vote's classes with the empty share scaled by empty_scale (over the vote's class
-// mass m with prior_known). The model has no tokenizer: TokenizerGraph then holds only its grid,
-// classes and unknown label.
+// mass m with prior_known); with gate_power > 0 (format 1.4) logits = prior_scale * log(...) +
+// (1 - m)^gate_power (unpool (+ fusion)). The model has no tokenizer: TokenizerGraph then holds
+// only its grid, classes and unknown label.
 struct AlignedGraph {
-  static constexpr int kMaxHistory = 64;
-  static constexpr int kMaxClasses = 32;
+  static constexpr int kMaxHistory = occwm::kMaxHistory;
+  static constexpr int kMaxClasses = occwm::kMaxClasses;
   static constexpr int kMaxFusion = 64;
+  static constexpr float kMaxGatePower = 8.0f;
   int num_classes = 13;
   int pool = 2, history = 16;
   float empty_scale = 0.8f, prior_eps = 0.01f;
@@ -253,22 +257,13 @@ struct AlignedGraph {
   Linear embed;   // (C, 2 (K + 2) Z)
   Linear unpool;  // (pool^2 Z K, C)
   float prior_scale = 0.0f;
+  float gate_power = 0.0f;  // 0: no residual gate (format 1.3)
   bool has_fusion = false;
   Linear fusion_in;   // (H, 2 K [+ 1])
   Linear fusion_out;  // (K, H)
   // Voxel context on the fusion's hidden layer (the geometry head's block, H channels):
   // h = ReLU(h + pointwise(depthwise(h))) per block, before fusion_out.
   std::vector<GeoBlock> fusion_blocks;
-};
-
-struct ModelInfo {
-  uint32_t format_major = 0, format_minor = 0;
-  std::string name, description, licence, preset;
-  std::string provenance_json;  // dataset, split, steps, commands, metrics (JSON text)
-  std::array<int, 3> grid{60, 60, 36};
-  float voxel_size = 0.08f;
-  std::vector<ClassInfo> classes;
-  uint64_t checksum = 0;  // of the weight data, as `occwm inspect` prints it
 };
 
 // A loaded, verified model. Immutable after loading.

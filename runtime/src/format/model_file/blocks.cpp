@@ -3,7 +3,7 @@
 // its tensors with exactly the shapes those hyperparameters give.
 #include <string>
 
-#include "model_file_internal.h"
+#include "format/model_file/internal.h"
 
 namespace occwm::detail {
 

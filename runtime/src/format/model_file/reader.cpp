@@ -2,7 +2,7 @@
 #include <cmath>
 #include <string>
 
-#include "model_file_internal.h"
+#include "format/model_file/internal.h"
 #include "occwm/error.h"
 
 namespace occwm::detail {

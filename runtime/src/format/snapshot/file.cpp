@@ -5,13 +5,12 @@
 #include <vector>
 
 #include "engine/session_state.h"
+#include "format/zstd_codec.h"
 #include "occsnap_generated.h"
 #include "occwm/error.h"
 #include "occwm/file_io.h"
 #include "occwm/model_file.h"
-#include "occwm/occwm.h"
 #include "occwm/snapshot.h"
-#include "zstd_codec.h"
 
 namespace occwm {
 namespace {
@@ -111,7 +110,7 @@ std::vector<std::uint8_t> Session::save_snapshot() const {
   const std::vector<std::uint8_t> packed = detail::zstd_compress(
       {reinterpret_cast<const std::uint8_t*>(c.arena.data()), c.arena.size()}, kZstdLevel);
   flatbuffers::FlatBufferBuilder fb(packed.size() + 4096);
-  const auto writer = fb.CreateString(std::string("occwm ") + occwm_version());
+  const auto writer = fb.CreateString(std::string("occwm ") + OCCWM_VERSION_STRING);
   const auto model_name = fb.CreateString(m.info().name);
   const auto precision = fb.CreateString(precision_name(s_->precision()));
   const auto isa = fb.CreateString(kernel_isa_name(s_->isa()));

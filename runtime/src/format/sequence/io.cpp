@@ -6,13 +6,13 @@
 #include <spdlog/spdlog.h>
 
 #include "engine/log.h"
+#include "format/sequence/trailer.h"
+#include "format/zstd_codec.h"
 #include "occseq_generated.h"
 #include "occwm/classes.h"
 #include "occwm/error.h"
 #include "occwm/file_io.h"
 #include "occwm/sequence.h"
-#include "sequence_trailer.h"
-#include "zstd_codec.h"
 
 namespace occwm {
 namespace fs = std::filesystem;

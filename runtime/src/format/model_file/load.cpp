@@ -12,7 +12,7 @@
 #include <new>
 #include <string>
 
-#include "model_file_internal.h"
+#include "format/model_file/internal.h"
 #include "occwm/error.h"
 #include "occwm/model_file.h"
 
@@ -144,6 +144,12 @@ ModelFile decode(std::span<const std::uint8_t> bytes, std::shared_ptr<const void
     g.has_world_model = true;
     g.world = detail::read_world_model(reader, m.world_model(), g.tokenizer, true);
     g.aligned = detail::read_aligned_head(reader, m.aligned(), g.tokenizer, g.world.dim);
+    if (g.aligned.gate_power > 0.0f && layout.version_major == 1 && layout.version_minor < 4) {
+      throw FormatError(name +
+                        ": the aligned model's residual gate needs model format 1.4, the "
+                        "file says 1." +
+                        std::to_string(layout.version_minor));
+    }
   } else {
     g.tokenizer = detail::read_tokenizer(reader, m.tokenizer());
     g.has_world_model = m.world_model() != nullptr;

@@ -3,7 +3,7 @@
 #include <cmath>
 #include <string>
 
-#include "model_file_internal.h"
+#include "format/model_file/internal.h"
 
 namespace occwm::detail {
 
@@ -53,6 +53,9 @@ AlignedGraph read_aligned_head(GraphReader& r, const fbm::AlignedHead* p,
   const TensorView s = r.tensor(w, "prior_scale", a.prior_scale(), {1});
   o.prior_scale = s.data[0];
   if (!std::isfinite(o.prior_scale)) r.fail(w, "prior_scale is not finite");
+  o.gate_power = a.gate_power();
+  if (!(o.gate_power >= 0.0f && o.gate_power <= AlignedGraph::kMaxGatePower))
+    r.fail(w, "gate_power " + std::to_string(o.gate_power) + " is outside [0, 8]");
   o.has_fusion = a.fusion_in() != nullptr || a.fusion_out() != nullptr;
   if (o.has_fusion) {
     const int in = 2 * k + (o.prior_known ? 1 : 0);

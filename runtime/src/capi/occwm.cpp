@@ -14,9 +14,11 @@
 #include <stdexcept>
 #include <vector>
 
-#include "c_api_internal.h"
+#include "capi/internal.h"
 #include "occwm/error.h"
+#include "occwm/limits.h"
 #include "occwm/model.h"
+#include "occwm/model_graph.h"
 #include "occwm/runtime_log.h"
 #include "occwm/session.h"
 
@@ -273,6 +275,18 @@ occwm_status occwm_model_get_info(const occwm_model* model, occwm_model_info* in
   });
 }
 
+static_assert(static_cast<int>(occwm::HeadKind::kTokens) == OCCWM_HEAD_TOKENS &&
+                  static_cast<int>(occwm::HeadKind::kGeometry) == OCCWM_HEAD_GEOMETRY &&
+                  static_cast<int>(occwm::HeadKind::kAligned) == OCCWM_HEAD_ALIGNED,
+              "occwm_head_kind follows occwm::HeadKind");
+
+occwm_status occwm_model_head_kind(const occwm_model* model, int32_t* kind) {
+  if (model == nullptr) return null_arg("model");
+  if (kind == nullptr) return null_arg("kind");
+  *kind = static_cast<int32_t>(model->model->head_kind());
+  return OCCWM_OK;
+}
+
 void occwm_session_params_default(occwm_session_params* params) {
   if (params == nullptr) return;
   const occwm::SessionParams d;
@@ -373,7 +387,7 @@ occwm_status occwm_session_rollout(occwm_session* session, const occwm_pose* fut
   if (!to_buffers(out, &b))
     return fail(OCCWM_INVALID_ARGUMENT, "forecast: a NULL buffer with a nonzero size", session);
   // The poses are converted in chunks on the stack (no allocation on the step path).
-  constexpr std::size_t kChunk = 64;
+  constexpr std::size_t kChunk = occwm::kMaxCRolloutSteps;
   if (k > kChunk) {
     return fail(OCCWM_OUT_OF_RANGE, "rollout: at most 64 steps per call through the C API",
                 session);
@@ -381,6 +395,27 @@ occwm_status occwm_session_rollout(occwm_session* session, const occwm_pose* fut
   occwm::FramePose poses[kChunk];
   for (std::size_t i = 0; i < k; ++i) poses[i] = to_pose(future_poses[i]);
   return from_status(session->session->rollout(std::span(poses, k), b), session);
+}
+
+occwm_status occwm_session_encode(occwm_session* session, const uint8_t* labels, size_t label_count,
+                                  int32_t* tokens, size_t token_count) {
+  if (session == nullptr) return null_arg("session");
+  if (labels == nullptr) return null_arg("labels", session);
+  if (tokens == nullptr) return null_arg("tokens", session);
+  return from_status(session->session->encode({labels, label_count}, {tokens, token_count}),
+                     session);
+}
+
+occwm_status occwm_session_decode(occwm_session* session, const int32_t* tokens, size_t token_count,
+                                  uint8_t* labels, size_t label_count, float* class_probs,
+                                  size_t class_probs_size) {
+  if (session == nullptr) return null_arg("session");
+  if (tokens == nullptr) return null_arg("tokens", session);
+  if (labels == nullptr) return null_arg("labels", session);
+  if (class_probs == nullptr && class_probs_size != 0) return null_arg("class_probs", session);
+  return from_status(session->session->decode({tokens, token_count}, {labels, label_count},
+                                              {class_probs, class_probs_size}),
+                     session);
 }
 
 occwm_status occwm_session_reset(occwm_session* session) {

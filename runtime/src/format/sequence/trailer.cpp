@@ -1,4 +1,4 @@
-#include "sequence_trailer.h"
+#include "format/sequence/trailer.h"
 
 #include <zlib.h>
 

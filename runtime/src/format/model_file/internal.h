@@ -1,5 +1,5 @@
 #pragma once
-// Shared by the model file loader's translation units (model_file_*.cpp); not installed.
+// Shared by the model file loader's translation units (format/model_file/*.cpp); not installed.
 #include <cstdint>
 #include <span>
 #include <string>
@@ -52,7 +52,7 @@ struct Layout {
 const fbm::Model& check_layout(std::span<const std::uint8_t> bytes, const std::string& name,
                                Layout& out);
 
-// True when the 8 bytes at `trailer` are the trailer's magic (model_file_checksum.cpp).
+// True when the 8 bytes at `trailer` are the trailer's magic (checksum.cpp).
 bool model_trailer_magic_ok(const std::uint8_t* trailer);
 
 // What every block reader needs: the file name for messages and the tensor table, whose
@@ -95,7 +95,7 @@ std::string shape_str(const std::vector<std::int64_t>& shape);
 // bytes replaced by '?'.
 std::string printable(const std::string& s);
 
-// Blocks (model_file_blocks.cpp). `in`/`out` are the widths the enclosing graph implies.
+// Blocks (blocks.cpp). `in`/`out` are the widths the enclosing graph implies.
 Linear read_linear(GraphReader& r, const fbm::Linear* b, const std::string& where, int in, int out);
 Conv2d read_conv2d(GraphReader& r, const fbm::Conv2d* b, const std::string& where, int in, int out,
                    int stride);
@@ -109,18 +109,18 @@ std::vector<ResBlock2d> read_res_blocks(
     GraphReader& r, const flatbuffers::Vector<flatbuffers::Offset<fbm::ResBlock2d>>* v,
     const std::string& where, int channels);
 
-// The two graphs (model_file_tokenizer.cpp, model_file_world.cpp).
+// The two graphs (tokenizer.cpp, world.cpp).
 TokenizerGraph read_tokenizer(GraphReader& r, const fbm::Tokenizer* t);
 // aligned: the world model of a roboocc-aligned file (no token table, no head_proj, codebook
 // sizes 0; its input and output are the aligned block's).
 WorldModelGraph read_world_model(GraphReader& r, const fbm::WorldModel* w,
                                  const TokenizerGraph& tok, bool aligned = false);
-// The roboocc-geo head (model_file_geo.cpp); format 1.1.
+// The roboocc-geo head (geo.cpp); format 1.1.
 GeoHeadGraph read_geo_head(GraphReader& r, const fbm::GeoHead* g, const TokenizerGraph& tok);
-// A depthwise 3D conv of `channels` (model_file_geo.cpp): odd kernel <= 7, dilation 1..8.
+// A depthwise 3D conv of `channels` (geo.cpp): odd kernel <= 7, dilation 1..8.
 DepthwiseConv3d read_depthwise(GraphReader& r, const fbm::DepthwiseConv3d* b,
                                const std::string& where, int channels);
-// The roboocc-aligned block (model_file_aligned.cpp); format 1.3. Its grid and classes stand in
+// The roboocc-aligned block (aligned.cpp); format 1.3. Its grid and classes stand in
 // for the tokenizer's (the model has none); the head needs the world model's width.
 TokenizerGraph read_aligned_grid(GraphReader& r, const fbm::AlignedHead* a);
 AlignedGraph read_aligned_head(GraphReader& r, const fbm::AlignedHead* a,

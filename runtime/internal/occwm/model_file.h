@@ -24,8 +24,9 @@ inline constexpr std::uint16_t kModelFormatMajor = 1;
 // so that older readers keep loading every paper variant. 1.2 added the head's history of source
 // frames and soft prior; a head that uses neither is written as 1.1. A reader refuses a geometry
 // head of a newer minor than its own (its new fields would change the forecast). 1.3 added the
-// aligned world model (Model.aligned, no tokenizer); files without it keep their minor.
-inline constexpr std::uint16_t kModelFormatMinor = 3;
+// aligned world model (Model.aligned, no tokenizer); files without it keep their minor. 1.4
+// added its residual gate (AlignedHead.gate_power); an aligned model without one is 1.3.
+inline constexpr std::uint16_t kModelFormatMinor = 4;
 inline constexpr std::size_t kModelAlignment = 64;    // weight region and every buffer
 inline constexpr std::size_t kModelTrailerSize = 16;  // "OCWMSUM1" + uint64 checksum
 inline constexpr const char* kModelFileExtension = ".occwm";

@@ -4,7 +4,7 @@
 #include <cmath>
 #include <string>
 
-#include "model_file_internal.h"
+#include "format/model_file/internal.h"
 
 namespace occwm::detail {
 namespace {

@@ -5,7 +5,7 @@
 #include <string>
 #include <unordered_set>
 
-#include "model_file_internal.h"
+#include "format/model_file/internal.h"
 #include "occwm/error.h"
 #include "occwm/model_file.h"
 
