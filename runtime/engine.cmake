@@ -12,13 +12,11 @@ target_sources(occwm_runtime_objects PRIVATE
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/aligned.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/aligned_avx512.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/geo_history.cpp
-  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/geo_reference.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/isa.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/label_conv.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/ops.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/ops_avx512.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/parallel.cpp
-  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/reference.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/thread_pool.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/engine/log.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/engine/model.cpp
@@ -47,3 +45,12 @@ set_source_files_properties(${CMAKE_CURRENT_LIST_DIR}/src/kernels/ops_avx512.cpp
 # the reference's double arithmetic (aligned_detail.h), equal bit for bit on any build.
 set_source_files_properties(${CMAKE_CURRENT_LIST_DIR}/src/kernels/aligned.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/aligned_avx512.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+
+# The reference twins of the kernels (kernels/reference.h, kernels/geo_reference.h): the plain
+# loops every optimised kernel is tested against. Tests and benchmarks link them; the shipped
+# library (static and shared) does not carry them.
+add_library(occwm_kernel_reference STATIC
+  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/reference.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/geo_reference.cpp)
+target_include_directories(occwm_kernel_reference PUBLIC ${CMAKE_CURRENT_LIST_DIR}/src)
+target_link_libraries(occwm_kernel_reference PUBLIC occwm_runtime PRIVATE occwm_project_options)

@@ -7,7 +7,7 @@ add_library(occwm_runtime_testlib STATIC
   ${OCCWM_RUNTIME_TEST_DIR}/test_golden_model.cpp
   ${OCCWM_RUNTIME_TEST_DIR}/test_safetensors.cpp)
 target_link_libraries(occwm_runtime_testlib
-  PUBLIC occwm::runtime nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX
+  PUBLIC occwm::runtime occwm_kernel_reference nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX
   PRIVATE occwm_project_options)
 target_include_directories(occwm_runtime_testlib
   PUBLIC ${OCCWM_RUNTIME_TEST_DIR} ${OCCWM_RUNTIME_TEST_DIR}/../../runtime/src)

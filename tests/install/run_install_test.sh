@@ -3,7 +3,7 @@
 # the way an embedder would: through find_package(occwm CONFIG) and through pkg-config.
 #   run_install_test.sh BUILD_DIR SOURCE_DIR MODEL.occwm SEQUENCE.occseq WORK_DIR
 # Checks: the package files and the soname are there, the installed headers are exactly the
-# embedding API, no installed header but geometry_eigen.h
+# embedding API, the static library carries no reference kernel, no installed header but geometry_eigen.h
 # includes Eigen, every installed header compiles on its own (the C ones also as C99), every
 # consumer builds with only the prefix on its paths and forecasts.
 set -euo pipefail
@@ -27,6 +27,9 @@ done
 soname=$(objdump -p "$prefix/$libdir/liboccwm.so" | awk '/SONAME/ {print $2}')
 [[ "$soname" =~ ^liboccwm\.so\.[0-9]+\.[0-9]+$ ]] || fail "unexpected soname '$soname'"
 [ -e "$prefix/$libdir/$soname" ] || fail "$soname is not installed"
+# The kernels' reference twins are test code (occwm_kernel_reference): not in the shipped library.
+ref_symbols=$(nm -C --defined-only "$prefix/$libdir/liboccwm.a" 2>/dev/null | grep -c 'kernels::ref::' || true)
+[ "$ref_symbols" = "0" ] || fail "liboccwm.a carries $ref_symbols reference-kernel symbols"
 eigen_headers=$(grep -l "Eigen/" "$prefix"/include/occwm/*.h | grep -v geometry_eigen.h || true)
 [ -z "$eigen_headers" ] || fail "installed headers include Eigen: $eigen_headers"
 cli_version=$("$prefix/bin/occwm" --version) || fail "the installed CLI does not run"
