@@ -146,7 +146,8 @@ void BM_Conv(benchmark::State& state) {
   std::vector<float> out(static_cast<size_t>(m) * s.cout);
   const FeatureMap om{out.data(), s.h, s.h, 0, s.cout, s.cout};
   if (impl <= 2 || impl == 5) {
-    const Isa isa = impl == 5 ? Isa::kAvx512 : static_cast<Isa>(impl);
+    constexpr Isa kByImpl[] = {Isa::kPortable, Isa::kAvx2, Isa::kAvx512};
+    const Isa isa = impl == 5 ? Isa::kAvx512 : kByImpl[impl];
     if (!isa_supported(isa) || (impl == 5 && !avx512_bf16_supported())) {
       state.SkipWithError("ISA not supported on this CPU");
       return;

@@ -5,6 +5,7 @@
 #include <array>
 #include <cmath>
 #include <stdexcept>
+#include <type_traits>
 #include <vector>
 
 #include "kernels/activation.h"
@@ -13,6 +14,7 @@
 #include "kernels/isa.h"
 #include "kernels/ops.h"
 #include "kernels/reference.h"
+#include "occwm/session.h"
 #include "test_random.h"
 
 namespace occwm::kernels {
@@ -75,6 +77,22 @@ TEST(Isa, NamesRoundTripAndPortableAlwaysSupported) {
   Isa dummy;
   EXPECT_FALSE(parse_isa("sse9", &dummy));
   EXPECT_TRUE(isa_supported(best_supported_isa()));
+}
+
+// One enum: the session's request (KernelIsa) is the kernels' Isa; "auto" is a request only,
+// never parsed as a kernel choice, and a kernel handed it runs the portable loop.
+TEST(Isa, TheSessionEnumIsTheKernelEnum) {
+  static_assert(std::is_same_v<Isa, occwm::KernelIsa>);
+  EXPECT_EQ(isa_name(Isa::kAuto), "auto");
+  EXPECT_STREQ(occwm::kernel_isa_name(occwm::KernelIsa::kAvx512), "avx512");
+  Isa parsed = Isa::kPortable;
+  EXPECT_FALSE(parse_isa("auto", &parsed));
+  EXPECT_NE(best_supported_isa(), Isa::kAuto);
+  std::vector<float> a = {-2.f, -0.5f, 0.f, 1.f, 3.f};
+  std::vector<float> b = a;
+  silu_row(a.data(), static_cast<long>(a.size()), Isa::kAuto);
+  silu_row(b.data(), static_cast<long>(b.size()), Isa::kPortable);
+  EXPECT_EQ(a, b);
 }
 
 // Linear layers of several shapes (partial panels, partial row tiles), residual, ReLU.

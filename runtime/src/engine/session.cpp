@@ -3,6 +3,7 @@
 #include <utility>
 
 #include "engine/session_state.h"
+#include "kernels/isa.h"
 
 namespace occwm {
 
@@ -98,18 +99,7 @@ const char* precision_name(Precision precision) noexcept {
 const Model& Session::model() const noexcept { return s_->model(); }
 void Session::set_trace(BlockTrace* trace) noexcept { s_->set_trace(trace); }
 
-const char* kernel_isa_name(KernelIsa isa) noexcept {
-  switch (isa) {
-    case KernelIsa::kAuto:
-      return "auto";
-    case KernelIsa::kPortable:
-      return "portable";
-    case KernelIsa::kAvx2:
-      return "avx2";
-    case KernelIsa::kAvx512:
-      return "avx512";
-  }
-  return "?";
-}
+// The kernels' ISA names (kernels/isa.cpp): string literals, so data() is NUL-terminated.
+const char* kernel_isa_name(KernelIsa isa) noexcept { return kernels::isa_name(isa).data(); }
 
 }  // namespace occwm

@@ -27,17 +27,6 @@ using kernels::Isa;
 
 constexpr int kMaxThreads = 1024;
 
-Isa to_kernel_isa(KernelIsa k) {
-  switch (k) {
-    case KernelIsa::kAvx2:
-      return Isa::kAvx2;
-    case KernelIsa::kAvx512:
-      return Isa::kAvx512;
-    default:
-      return Isa::kPortable;
-  }
-}
-
 void check_params(const SessionParams& p) {
   if (p.threads < 1 || p.threads > kMaxThreads)
     throw std::invalid_argument("SessionParams.threads must be 1.." + std::to_string(kMaxThreads));
@@ -90,7 +79,7 @@ Isa resolve_isa(KernelIsa requested) {
   if (requested != KernelIsa::kPortable && requested != KernelIsa::kAvx2 &&
       requested != KernelIsa::kAvx512)
     throw std::invalid_argument("SessionParams.isa is not a KernelIsa value");
-  const Isa isa = to_kernel_isa(requested);
+  const Isa isa = requested;
   if (!kernels::isa_supported(isa)) {
     throw std::invalid_argument(std::string("kernel ISA ") + std::string(kernels::isa_name(isa)) +
                                 " is not supported by this CPU");
@@ -183,17 +172,7 @@ SessionState::SessionState(std::shared_ptr<const Model> model, const SessionPara
 
 SessionState::~SessionState() = default;
 
-KernelIsa SessionState::isa() const noexcept {
-  switch (exec_.isa) {
-    case Isa::kAvx2:
-      return KernelIsa::kAvx2;
-    case Isa::kAvx512:
-      return KernelIsa::kAvx512;
-    case Isa::kPortable:
-      break;
-  }
-  return KernelIsa::kPortable;
-}
+KernelIsa SessionState::isa() const noexcept { return exec_.isa; }
 
 Precision SessionState::precision() const noexcept {
   return exec_.bf16 ? Precision::kBf16 : Precision::kFp32;

@@ -31,6 +31,7 @@ void silu_row(float* x, long n, Isa isa) noexcept {
     case Isa::kAvx2:
       silu_avx2(x, n);
       return;
+    case Isa::kAuto:
     case Isa::kPortable:
       break;
   }

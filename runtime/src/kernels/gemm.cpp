@@ -21,6 +21,7 @@ void gemm(const GemmCall& call, const Exec& exec) noexcept {
     case Isa::kAvx2:
       gemm_avx2(call, exec);
       return;
+    case Isa::kAuto:
     case Isa::kPortable:
       break;
   }

@@ -297,6 +297,7 @@ void geo_embed(const std::uint8_t* labels, int nx, int ny, int nz, int unknown_l
             (c16 ? embed_avx2<16> : embed_avx2<0>)(x0, x1, labels, nx, ny, nz, unknown_label, warp,
                                                    tab, token_class, code, h);
             return;
+          case Isa::kAuto:
           case Isa::kPortable:
             break;
         }
@@ -331,6 +332,7 @@ void depthwise3d(const float* in, int nx, int ny, int nz, int channels, const fl
 #endif
             dw_avx2(x0, x1, in, nx, ny, nz, channels, w, k, dilation, out);
             return;
+          case Isa::kAuto:
           case Isa::kPortable:
             break;
         }

@@ -4,6 +4,7 @@ namespace occwm::kernels {
 
 bool isa_supported(Isa isa) noexcept {
   switch (isa) {
+    case Isa::kAuto:  // resolved to a supported one
     case Isa::kPortable:
       return true;
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
@@ -28,6 +29,8 @@ Isa best_supported_isa() noexcept {
 
 std::string_view isa_name(Isa isa) noexcept {
   switch (isa) {
+    case Isa::kAuto:
+      return "auto";
     case Isa::kPortable:
       return "portable";
     case Isa::kAvx2:

@@ -7,9 +7,14 @@
 
 #include <cstdint>
 
+#include "occwm/session_params.h"
+
 namespace occwm::kernels {
 
-enum class Isa : std::uint8_t { kPortable = 0, kAvx2 = 1, kAvx512 = 2 };
+// One ISA enum for the API and the kernels: SessionParams::isa is the request, Exec::isa the
+// resolved choice. The session resolves kAuto before any kernel runs; a kernel handed kAuto
+// runs its portable loop.
+using Isa = ::occwm::KernelIsa;
 
 struct Exec {
   int threads = 1;
