@@ -1,4 +1,5 @@
-// The aligned history warp on AVX-512 (kernels/aligned_avx512.cpp) against the portable loop
+// The aligned history warp on AVX-512 (kernels/aligned_avx512.cpp; every entry of its dispatch
+// table) against the portable loop
 // (kernels/aligned.cpp), bit for bit: a grid whose column is not a multiple of the eight lanes,
 // sources turned in yaw and pitch (fractional corners, class boundaries), one shifted off the
 // grid, one wholly outside it, one with a NaN pose, and thread counts; the fusion MLP's one-pass
@@ -12,6 +13,7 @@
 #include <vector>
 
 #include "kernels/aligned.h"
+#include "kernels/dispatch.h"
 #include "kernels/isa.h"
 
 namespace occwm::testing {
@@ -79,8 +81,8 @@ Out run(const std::vector<GeoSource>& src, kernels::Isa isa, int threads, bool k
   return o;
 }
 
-TEST(AlignedIsa, Avx512WarpEqualsThePortableLoop) {
-  if (!kernels::isa_supported(kernels::Isa::kAvx512)) GTEST_SKIP() << "no AVX-512 on this CPU";
+// Every entry of the warp's dispatch table (kernels/dispatch.h) the CPU has.
+TEST(AlignedIsa, EveryWarpEntryEqualsThePortableLoop) {
   std::vector<std::vector<std::uint8_t>> frames;
   for (std::uint32_t f = 0; f < 7; ++f) frames.push_back(scene(11 + f));
   const double nan = std::numeric_limits<double>::quiet_NaN();
@@ -101,11 +103,14 @@ TEST(AlignedIsa, Avx512WarpEqualsThePortableLoop) {
       SCOPED_TRACE("sources " + std::to_string(count) + (known ? ", known prior" : ""));
       const std::vector<GeoSource> use(src.begin(), src.begin() + static_cast<long>(count));
       const Out portable = run(use, kernels::Isa::kPortable, 1, known);
-      for (int threads : {1, 2}) {
-        const Out vec = run(use, kernels::Isa::kAvx512, threads, known);
-        EXPECT_EQ(vec.features, portable.features);
-        EXPECT_EQ(vec.prior, portable.prior);
-        EXPECT_EQ(vec.known, portable.known);
+      for (const auto& entry : kernels::aligned_inputs_table()) {
+        if (!kernels::isa_supported(entry.isa)) continue;
+        for (int threads : {1, 2}) {
+          const Out vec = run(use, entry.isa, threads, known);
+          EXPECT_EQ(vec.features, portable.features) << entry.name;
+          EXPECT_EQ(vec.prior, portable.prior) << entry.name;
+          EXPECT_EQ(vec.known, portable.known) << entry.name;
+        }
       }
     }
 }
@@ -146,7 +151,8 @@ TEST(AlignedIsa, FusionOutputEqualsThePerVoxelMlpOnEveryIsa) {
       std::vector<float> want(static_cast<std::size_t>(voxels) * kClasses);
       kernels::aligned_finish(decoded.data(), prior.data(), known.data(), s, 1.75f, 0.0f, &f,
                               kClasses, want.data(), nullptr, Exec{});
-      for (kernels::Isa isa : {kernels::Isa::kPortable, kernels::Isa::kAvx512}) {
+      for (const auto& entry : kernels::aligned_fusion_table()) {
+        const kernels::Isa isa = entry.isa;
         if (!kernels::isa_supported(isa)) continue;
         for (int threads : {1, 2}) {
           Exec e;

@@ -34,40 +34,10 @@ std::vector<std::uint8_t> random_labels(int n, unsigned seed) { return random_ge
 
 GeoWarp warp(double deg, double tx, double ty, double tz) { return yaw_warp(deg, tx, ty, tz); }
 
-struct Tables {
-  std::vector<float> code_embed, w_in, b_in, code_tab, hist_tab, off_w;
-  int c = 16, e = 8, in = 8 + 14 + 3;
-  Tables() {
-    std::uint64_t h = 7;
-    code_embed.resize(14 * e);
-    w_in.resize(static_cast<std::size_t>(c) * in);
-    b_in.resize(c);
-    for (auto& x : code_embed) x = geo_rand(h, 1.0f);
-    for (auto& x : w_in) x = geo_rand(h, 0.5f);
-    for (auto& x : b_in) x = geo_rand(h, 0.2f);
-    code_tab.resize(14 * c);
-    hist_tab.resize(14 * c);
-    off_w.resize(3 * c);
-    for (int k = 0; k < 14; ++k)
-      for (int o = 0; o < c; ++o) {
-        double s = static_cast<double>(b_in[o]);
-        for (int d = 0; d < e; ++d)
-          s += static_cast<double>(w_in[o * in + d]) * static_cast<double>(code_embed[k * e + d]);
-        code_tab[k * c + o] = static_cast<float>(s);
-        hist_tab[k * c + o] = w_in[o * in + e + k];
-      }
-    for (int a = 0; a < 3; ++a)
-      for (int o = 0; o < c; ++o) off_w[a * c + o] = w_in[o * in + e + 14 + a];
-  }
-  kernels::GeoEmbedTables view() const {
-    return {c, code_tab.data(), hist_tab.data(), off_w.data(), nullptr};
-  }
-};
-
 TEST(GeoKernels, EmbedMatchesReferenceOnEveryIsa) {
   const int nx = 20, ny = 18, nz = 12, n = nx * ny * nz;
   const auto labels = random_labels(n, 3);
-  const Tables t;
+  const GeoEmbedTestTables t;
   for (const GeoWarp& w : {warp(0, 0, 0, 0), warp(7.5, 1.3, -2.2, 0.4), warp(90, 19.0, 0, -1)}) {
     const auto f = kernels::ref::geo_features(labels.data(), nx, ny, nz, 255, w);
     const auto want = kernels::ref::geo_project(f, t.code_embed.data(), t.e, nullptr, nullptr,

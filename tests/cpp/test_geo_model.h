@@ -47,6 +47,38 @@ inline float geo_rand(std::uint64_t& h, float scale) {
   return static_cast<float>((2.0 * u - 1.0) * static_cast<double>(scale));
 }
 
+// The embedding tables of a 16-channel head folded from pseudo-random weights (code embedding
+// of width 8, the 14-bin histogram, the 3 offsets), as prepare() folds them.
+struct GeoEmbedTestTables {
+  std::vector<float> code_embed, w_in, b_in, code_tab, hist_tab, off_w;
+  int c = 16, e = 8, in = 8 + 14 + 3;
+  GeoEmbedTestTables() {
+    std::uint64_t h = 7;
+    code_embed.resize(14 * e);
+    w_in.resize(static_cast<std::size_t>(c) * in);
+    b_in.resize(c);
+    for (auto& x : code_embed) x = geo_rand(h, 1.0f);
+    for (auto& x : w_in) x = geo_rand(h, 0.5f);
+    for (auto& x : b_in) x = geo_rand(h, 0.2f);
+    code_tab.resize(14 * c);
+    hist_tab.resize(14 * c);
+    off_w.resize(3 * c);
+    for (int k = 0; k < 14; ++k)
+      for (int o = 0; o < c; ++o) {
+        double s = static_cast<double>(b_in[o]);
+        for (int d = 0; d < e; ++d)
+          s += static_cast<double>(w_in[o * in + d]) * static_cast<double>(code_embed[k * e + d]);
+        code_tab[k * c + o] = static_cast<float>(s);
+        hist_tab[k * c + o] = w_in[o * in + e + k];
+      }
+    for (int a = 0; a < 3; ++a)
+      for (int o = 0; o < c; ++o) off_w[a * c + o] = w_in[o * in + e + 14 + a];
+  }
+  kernels::GeoEmbedTables view() const {
+    return {c, code_tab.data(), hist_tab.data(), off_w.data(), nullptr};
+  }
+};
+
 // Random source labels: `empty_pct` % empty, 10 % unknown (255) when empty_pct = 70 (the rest
 // up to 80 %), the others classes 1..11.
 inline std::vector<std::uint8_t> random_geo_labels(int n, unsigned seed, unsigned empty_pct = 70) {

@@ -8,6 +8,7 @@
 
 #include "kernels/aligned_avx512.h"
 #include "kernels/aligned_detail.h"
+#include "kernels/dispatch.h"
 #include "kernels/geo_grid.h"
 #include "kernels/parallel.h"
 
@@ -17,9 +18,15 @@ namespace {
 using aligned_detail::kLanes;
 using geo_detail::argmax_lowest;
 
-void input_rows(int cx0, int cx1, const GeoSource* src, int count, const AlignedShape& s,
-                const AlignedPrior& rule, bool avx512, float* features, float* prior,
-                float* known) {
+// kAvx512: each run of voxels tries the AVX-512 votes and finish first (they decline shapes they
+// do not take, and the run then takes the per-voxel loop).
+template <bool kAvx512>
+bool input_rows(int cx0, int cx1, const AlignedInputsArgs& a) {
+  const GeoSource* src = a.sources;
+  const int count = a.count;
+  const AlignedShape& s = *a.shape;
+  const AlignedPrior& rule = *a.rule;
+  float *features = a.features, *prior = a.prior, *known = a.known;
   const int K = s.classes, codes = s.codes(), nz = s.nz, F = s.features(), p = s.pool;
   const float inv_cell = 1.0f / static_cast<float>(p * p);
   const float log_eps = std::log(rule.eps);
@@ -42,7 +49,7 @@ void input_rows(int cx0, int cx1, const GeoSource* src, int count, const Aligned
                 acc[k][l] = 0.0;
                 newest[k][l] = 0.0f;
               }
-            if (!avx512 || !avx512::aligned_votes(src, count, s, x, y, z0, lanes, acc, newest)) {
+            if (!kAvx512 || !avx512::aligned_votes(src, count, s, x, y, z0, lanes, acc, newest)) {
               for (int l = 0; l < lanes; ++l) {
                 const double c[3] = {x + 0.5, y + 0.5, z0 + l + 0.5};
                 for (int i = 0; i < count; ++i) {
@@ -54,9 +61,9 @@ void input_rows(int cx0, int cx1, const GeoSource* src, int count, const Aligned
               }
             }
             const long v0 = (static_cast<long>(x) * s.ny + y) * nz + z0;
-            if (!avx512 || !avx512::aligned_finish_lanes(acc, newest, count, s, rule, log_eps, z0,
-                                                         lanes, feat, prior + v0 * K,
-                                                         known != nullptr ? known + v0 : nullptr)) {
+            if (!kAvx512 || !avx512::aligned_finish_lanes(
+                                acc, newest, count, s, rule, log_eps, z0, lanes, feat,
+                                prior + v0 * K, known != nullptr ? known + v0 : nullptr)) {
               for (int l = 0; l < lanes; ++l)
                 aligned_detail::finish_voxel(&acc[0][l], &newest[0][l], kLanes, count, s, rule,
                                              log_eps, z0 + l, feat, prior + (v0 + l) * K,
@@ -66,7 +73,13 @@ void input_rows(int cx0, int cx1, const GeoSource* src, int count, const Aligned
         }
       for (int f = 0; f < F; ++f) feat[f] *= inv_cell;
     }
+  return true;
 }
+
+constexpr Impl<AlignedInputsFn> kAlignedInputs[] = {
+    {Isa::kAvx512, Precision::kFp32, "avx512", input_rows<true>},
+    {Isa::kPortable, Precision::kFp32, "portable", input_rows<false>},
+};
 
 // h = ReLU(w_in [d, p (, m)] + b_in).
 inline void fuse_hidden(const AlignedFusion& f, int K, const float* d, const float* p, float m,
@@ -100,11 +113,11 @@ void aligned_inputs(const GeoSource* sources, int count, const AlignedShape& s,
                     const Exec& exec) noexcept {
   // prepare() refuses these; a session always has at least one source.
   if (count < 1 || s.classes < 2 || s.classes > kAlignedMaxClasses || s.pool < 1) return;
+  const AlignedInputsArgs args{sources, count, &s, &prior_rule, features, prior, known};
   parallel_ranges(
       s.cells_x(), exec.threads,
       [&](int x0, int x1) {
-        input_rows(x0, x1, sources, count, s, prior_rule, exec.isa == Isa::kAvx512, features, prior,
-                   known);
+        run_first(aligned_inputs_table(), exec.isa, Precision::kFp32, x0, x1, args);
       },
       static_cast<long>(s.nx) * s.ny * s.nz * (s.codes() + 40L * count));
 }
@@ -160,39 +173,62 @@ void aligned_finish(const float* decoded, const float* prior, const float* known
       static_cast<long>(s.nx) * s.ny * nz * K * 3);
 }
 
+namespace {
+
+bool fusion_rows_portable(int x0, int x1, const AlignedFusionArgs& args) {
+  const AlignedShape& s = *args.shape;
+  const AlignedFusion& fusion = *args.fusion;
+  const float *decoded = args.decoded, *prior = args.prior, *known = args.known;
+  float* out = args.out;
+  const int K = s.classes, nz = s.nz, p = s.pool;
+  const long per_cell = static_cast<long>(p) * p * nz * K;
+  float h[kAlignedMaxFusion];
+  for (int x = x0; x < x1; ++x)
+    for (int y = 0; y < s.ny; ++y) {
+      const long cell = (static_cast<long>(x / p) * s.cells_y() + y / p) * per_cell;
+      for (int z = 0; z < nz; ++z) {
+        const long v = (static_cast<long>(x) * s.ny + y) * nz + z;
+        const float* d = decoded + cell + (static_cast<long>((x % p) * p + (y % p)) * nz + z) * K;
+        fuse_hidden(fusion, K, d, prior + v * K, fusion.known_input ? known[v] : 0.0f, h);
+        float* o = out + v * K;
+        for (int c = 0; c < K; ++c) {  // fuse_out's sums, stored
+          const float* w = fusion.w_out + static_cast<long>(c) * fusion.hidden;
+          float a = fusion.b_out[c];
+          for (int j = 0; j < fusion.hidden; ++j) a += w[j] * h[j];
+          o[c] = a;
+        }
+      }
+    }
+  return true;
+}
+
+bool fusion_rows_avx512(int x0, int x1, const AlignedFusionArgs& a) {
+  return avx512::aligned_fusion_rows(x0, x1, a.decoded, a.prior, a.known, *a.shape, *a.fusion,
+                                     a.out);
+}
+
+constexpr Impl<AlignedFusionFn> kAlignedFusion[] = {
+    {Isa::kAvx512, Precision::kFp32, "avx512", fusion_rows_avx512},
+    {Isa::kPortable, Precision::kFp32, "portable", fusion_rows_portable},
+};
+
+}  // namespace
+
+std::span<const Impl<AlignedInputsFn>> aligned_inputs_table() noexcept { return kAlignedInputs; }
+std::span<const Impl<AlignedFusionFn>> aligned_fusion_table() noexcept { return kAlignedFusion; }
+
 void aligned_fusion_output(const float* decoded, const float* prior, const float* known,
                            const AlignedShape& s, const AlignedFusion& fusion, float* out,
                            const Exec& exec) noexcept {
   if (fusion.hidden < 1 || fusion.hidden > kAlignedMaxFusion) return;
   if (fusion.known_input && known == nullptr) return;
-  const int K = s.classes, nz = s.nz, p = s.pool;
-  const long per_cell = static_cast<long>(p) * p * nz * K;
+  const AlignedFusionArgs args{decoded, prior, known, &s, &fusion, out};
   parallel_ranges(
       s.nx, exec.threads,
       [&](int x0, int x1) {
-        if (exec.isa == Isa::kAvx512 &&
-            avx512::aligned_fusion_rows(x0, x1, decoded, prior, known, s, fusion, out))
-          return;
-        float h[kAlignedMaxFusion];
-        for (int x = x0; x < x1; ++x)
-          for (int y = 0; y < s.ny; ++y) {
-            const long cell = (static_cast<long>(x / p) * s.cells_y() + y / p) * per_cell;
-            for (int z = 0; z < nz; ++z) {
-              const long v = (static_cast<long>(x) * s.ny + y) * nz + z;
-              const float* d =
-                  decoded + cell + (static_cast<long>((x % p) * p + (y % p)) * nz + z) * K;
-              fuse_hidden(fusion, K, d, prior + v * K, fusion.known_input ? known[v] : 0.0f, h);
-              float* o = out + v * K;
-              for (int c = 0; c < K; ++c) {  // fuse_out's sums, stored
-                const float* w = fusion.w_out + static_cast<long>(c) * fusion.hidden;
-                float a = fusion.b_out[c];
-                for (int j = 0; j < fusion.hidden; ++j) a += w[j] * h[j];
-                o[c] = a;
-              }
-            }
-          }
+        run_first(aligned_fusion_table(), exec.isa, Precision::kFp32, x0, x1, args);
       },
-      static_cast<long>(s.nx) * s.ny * nz * fusion.hidden * (2 * K + 2));
+      static_cast<long>(s.nx) * s.ny * s.nz * fusion.hidden * (2 * s.classes + 2));
 }
 
 void aligned_fusion_inputs(const float* decoded, const float* prior, const float* known,

@@ -3,29 +3,34 @@
 #include <stdexcept>
 
 #include "kernels/bf16.h"
+#include "kernels/dispatch.h"
 
 namespace occwm::kernels {
 
+namespace {
+
+template <void (*Kernel)(const GemmCall&, const Exec&) noexcept>
+bool takes_all(const GemmCall& call, const Exec& exec) {
+  Kernel(call, exec);
+  return true;
+}
+
+constexpr Impl<GemmFn> kGemm[] = {
+    {Isa::kAvx512, Precision::kFp32, "avx512", takes_all<gemm_avx512>},
+    {Isa::kAvx2, Precision::kFp32, "avx2", takes_all<gemm_avx2>},
+    {Isa::kPortable, Precision::kFp32, "portable", takes_all<gemm_portable>},
+    // vdpbf16ps where the CPU has AVX512_BF16 (the portable bf16 kernel where it lacks it).
+    {Isa::kAvx512, Precision::kBf16, "avx512_bf16", takes_all<gemm_avx512_bf16>},
+    {Isa::kPortable, Precision::kBf16, "bf16_portable", takes_all<gemm_bf16_portable>},
+};
+
+}  // namespace
+
+std::span<const Impl<GemmFn>> gemm_table() noexcept { return kGemm; }
+
 void gemm(const GemmCall& call, const Exec& exec) noexcept {
-  if (exec.bf16 && bf16_applies(call)) {
-    if (exec.isa == Isa::kAvx512)
-      gemm_avx512_bf16(call, exec);
-    else
-      gemm_bf16_portable(call, exec);
-    return;
-  }
-  switch (exec.isa) {
-    case Isa::kAvx512:
-      gemm_avx512(call, exec);
-      return;
-    case Isa::kAvx2:
-      gemm_avx2(call, exec);
-      return;
-    case Isa::kAuto:
-    case Isa::kPortable:
-      break;
-  }
-  gemm_portable(call, exec);
+  const Precision p = exec.bf16 && bf16_applies(call) ? Precision::kBf16 : Precision::kFp32;
+  run_first(gemm_table(), exec.isa, p, call, exec);
 }
 
 PackedWeights pack_nk(std::span<const float> w_nk, int n, int k, std::span<const float> bias,

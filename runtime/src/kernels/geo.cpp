@@ -7,6 +7,7 @@
 #include <immintrin.h>
 #endif
 
+#include "kernels/dispatch.h"
 #include "kernels/geo_grid.h"
 #include "kernels/parallel.h"
 
@@ -122,7 +123,7 @@ void embed_portable OCCWM_GEO_EMBED_SIGNATURE {
 void dw_portable OCCWM_DW_SIGNATURE { OCCWM_DW_BODY }
 
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
-#define OCCWM_HAVE_DW16_AVX512 1
+#define OCCWM_HAVE_GEO_X86 1
 // 16 channels = one zmm: the 27 tap weights stay in registers, interior voxels skip the bounds
 // checks. The taps are summed in the same order as the generic loop.
 // The AVX2 twin: 16 channels = two ymm, 4 voxels along z at a time (8 accumulators).
@@ -260,17 +261,6 @@ __attribute__((target("avx512f,fma"))) void embed_avx512 OCCWM_GEO_EMBED_SIGNATU
 }
 __attribute__((target("avx2,fma"))) void dw_avx2 OCCWM_DW_SIGNATURE { OCCWM_DW_BODY }
 __attribute__((target("avx512f,fma"))) void dw_avx512 OCCWM_DW_SIGNATURE { OCCWM_DW_BODY }
-#else
-template <int KC>
-void embed_avx2 OCCWM_GEO_EMBED_SIGNATURE {
-  embed_portable<KC>(x0, x1, labels, nx, ny, nz, unknown, w, tab, token_class, code, h);
-}
-template <int KC>
-void embed_avx512 OCCWM_GEO_EMBED_SIGNATURE {
-  embed_portable<KC>(x0, x1, labels, nx, ny, nz, unknown, w, tab, token_class, code, h);
-}
-void dw_avx2 OCCWM_DW_SIGNATURE { dw_portable(x0, x1, in, nx, ny, nz, C, w, k, d, out); }
-void dw_avx512 OCCWM_DW_SIGNATURE { dw_portable(x0, x1, in, nx, ny, nz, C, w, k, d, out); }
 #endif
 
 #undef OCCWM_GEO_EMBED_BODY
@@ -278,31 +268,65 @@ void dw_avx512 OCCWM_DW_SIGNATURE { dw_portable(x0, x1, in, nx, ny, nz, C, w, k,
 #undef OCCWM_DW_BODY
 #undef OCCWM_DW_SIGNATURE
 
+using EmbedRows = void(int, int, const std::uint8_t*, int, int, int, int, const GeoWarp&,
+                       const GeoEmbedTables&, const std::uint8_t*, std::uint8_t*, float*);
+template <EmbedRows* K16, EmbedRows* Any>
+bool embed_entry(int x0, int x1, const GeoEmbedArgs& a) {
+  (a.tab->channels == 16 ? K16 : Any)(x0, x1, a.labels, a.nx, a.ny, a.nz, a.unknown, *a.warp,
+                                      *a.tab, a.token_class, a.code, a.h);
+  return true;
+}
+
+using DwRows = void(int, int, const float*, int, int, int, int, const float*, int, int, float*);
+template <DwRows* K>
+bool dw_entry(int x0, int x1, const DepthwiseArgs& a) {
+  K(x0, x1, a.in, a.nx, a.ny, a.nz, a.channels, a.w, a.k, a.dilation, a.out);
+  return true;
+}
+
+#if defined(OCCWM_HAVE_GEO_X86)
+// 16 channels, 3x3x3 taps only.
+template <void (*K)(int, int, const float*, int, int, int, const float*, int, float*)>
+bool dw16_entry(int x0, int x1, const DepthwiseArgs& a) {
+  if (a.channels != 16 || a.k != 3) return false;
+  K(x0, x1, a.in, a.nx, a.ny, a.nz, a.w, a.dilation, a.out);
+  return true;
+}
+#endif
+
+constexpr Impl<GeoEmbedFn> kGeoEmbed[] = {
+#if defined(OCCWM_HAVE_GEO_X86)
+    {Isa::kAvx512, Precision::kFp32, "avx512", embed_entry<embed_avx512<16>, embed_avx512<0>>},
+    {Isa::kAvx2, Precision::kFp32, "avx2", embed_entry<embed_avx2<16>, embed_avx2<0>>},
+#endif
+    {Isa::kPortable, Precision::kFp32, "portable",
+     embed_entry<embed_portable<16>, embed_portable<0>>},
+};
+
+constexpr Impl<DepthwiseFn> kDepthwise[] = {
+#if defined(OCCWM_HAVE_GEO_X86)
+    {Isa::kAvx512, Precision::kFp32, "avx512_c16k3", dw16_entry<dw16_avx512>},
+    {Isa::kAvx512, Precision::kFp32, "avx512", dw_entry<dw_avx512>},
+    {Isa::kAvx2, Precision::kFp32, "avx2_c16k3", dw16_entry<dw16_avx2>},
+    {Isa::kAvx2, Precision::kFp32, "avx2", dw_entry<dw_avx2>},
+#endif
+    {Isa::kPortable, Precision::kFp32, "portable", dw_entry<dw_portable>},
+};
+
 }  // namespace
+
+std::span<const Impl<GeoEmbedFn>> geo_embed_table() noexcept { return kGeoEmbed; }
+std::span<const Impl<DepthwiseFn>> depthwise_table() noexcept { return kDepthwise; }
 
 void geo_embed(const std::uint8_t* labels, int nx, int ny, int nz, int unknown_label,
                const GeoWarp& warp, const GeoEmbedTables& tab, const std::uint8_t* token_class,
                std::uint8_t* code, float* h, const Exec& exec) noexcept {
   if (tab.channels <= 0 || tab.channels > kMaxGeoChannels) return;  // prepare() refuses these
+  const GeoEmbedArgs args{labels, nx, ny, nz, unknown_label, &warp, &tab, token_class, code, h};
   parallel_ranges(
       nx, exec.threads,
       [&](int x0, int x1) {
-        const bool c16 = tab.channels == 16;
-        switch (exec.isa) {
-          case Isa::kAvx512:
-            (c16 ? embed_avx512<16> : embed_avx512<0>)(x0, x1, labels, nx, ny, nz, unknown_label,
-                                                       warp, tab, token_class, code, h);
-            return;
-          case Isa::kAvx2:
-            (c16 ? embed_avx2<16> : embed_avx2<0>)(x0, x1, labels, nx, ny, nz, unknown_label, warp,
-                                                   tab, token_class, code, h);
-            return;
-          case Isa::kAuto:
-          case Isa::kPortable:
-            break;
-        }
-        (c16 ? embed_portable<16> : embed_portable<0>)(x0, x1, labels, nx, ny, nz, unknown_label,
-                                                       warp, tab, token_class, code, h);
+        run_first(geo_embed_table(), exec.isa, Precision::kFp32, x0, x1, args);
       },
       static_cast<long>(nx) * ny * nz * tab.channels * 12);
 }
@@ -310,33 +334,11 @@ void geo_embed(const std::uint8_t* labels, int nx, int ny, int nz, int unknown_l
 void depthwise3d(const float* in, int nx, int ny, int nz, int channels, const float* w, int k,
                  int dilation, float* out, const Exec& exec) noexcept {
   if (channels <= 0 || channels > kMaxGeoChannels) return;  // prepare() refuses these
+  const DepthwiseArgs args{in, nx, ny, nz, channels, w, k, dilation, out};
   parallel_ranges(
       nx, exec.threads,
       [&](int x0, int x1) {
-        switch (exec.isa) {
-          case Isa::kAvx512:
-#if defined(OCCWM_HAVE_DW16_AVX512)
-            if (channels == 16 && k == 3) {
-              dw16_avx512(x0, x1, in, nx, ny, nz, w, dilation, out);
-              return;
-            }
-#endif
-            dw_avx512(x0, x1, in, nx, ny, nz, channels, w, k, dilation, out);
-            return;
-          case Isa::kAvx2:
-#if defined(OCCWM_HAVE_DW16_AVX512)
-            if (channels == 16 && k == 3) {
-              dw16_avx2(x0, x1, in, nx, ny, nz, w, dilation, out);
-              return;
-            }
-#endif
-            dw_avx2(x0, x1, in, nx, ny, nz, channels, w, k, dilation, out);
-            return;
-          case Isa::kAuto:
-          case Isa::kPortable:
-            break;
-        }
-        dw_portable(x0, x1, in, nx, ny, nz, channels, w, k, dilation, out);
+        run_first(depthwise_table(), exec.isa, Precision::kFp32, x0, x1, args);
       },
       static_cast<long>(nx) * ny * nz * channels * k * k * k);
 }

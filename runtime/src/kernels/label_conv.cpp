@@ -3,6 +3,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "kernels/dispatch.h"
 #include "kernels/ops_avx512.h"
 #include "kernels/parallel.h"
 
@@ -68,7 +69,7 @@ int column_runs(const std::uint8_t* lab, int depth, int rows, std::uint16_t* run
   return n;
 }
 
-void label_conv_portable(const LabelConv& c, int x0, int x1, const std::uint16_t* runs,
+bool label_conv_portable(const LabelConv& c, int x0, int x1, const std::uint16_t* runs,
                          const std::uint16_t* counts, const FeatureMap& out) noexcept {
   const int half = c.k / 2, cout = c.cout;
   const long tap_rows = static_cast<long>(c.rows) * (c.depth + 1);
@@ -96,9 +97,17 @@ void label_conv_portable(const LabelConv& c, int x0, int x1, const std::uint16_t
       }
     }
   }
+  return true;
 }
 
+constexpr Impl<LabelConvFn> kLabelConv[] = {
+    {Isa::kAvx512, Precision::kFp32, "avx512", avx512::label_conv_rows},
+    {Isa::kPortable, Precision::kFp32, "portable", label_conv_portable},
+};
+
 }  // namespace
+
+std::span<const Impl<LabelConvFn>> label_conv_table() noexcept { return kLabelConv; }
 
 void label_conv(const LabelConv& c, const std::uint8_t* labels, std::uint16_t* runs,
                 std::uint16_t* counts, const FeatureMap& out, const Exec& exec) noexcept {
@@ -115,9 +124,7 @@ void label_conv(const LabelConv& c, const std::uint8_t* labels, std::uint16_t* r
   parallel_ranges(
       h, exec.threads,
       [&](int x0, int x1) {
-        if (exec.isa == Isa::kAvx512 && avx512::label_conv_rows(c, x0, x1, runs, counts, out))
-          return;
-        label_conv_portable(c, x0, x1, runs, counts, out);
+        run_first(label_conv_table(), exec.isa, Precision::kFp32, c, x0, x1, runs, counts, out);
       },
       work);
 }

@@ -2,10 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
-#include <functional>
-#include <type_traits>
 
 #include "kernels/activation.h"
+#include "kernels/dispatch.h"
 #include "kernels/fast_math.h"
 #include "kernels/limits.h"
 #include "kernels/ops_avx512.h"
@@ -137,50 +136,68 @@ void residual_layer_norm(int rows, int channels, const float* x, const float* al
       static_cast<long>(rows) * channels * 4);
 }
 
+namespace {
+
+bool attention_portable(int c0, int c1, const AttentionArgs& a) {
+  const int dim = a.heads * a.head_dim;
+  const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(a.head_dim)));
+  float p[kMaxAttentionKeys];
+  for (int cell = c0; cell < c1; ++cell) {
+    const long base = static_cast<long>(cell) * dim;
+    for (int h = 0; h < a.heads; ++h) {
+      const long off = base + h * a.head_dim;
+      const float* qh = a.q + off;
+      float mx = -INFINITY;
+      for (int j = 0; j < a.n; ++j) {
+        const float* k = a.keys[j] + off;
+        float dot = 0.0f;
+        for (int d = 0; d < a.head_dim; ++d) dot += qh[d] * k[d];
+        const float sc = dot * scale - a.slopes[h] * static_cast<float>(a.n - 1 - j);
+        p[j] = sc;
+        mx = std::max(mx, sc);
+      }
+      float sum = 0.0f;
+      for (int j = 0; j < a.n; ++j) {
+        p[j] = std::exp(p[j] - mx);
+        sum += p[j];
+      }
+      const float inv = 1.0f / sum;
+      float* o = a.out + off;
+      for (int d = 0; d < a.head_dim; ++d) o[d] = 0.0f;
+      for (int j = 0; j < a.n; ++j) {
+        const float w = p[j] * inv;
+        const float* v = a.values[j] + off;
+        for (int d = 0; d < a.head_dim; ++d) o[d] += w * v[d];
+      }
+    }
+  }
+  return true;
+}
+
+bool attention_avx512(int c0, int c1, const AttentionArgs& a) {
+  return avx512::cell_attention(c0, c1, a.heads, a.head_dim, a.q, a.keys, a.values, a.n, a.slopes,
+                                a.out);
+}
+
+constexpr Impl<AttentionFn> kAttention[] = {
+    {Isa::kAvx512, Precision::kFp32, "avx512", attention_avx512},
+    {Isa::kPortable, Precision::kFp32, "portable", attention_portable},
+};
+
+}  // namespace
+
+std::span<const Impl<AttentionFn>> attention_table() noexcept { return kAttention; }
+
 void cell_attention(int cells, int heads, int head_dim, const float* q, const float* const* keys,
                     const float* const* values, int n, const float* slopes, float* out,
                     const Exec& exec) noexcept {
-  const int dim = heads * head_dim;
-  const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(head_dim)));
+  const AttentionArgs args{heads, head_dim, q, keys, values, n, slopes, out};
   parallel_ranges(
       cells, exec.threads,
       [&](int c0, int c1) {
-        if (exec.isa == Isa::kAvx512 &&
-            avx512::cell_attention(c0, c1, heads, head_dim, q, keys, values, n, slopes, out)) {
-          return;
-        }
-        float p[kMaxAttentionKeys];
-        for (int cell = c0; cell < c1; ++cell) {
-          const long base = static_cast<long>(cell) * dim;
-          for (int h = 0; h < heads; ++h) {
-            const long off = base + h * head_dim;
-            const float* qh = q + off;
-            float mx = -INFINITY;
-            for (int j = 0; j < n; ++j) {
-              const float* k = keys[j] + off;
-              float dot = 0.0f;
-              for (int d = 0; d < head_dim; ++d) dot += qh[d] * k[d];
-              const float sc = dot * scale - slopes[h] * static_cast<float>(n - 1 - j);
-              p[j] = sc;
-              mx = std::max(mx, sc);
-            }
-            float sum = 0.0f;
-            for (int j = 0; j < n; ++j) {
-              p[j] = std::exp(p[j] - mx);
-              sum += p[j];
-            }
-            const float inv = 1.0f / sum;
-            float* o = out + off;
-            for (int d = 0; d < head_dim; ++d) o[d] = 0.0f;
-            for (int j = 0; j < n; ++j) {
-              const float w = p[j] * inv;
-              const float* v = values[j] + off;
-              for (int d = 0; d < head_dim; ++d) o[d] += w * v[d];
-            }
-          }
-        }
+        run_first(attention_table(), exec.isa, Precision::kFp32, c0, c1, args);
       },
-      static_cast<long>(cells) * dim * n * 4);
+      static_cast<long>(cells) * heads * head_dim * n * 4);
 }
 
 void channel_affine(const float* in, int in_stride, const float* scale, const float* shift,
@@ -216,41 +233,56 @@ void embed_tokens(const std::int32_t* tokens, const float* table, const FeatureM
 
 namespace {
 
-// The index of the first minimum (Better = std::less) or maximum (std::greater) of each row.
-template <class Better>
-void best_in_rows(int rows, int n, const float* scores, std::int32_t* out, const Exec& exec,
-                  Better better) noexcept {
+bool best_portable(int r0, int r1, int n, const float* scores, bool max, std::int32_t* out) {
+  for (int r = r0; r < r1; ++r) {
+    const float* s = scores + static_cast<long>(r) * n;
+    int best = 0;
+    for (int j = 1; j < n; ++j)
+      if (max ? s[j] > s[best] : s[j] < s[best]) best = j;
+    out[r] = best;
+  }
+  return true;
+}
+
+// The vector scan leaves a row holding NaN to the sequential one (its out[r] is -1).
+bool best_avx512(int r0, int r1, int n, const float* scores, bool max, std::int32_t* out) {
+  int nan_rows = 0;
+  if (!avx512::best_in_rows(r0, r1, n, scores, max, out, &nan_rows)) return false;
+  for (int r = r0; r < r1 && nan_rows > 0; ++r)
+    if (out[r] < 0) {
+      best_portable(r, r + 1, n, scores, max, out);
+      --nan_rows;
+    }
+  return true;
+}
+
+constexpr Impl<BestInRowsFn> kBestInRows[] = {
+    {Isa::kAvx512, Precision::kFp32, "avx512", best_avx512},
+    {Isa::kPortable, Precision::kFp32, "portable", best_portable},
+};
+
+void best_in_rows(int rows, int n, const float* scores, bool max, std::int32_t* out,
+                  const Exec& exec) noexcept {
   parallel_ranges(
       rows, exec.threads,
       [&](int r0, int r1) {
-        int nan_rows = 0;
-        const bool vector =
-            exec.isa == Isa::kAvx512 &&
-            avx512::best_in_rows(r0, r1, n, scores, std::is_same_v<Better, std::greater<float>>,
-                                 out, &nan_rows);
-        if (vector && nan_rows == 0) return;
-        for (int r = r0; r < r1; ++r) {
-          if (vector && out[r] >= 0) continue;  // only the rows holding NaN are left
-          const float* s = scores + static_cast<long>(r) * n;
-          int best = 0;
-          for (int j = 1; j < n; ++j)
-            if (better(s[j], s[best])) best = j;
-          out[r] = best;
-        }
+        run_first(best_in_rows_table(), exec.isa, Precision::kFp32, r0, r1, n, scores, max, out);
       },
       static_cast<long>(rows) * n);
 }
 
 }  // namespace
 
+std::span<const Impl<BestInRowsFn>> best_in_rows_table() noexcept { return kBestInRows; }
+
 void argmin_rows(int rows, int n, const float* scores, std::int32_t* out,
                  const Exec& exec) noexcept {
-  best_in_rows(rows, n, scores, out, exec, std::less<float>());
+  best_in_rows(rows, n, scores, false, out, exec);
 }
 
 void argmax_rows(int rows, int n, const float* scores, std::int32_t* out,
                  const Exec& exec) noexcept {
-  best_in_rows(rows, n, scores, out, exec, std::greater<float>());
+  best_in_rows(rows, n, scores, true, out, exec);
 }
 
 void softmax_rows(int rows, int n, const float* in, float* out, const Exec& exec) noexcept {
@@ -274,43 +306,73 @@ void softmax_rows(int rows, int n, const float* in, float* out, const Exec& exec
       static_cast<long>(rows) * n * 8);
 }
 
+namespace {
+
+// Logits, labels and probabilities (each optional) of the voxels of cells [c0, c1).
+void classify_rows(int c0, int c1, int depth, int dim, int classes, const float* features,
+                   long stride, const float* weight, const float* bias, std::uint8_t* labels,
+                   float* probs, float* logits) noexcept {
+  float l[kMaxClasses];
+  for (int cell = c0; cell < c1; ++cell) {
+    const float* f = features + cell * stride;
+    for (int z = 0; z < depth; ++z, f += dim) {
+      const long v = static_cast<long>(cell) * depth + z;
+      int best = 0;
+      for (int k = 0; k < classes; ++k) {
+        float s = bias[k];
+        const float* w = weight + k * dim;
+        for (int d = 0; d < dim; ++d) s += w[d] * f[d];
+        l[k] = s;
+        if (s > l[best]) best = k;
+      }
+      if (labels) labels[v] = static_cast<std::uint8_t>(best);
+      if (logits) std::copy(l, l + classes, logits + v * classes);
+      if (probs) {
+        const float mx = l[best];
+        float sum = 0.0f;
+        float* p = probs + v * classes;
+        for (int k = 0; k < classes; ++k) {
+          p[k] = exp_fast(l[k] - mx);
+          sum += p[k];
+        }
+        const float inv = 1.0f / sum;
+        for (int k = 0; k < classes; ++k) p[k] *= inv;
+      }
+    }
+  }
+}
+
+bool classify_labels_portable(int c0, int c1, const ClassifyArgs& a) {
+  classify_rows(c0, c1, a.depth, a.dim, a.classes, a.features, a.stride, a.weight, a.bias, a.labels,
+                nullptr, nullptr);
+  return true;
+}
+
+bool classify_labels_avx512(int c0, int c1, const ClassifyArgs& a) {
+  return avx512::classify_labels(c0, c1, a.depth, a.dim, a.classes, a.features, a.stride, a.weight,
+                                 a.bias, a.labels);
+}
+
+constexpr Impl<ClassifyFn> kClassifyLabels[] = {
+    {Isa::kAvx512, Precision::kFp32, "avx512", classify_labels_avx512},
+    {Isa::kPortable, Precision::kFp32, "portable", classify_labels_portable},
+};
+
+}  // namespace
+
+std::span<const Impl<ClassifyFn>> classify_labels_table() noexcept { return kClassifyLabels; }
+
 void classify_voxels(int cells, int depth, int dim, int classes, const float* features, long stride,
                      const float* weight, const float* bias, std::uint8_t* labels, float* probs,
                      float* logits, const Exec& exec) noexcept {
+  const ClassifyArgs args{depth, dim, classes, features, stride, weight, bias, labels};
+  const bool labels_only = labels != nullptr && probs == nullptr && logits == nullptr;
   parallel_ranges(cells, exec.threads, [&](int c0, int c1) {
-    if (exec.isa == Isa::kAvx512 && !probs && !logits && labels &&
-        avx512::classify_labels(c0, c1, depth, dim, classes, features, stride, weight, bias,
-                                labels)) {
-      return;
-    }
-    float l[kMaxClasses];
-    for (int cell = c0; cell < c1; ++cell) {
-      const float* f = features + cell * stride;
-      for (int z = 0; z < depth; ++z, f += dim) {
-        const long v = static_cast<long>(cell) * depth + z;
-        int best = 0;
-        for (int k = 0; k < classes; ++k) {
-          float s = bias[k];
-          const float* w = weight + k * dim;
-          for (int d = 0; d < dim; ++d) s += w[d] * f[d];
-          l[k] = s;
-          if (s > l[best]) best = k;
-        }
-        if (labels) labels[v] = static_cast<std::uint8_t>(best);
-        if (logits) std::copy(l, l + classes, logits + v * classes);
-        if (probs) {
-          const float mx = l[best];
-          float sum = 0.0f;
-          float* p = probs + v * classes;
-          for (int k = 0; k < classes; ++k) {
-            p[k] = exp_fast(l[k] - mx);
-            sum += p[k];
-          }
-          const float inv = 1.0f / sum;
-          for (int k = 0; k < classes; ++k) p[k] *= inv;
-        }
-      }
-    }
+    if (labels_only)
+      run_first(classify_labels_table(), exec.isa, Precision::kFp32, c0, c1, args);
+    else
+      classify_rows(c0, c1, depth, dim, classes, features, stride, weight, bias, labels, probs,
+                    logits);
   });
 }
 
