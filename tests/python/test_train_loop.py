@@ -182,3 +182,27 @@ def test_torchrun_two_cpu_processes(trained_tokenizer, tiny_data, tmp_path):
     assert (tmp_path / "w" / "world.pt").is_file()
     lines = (tmp_path / "w" / "log.jsonl").read_text().splitlines()
     assert [json.loads(ln)["step"] for ln in lines if json.loads(ln)["kind"] == "train"] == [1, 2, 3]
+
+
+def test_geo_head_resume_is_exact(tiny_data, tmp_path):
+    """The geometry head's trainer runs the same loop (common.train_loop): stopped at step 2 and
+    resumed, it ends with the weights of an uninterrupted run, and logs each step once."""
+    from occwm.train.train_geo import load_head, main as train_geo
+
+    def args(out, *extra):
+        return ["--data", str(tiny_data), "--out", str(out), "--steps", "4", "--batch-size", "1",
+                "--head", json.dumps({"hidden": 4}), "--ckpt-every", "2", "--log-every", "1",
+                "--warmup-steps", "1", "--threads", "1", "--val-split", "", *extra]
+
+    train_geo(args(tmp_path / "a"))
+    train_geo(args(tmp_path / "b", "--stop-at", "2"))
+    assert not (tmp_path / "b" / "done.json").exists()
+    train_geo(args(tmp_path / "b", "--resume"))
+    assert (tmp_path / "b" / "done.json").exists()
+    a = load_head(tmp_path / "a" / "geo.pt").state_dict()
+    b = load_head(tmp_path / "b" / "geo.pt").state_dict()
+    assert a.keys() == b.keys()
+    for k in a:
+        assert torch.equal(a[k], b[k]), k
+    recs = [json.loads(x) for x in (tmp_path / "b" / "log.jsonl").read_text().splitlines()]
+    assert [r["step"] for r in recs if r.get("kind") == "train"] == [1, 2, 3, 4]

@@ -1,5 +1,5 @@
-"""What both training stages share: config -> command line, optimizer, lr schedule, checkpoints,
-resume, logging, seeds, threads.
+"""What the trainers share: config -> command line, optimizer, lr schedule, the training loop
+(`train_loop`), checkpoints, resume, logging, seeds, threads.
 
 Configs are dataclasses (`TrainConfig` and one subclass per stage) passed whole; the command line
 is generated from their fields (`--batch-size 4`, `--resume`, `--no-resume`), so a field added to
@@ -31,7 +31,7 @@ import time
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Dict, Optional
+from typing import Callable, Dict, Optional
 
 import numpy as np
 import torch
@@ -393,6 +393,72 @@ class Progress:
     def print(self, msg: str) -> None:
         if self.enabled:
             print(msg, flush=True)
+
+
+# ---------------------------------------------------------------------------------------------
+# The training loop
+
+
+@dataclass
+class Loop:
+    """What a trainer plugs into `train_loop`.
+
+    step(i): one optimisation step at schedule index i (its batch, forward, loss, backward, clip,
+        optimizer step); returns the step's scalar metrics, "loss" first. The lr is already set.
+    checkpoint(done): write the model file and the training state after `done` steps.
+    validate(done): score the validation set and log it (None: no validation).
+    reduce(metrics): the mean of the logged metrics over processes (DDP; default: as they are).
+    at_log(): metrics read at log time rather than averaged (e.g. the codebook's dead codes).
+    """
+
+    step: Callable[[int], Dict[str, float]]
+    checkpoint: Callable[[int], None]
+    validate: Optional[Callable[[int], None]] = None
+    reduce: Callable[[Dict[str, float]], Dict[str, float]] = lambda m: m
+    at_log: Optional[Callable[[], Dict[str, float]]] = None
+
+
+def train_loop(cfg: TrainConfig, opt: torch.optim.Optimizer, loop: Loop, start: int, total: int,
+               run: "RunDir", progress: Progress) -> dict:
+    """Steps start .. min(total, --stop-at) - 1 of a `total`-step schedule, the lr of each set by
+    `lr_at`. Every log_every steps (and at the last) the metrics averaged since the previous log go
+    to the progress line and to log.jsonl (kind "train", with lr and steps/s); every ckpt_every
+    steps and at the last, a checkpoint; every eval_every steps before the last, and at the end
+    of the schedule, a validation (before that step's checkpoint). The same conditions hold on
+    every process, so collectives inside the hooks stay in step.
+
+    Returns {"step": the last step done, "losses": each step's loss, "steps_per_s", "elapsed_s",
+    "stopped": True when --stop-at ended the run before the schedule's end}."""
+    last = max(start, min(total, cfg.stop_at)) if cfg.stop_at > 0 else max(start, total)
+    sums: Dict[str, float] = {}
+    n_sum, losses = 0, []
+    t0 = time.perf_counter()
+    for step in range(start, last):
+        lr = lr_at(step, cfg, total)
+        set_lr(opt, lr)
+        metrics = loop.step(step)
+        losses.append(float(metrics["loss"]))
+        for k, v in metrics.items():
+            sums[k] = sums.get(k, 0.0) + float(v)
+        n_sum += 1
+        done = step + 1
+        final = done == last
+        if done % cfg.log_every == 0 or final:
+            m = loop.reduce({k: v / n_sum for k, v in sums.items()})
+            if loop.at_log is not None:
+                m.update(loop.at_log())
+            progress.print(progress.line(done, m, lr))
+            run.log({"step": done, "kind": "train", "lr": lr,
+                     "steps_per_s": (done - start) / max(1e-9, time.perf_counter() - t0), **m})
+            sums, n_sum = {}, 0
+        if loop.validate is not None and ((cfg.eval_every and done % cfg.eval_every == 0 and not final)
+                                          or (final and done == total)):
+            loop.validate(done)
+        if done % cfg.ckpt_every == 0 or final:
+            loop.checkpoint(done)
+    elapsed = time.perf_counter() - t0
+    return {"step": last, "losses": losses, "steps_per_s": (last - start) / max(1e-9, elapsed),
+            "elapsed_s": elapsed, "stopped": last < total}
 
 
 def _hms(s: float) -> str:

@@ -36,9 +36,9 @@ from occwm import metrics
 from occwm.model.aligned import AlignedConfig, AlignedWorld
 from occwm.model.config import WorldModelConfig, config_from_dict
 from occwm.train.aligned_cache import AR_CONTEXT, NEXT_STEPS
-from occwm.train.common import (Progress, RunDir, TrainConfig, arg, atomic_torch_save, check_resume_config,
-                                config_dict, grad_norm_clip, lr_at, make_optimizer, parse_config, read_model_file, say,
-                                seed_everything, set_lr, set_threads, torch_load, write_json)
+from occwm.train.common import (Loop, Progress, RunDir, TrainConfig, arg, atomic_torch_save, check_resume_config,
+                                config_dict, grad_norm_clip, make_optimizer, parse_config, read_model_file, say,
+                                seed_everything, set_threads, torch_load, train_loop, write_json)
 
 UNKNOWN = 255
 # Entry indices of the two protocols in a cache (aligned_cache.ENTRIES).
@@ -294,12 +294,13 @@ def main(argv=None) -> None:
         w = w / float((w * share).sum())
         weights = torch.tensor(w, dtype=torch.float32)
         say("class weights: " + " ".join(f"{x:.3g}" for x in w))
-    prog = Progress(steps, start, cfg.batch_size, True)
+    # The sample stream restarts at each checkpoint from a generator seeded by the step, so a
+    # resumed run draws what an uninterrupted one would from there on.
+    sample = {"rng": np.random.default_rng(cfg.seed * 7919 + start)}
     t_run = time.perf_counter()
-    rng = np.random.default_rng(cfg.seed * 7919 + start)
-    for step in range(start, steps):
-        lr = lr_at(step, cfg, steps)
-        set_lr(opt, lr)
+
+    def step(i: int) -> dict:
+        rng = sample["rng"]
         ar = bool(rng.random() < cfg.ar_prob)
         decoded = decoded_steps(rng, ar, cfg.decoded_steps)
         items = []
@@ -313,32 +314,30 @@ def main(argv=None) -> None:
         loss.backward()
         gn = grad_norm_clip(model, cfg.grad_clip)
         opt.step()
-        done = step + 1
-        if done % cfg.log_every == 0 or done == steps:
-            run.log({"step": done, "loss": float(loss), "grad_norm": gn, "lr": lr, "ar": ar,
-                     "prior_scale": float(model.prior_scale)})
-            prog.print(prog.line(done, {"loss": float(loss)}, lr))
-        stopping = cfg.stop_at > 0 and done >= cfg.stop_at
-        last_step = done == steps or stopping
-        if val and ((cfg.eval_every and done % cfg.eval_every == 0) or last_step):
-            t0 = time.perf_counter()
-            v = validate(model, val, cfg.val_scenes)
-            v["step"], v["val_s"] = done, time.perf_counter() - t0
-            run.log(v)
-            say(f"val @ {done} [{v['val_s']:.0f} s]: {val_line(v, val_tracks)}")
-        if done % cfg.ckpt_every == 0 or last_step:
-            w = wall + time.perf_counter() - t_run
-            mf = model_file(model, done, {"train_wall_s": w})
-            atomic_torch_save(mf, run.path / "aligned.pt")
-            atomic_torch_save({"step": done, "model": model.state_dict(), "optimizer": opt.state_dict(),
-                               "torch_rng": torch.get_rng_state(), "train_config": config_dict(cfg),
-                               "model_file": mf, "wall_s": w}, run.ckpt)
-            rng = np.random.default_rng(cfg.seed * 7919 + done)  # resumable sample stream
-        if stopping:
-            say(f"stopped at step {done} (--stop-at); --resume continues the {steps}-step schedule")
-            return
-    write_json(run.path / "done.json", {"steps": steps, "wall_s": wall + time.perf_counter() - t_run})
+        return {"loss": float(loss), "grad_norm": gn, "ar": float(ar), "prior_scale": float(model.prior_scale)}
 
+    def run_validation(done: int) -> None:
+        t0 = time.perf_counter()
+        v = validate(model, val, cfg.val_scenes)
+        v["step"], v["val_s"] = done, time.perf_counter() - t0
+        run.log(v)
+        say(f"val @ {done} [{v['val_s']:.0f} s]: {val_line(v, val_tracks)}")
+
+    def checkpoint(done: int) -> None:
+        w = wall + time.perf_counter() - t_run
+        mf = model_file(model, done, {"train_wall_s": w})
+        atomic_torch_save(mf, run.path / "aligned.pt")
+        atomic_torch_save({"step": done, "model": model.state_dict(), "optimizer": opt.state_dict(),
+                           "torch_rng": torch.get_rng_state(), "train_config": config_dict(cfg),
+                           "model_file": mf, "wall_s": w}, run.ckpt)
+        sample["rng"] = np.random.default_rng(cfg.seed * 7919 + done)
+
+    res = train_loop(cfg, opt, Loop(step=step, checkpoint=checkpoint, validate=run_validation if val else None),
+                     start, steps, run, Progress(steps, start, cfg.batch_size, True))
+    if res["stopped"]:
+        say(f"stopped at step {res['step']} (--stop-at); --resume continues the {steps}-step schedule")
+        return
+    write_json(run.path / "done.json", {"steps": steps, "wall_s": wall + time.perf_counter() - t_run})
 
 if __name__ == "__main__":
     main()

@@ -42,9 +42,9 @@ from occwm import metrics
 from occwm import sequence as occseq
 from occwm.model.geo import (NUM_CLASSES, GeoHead, GeoHeadConfig, fuse_history, pose_warp_classes,
                              source_coords, warp_features)
-from occwm.train.common import (Progress, RunDir, TrainConfig, arg, atomic_torch_save, check_resume_config,
-                                config_dict, grad_norm_clip, lr_at, parse_config, say, seed_everything,
-                                set_lr, set_threads, torch_load, write_json)
+from occwm.train.common import (Loop, Progress, RunDir, TrainConfig, arg, atomic_torch_save, check_resume_config,
+                                config_dict, grad_norm_clip, parse_config, say, seed_everything, set_threads,
+                                torch_load, train_loop, write_json)
 from occwm.train.data import read_scene, split_files
 
 NEXT_FRAMES, AR_CONTEXT, AR_STEPS = 17, 6, 6
@@ -284,13 +284,14 @@ def main(argv=None) -> None:
         w = w / float((w * share).sum())  # mean weight 1 over the known voxels
         weights = torch.tensor(w, dtype=torch.float32)
         say("class weights: " + " ".join(f"{x:.3g}" for x in w))
-    rng = np.random.default_rng(cfg.seed * 7919 + start)
     n_scenes, n_frames = train.labels.shape[:2]
-    prog = Progress(steps, start, cfg.batch_size, True)
+    # The sample stream restarts at each checkpoint from a generator seeded by the step, so a
+    # resumed run draws what an uninterrupted one would from there on.
+    sample = {"rng": np.random.default_rng(cfg.seed * 7919 + start)}
     t_run = time.perf_counter()
-    for step in range(start, steps):
-        lr = lr_at(step, cfg, steps)
-        set_lr(opt, lr)
+
+    def step(i: int) -> dict:
+        rng = sample["rng"]
         items, tgts, toks = [], [], []
         for _ in range(cfg.batch_size):
             s = int(rng.integers(n_scenes))
@@ -322,39 +323,34 @@ def main(argv=None) -> None:
         loss.backward()
         gn = grad_norm_clip(head, cfg.grad_clip)
         opt.step()
-        done = step + 1
-        if done % cfg.log_every == 0 or done == steps:
-            rec = {"step": done, "loss": float(loss), "grad_norm": gn, "lr": lr,
-                   "prior_scale": float(head.prior_scale)}
-            run.log(rec)
-            prog.print(prog.line(done, {"loss": float(loss)}, lr))
-        stopping = cfg.stop_at > 0 and done >= cfg.stop_at  # as if interrupted: schedule kept
-        last_step = done == steps or stopping
-        if val is not None and ((cfg.eval_every and done % cfg.eval_every == 0) or last_step):
-            t0 = time.perf_counter()
-            v = validate(head, val, tok_val, tok_val_ar)
-            v["step"], v["val_s"] = done, time.perf_counter() - t0
-            run.log(v)
-            say(f"val @ {done}: next {v['val_next_iou']:.2f} / {v['val_next_miou']:.2f} "
-                f"(pose-warp {v['val_next_pw_iou']:.2f} / {v['val_next_pw_miou']:.2f}), "
-                f"autoregressive {v['val_ar_iou']:.2f} / {v['val_ar_miou']:.2f} "
-                f"(pose-warp {v['val_ar_pw_iou']:.2f} / {v['val_ar_pw_miou']:.2f}) [{v['val_s']:.0f} s]")
-        if done % cfg.ckpt_every == 0 or last_step:
-            w = wall + time.perf_counter() - t_run
-            mf = model_file(head, done, {"train_wall_s": w})
-            atomic_torch_save(mf, run.path / "geo.pt")
-            atomic_torch_save({"step": done, "model": head.state_dict(), "optimizer": opt.state_dict(),
-                               "torch_rng": torch.get_rng_state(), "np_rng": np.random.get_state(),
-                               "train_config": config_dict(cfg), "model_file": mf, "wall_s": w},
-                              run.ckpt)
-            # The step's sample stream continues from a fresh generator seeded by the step, so a
-            # resumed run draws what an uninterrupted one would from here on.
-            rng = np.random.default_rng(cfg.seed * 7919 + done)
-        if stopping:
-            say(f"stopped at step {done} (--stop-at); --resume continues the {steps}-step schedule")
-            return
-    write_json(run.path / "done.json", {"steps": steps, "wall_s": wall + time.perf_counter() - t_run})
+        return {"loss": float(loss), "grad_norm": gn, "prior_scale": float(head.prior_scale)}
 
+    def run_validation(done: int) -> None:
+        t0 = time.perf_counter()
+        v = validate(head, val, tok_val, tok_val_ar)
+        v["step"], v["val_s"] = done, time.perf_counter() - t0
+        run.log(v)
+        say(f"val @ {done}: next {v['val_next_iou']:.2f} / {v['val_next_miou']:.2f} "
+            f"(pose-warp {v['val_next_pw_iou']:.2f} / {v['val_next_pw_miou']:.2f}), "
+            f"autoregressive {v['val_ar_iou']:.2f} / {v['val_ar_miou']:.2f} "
+            f"(pose-warp {v['val_ar_pw_iou']:.2f} / {v['val_ar_pw_miou']:.2f}) [{v['val_s']:.0f} s]")
+
+    def checkpoint(done: int) -> None:
+        w = wall + time.perf_counter() - t_run
+        mf = model_file(head, done, {"train_wall_s": w})
+        atomic_torch_save(mf, run.path / "geo.pt")
+        atomic_torch_save({"step": done, "model": head.state_dict(), "optimizer": opt.state_dict(),
+                           "torch_rng": torch.get_rng_state(), "np_rng": np.random.get_state(),
+                           "train_config": config_dict(cfg), "model_file": mf, "wall_s": w}, run.ckpt)
+        sample["rng"] = np.random.default_rng(cfg.seed * 7919 + done)
+
+    res = train_loop(cfg, opt, Loop(step=step, checkpoint=checkpoint,
+                                    validate=run_validation if val is not None else None),
+                     start, steps, run, Progress(steps, start, cfg.batch_size, True))
+    if res["stopped"]:
+        say(f"stopped at step {res['step']} (--stop-at); --resume continues the {steps}-step schedule")
+        return
+    write_json(run.path / "done.json", {"steps": steps, "wall_s": wall + time.perf_counter() - t_run})
 
 if __name__ == "__main__":
     main()

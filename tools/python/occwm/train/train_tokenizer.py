@@ -15,7 +15,6 @@ log.jsonl. See docs/training.md.
 from __future__ import annotations
 
 import json
-import time
 from dataclasses import dataclass
 
 import torch
@@ -24,11 +23,10 @@ from occwm import metrics
 from occwm.model.losses import tokenizer_loss
 from occwm.model.tokenizer import OccTokenizer, TokenizerOutput
 from occwm.train import distributed as ddp
-from occwm.train.common import (Progress, RunDir, TrainConfig, arg, check_resume_config, config_dict,
-                                environment, grad_norm_clip, load_extra_buffers, lr_at, make_optimizer,
-                                model_config, model_file_payload, parse_config, rng_state, say,
-                                seed_everything, set_lr, set_rng_state, set_threads, torch_load,
-                                total_steps, training_state)
+from occwm.train.common import (Loop, Progress, RunDir, TrainConfig, arg, check_resume_config, config_dict,
+                                environment, grad_norm_clip, load_extra_buffers, make_optimizer, model_config,
+                                model_file_payload, parse_config, rng_state, say, seed_everything, set_rng_state,
+                                set_threads, torch_load, total_steps, train_loop, training_state)
 from occwm.train.data import EpochSampler, FrameDataset, has_split, split_files, val_frames
 
 
@@ -121,17 +119,8 @@ def train(cfg: TokenizerTrainConfig) -> dict:
             log(f"val step {step}: recon IoU {s['recon_iou']:.2f} mIoU {s['recon_miou']:.2f} ({len(val)} frames)")
         ddp.barrier(info)
 
-    model.train()
-    progress = Progress(total, start, sampler.global_batch, info.is_main)
-    sums, n_sum, losses = {}, 0, []
-    step = start
-    last = max(start, min(total, cfg.stop_at)) if cfg.stop_at > 0 else max(start, total)
-    t_train = time.perf_counter()
-    for step in range(start, last):
-        lr = lr_at(step, cfg, total)
-        set_lr(opt, lr)
-        labels = data.batch(sampler.indices(step)).to(device)
-
+    def step(i: int) -> dict:
+        labels = data.batch(sampler.indices(i)).to(device)
         # Encode, quantise and decode separately: the encoder output z_e feeds the restart.
         z_e = model.encode(labels)
         quant = model.codebook(z_e)
@@ -144,46 +133,29 @@ def train(cfg: TokenizerTrainConfig) -> dict:
         gnorm = grad_norm_clip(model, cfg.grad_clip)
         opt.step()
 
-        restarted = 0
-        if cfg.restart_every > 0 and (step + 1) % cfg.restart_every == 0:
+        if cfg.restart_every > 0 and (i + 1) % cfg.restart_every == 0:
             # Rank 0 decides, everyone receives: ranks must keep identical codebooks.
+            restarted = 0
             if info.is_main:
-                g = torch.Generator(device=z_e.device).manual_seed(cfg.seed * 7919 + step)
+                g = torch.Generator(device=z_e.device).manual_seed(cfg.seed * 7919 + i)
                 restarted = model.codebook.restart_dead_codes(z_e.detach(), generator=g)
             ddp.broadcast_([model.codebook.embedding.weight.data, model.codebook.usage], info)
+            if restarted:  # rank 0 only: no collective here
+                log(f"step {i + 1}: restarted {restarted} dead codes")
+                run.log({"step": i + 1, "kind": "restart", "restarted": restarted})
+        m = {k: float(v) for k, v in parts.items()}
+        m.update(perplexity=float(quant.perplexity), codes_used=quant.codes_used, grad_norm=gnorm)
+        return m
 
-        losses.append(float(parts["loss"]))
-        for k, v in parts.items():
-            sums[k] = sums.get(k, 0.0) + float(v)
-        sums["perplexity"] = sums.get("perplexity", 0.0) + float(quant.perplexity)
-        sums["codes_used"] = sums.get("codes_used", 0.0) + quant.codes_used
-        sums["grad_norm"] = sums.get("grad_norm", 0.0) + gnorm
-        n_sum += 1
-        done = step + 1
-        if restarted:  # rank 0 only: no collective here
-            log(f"step {done}: restarted {restarted} dead codes")
-            run.log({"step": done, "kind": "restart", "restarted": restarted})
-        if done % cfg.log_every == 0 or done == last:  # same condition on every rank (collective)
-            m = ddp.reduce_scalars({k: v / n_sum for k, v in sums.items()}, info)
-            m["dead_codes"] = model.codebook.dead_codes()
-            progress.print(progress.line(done, m, lr))
-            run.log({"step": done, "kind": "train", "lr": lr,
-                     "steps_per_s": (done - start) / max(1e-9, time.perf_counter() - t_train), **m})
-            sums, n_sum = {}, 0
-        if done % cfg.ckpt_every == 0 and done != last:
-            save(done)
-        if cfg.eval_every and done % cfg.eval_every == 0 and done != last:
-            validate(done)
-
-    step = last
-    elapsed = time.perf_counter() - t_train
-    save(step)
+    model.train()
+    res = train_loop(cfg, opt, Loop(step=step, checkpoint=save, validate=validate,
+                                    reduce=lambda m: ddp.reduce_scalars(m, info),
+                                    at_log=lambda: {"dead_codes": model.codebook.dead_codes()}),
+                     start, total, run, Progress(total, start, sampler.global_batch, info.is_main))
     ddp.check_in_sync(model, info)
-    if step == total:
-        validate(step)
-    rate = (step - start) / max(1e-9, elapsed)
-    log(f"done: {step - start} steps in {elapsed:.1f} s ({rate:.3f} steps/s); {run.path / 'tokenizer.pt'}")
-    return {"model": model, "losses": losses, "step": step, "steps_per_s": rate}
+    log(f"done: {res['step'] - start} steps in {res['elapsed_s']:.1f} s ({res['steps_per_s']:.3f} steps/s); "
+        f"{run.path / 'tokenizer.pt'}")
+    return {"model": model, "losses": res["losses"], "step": res["step"], "steps_per_s": res["steps_per_s"]}
 
 
 def main(argv=None) -> None:

@@ -20,7 +20,6 @@ Writes RUN_DIR/world.pt, ckpt.pt, config.json, log.jsonl. See docs/training.md.
 from __future__ import annotations
 
 import json
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,11 +30,10 @@ from occwm.model.losses import token_ce
 from occwm.model.tokenizer import OccTokenizer
 from occwm.model.world_model import RoboOccWorld
 from occwm.train import distributed as ddp
-from occwm.train.common import (Progress, RunDir, TrainConfig, arg, check_resume_config, config_dict,
-                                environment, grad_norm_clip, load_extra_buffers, load_model_file, lr_at,
-                                make_optimizer, model_config, model_file_payload, parse_config, rng_state,
-                                say, seed_everything, set_lr, set_rng_state, set_threads, torch_load,
-                                total_steps, training_state)
+from occwm.train.common import (Loop, Progress, RunDir, TrainConfig, arg, check_resume_config, config_dict,
+                                environment, grad_norm_clip, load_extra_buffers, load_model_file, make_optimizer,
+                                model_config, model_file_payload, parse_config, rng_state, say, seed_everything,
+                                set_rng_state, set_threads, torch_load, total_steps, train_loop, training_state)
 from occwm.train.data import (EpochSampler, WindowDataset, build_token_cache, has_split, load_token_cache,
                               split_files)
 
@@ -175,15 +173,8 @@ def train(cfg: WorldTrainConfig) -> dict:
                 f"(copy {s['val_copy_acc']:.4f}, {s['val_windows']} windows)")
         ddp.barrier(info)
 
-    model.train()
-    progress = Progress(total, start, sampler.global_batch, info.is_main)
-    sums, n_sum, losses = {}, 0, []
-    last = max(start, min(total, cfg.stop_at)) if cfg.stop_at > 0 else max(start, total)
-    t_train = time.perf_counter()
-    for step in range(start, last):
-        lr = lr_at(step, cfg, total)
-        set_lr(opt, lr)
-        tokens, poses = data.batch(sampler.indices(step), sampler.epoch_of(step))
+    def step(i: int) -> dict:
+        tokens, poses = data.batch(sampler.indices(i), sampler.epoch_of(i))
         tokens, poses = tokens.to(device), poses.to(device)
         inputs, targets = tokens[:, :-1], tokens[:, 1:]
 
@@ -196,34 +187,18 @@ def train(cfg: WorldTrainConfig) -> dict:
         gnorm = grad_norm_clip(model, cfg.grad_clip)
         opt.step()
 
-        losses.append(float(loss))
         with torch.no_grad():
-            m = {"loss": float(loss), "acc": float((logits.argmax(1) == targets).float().mean()),
-                 "copy_acc": float((inputs == targets).float().mean()), "grad_norm": gnorm}
-        for k, v in m.items():
-            sums[k] = sums.get(k, 0.0) + v
-        n_sum += 1
-        done = step + 1
-        if done % cfg.log_every == 0 or done == last:
-            m = ddp.reduce_scalars({k: v / n_sum for k, v in sums.items()}, info)
-            progress.print(progress.line(done, m, lr))
-            run.log({"step": done, "kind": "train", "lr": lr,
-                     "steps_per_s": (done - start) / max(1e-9, time.perf_counter() - t_train), **m})
-            sums, n_sum = {}, 0
-        if done % cfg.ckpt_every == 0 and done != last:
-            save(done)
-        if cfg.eval_every and done % cfg.eval_every == 0 and done != last:
-            run_validation(done)
+            return {"loss": float(loss), "acc": float((logits.argmax(1) == targets).float().mean()),
+                    "copy_acc": float((inputs == targets).float().mean()), "grad_norm": gnorm}
 
-    step = last
-    elapsed = time.perf_counter() - t_train
-    save(step)
+    model.train()
+    res = train_loop(cfg, opt, Loop(step=step, checkpoint=save, validate=run_validation,
+                                    reduce=lambda m: ddp.reduce_scalars(m, info)),
+                     start, total, run, Progress(total, start, sampler.global_batch, info.is_main))
     ddp.check_in_sync(model, info)
-    if step == total:
-        run_validation(step)
-    rate = (step - start) / max(1e-9, elapsed)
-    log(f"done: {step - start} steps in {elapsed:.1f} s ({rate:.3f} steps/s); {run.path / 'world.pt'}")
-    return {"model": model, "losses": losses, "step": step, "steps_per_s": rate}
+    log(f"done: {res['step'] - start} steps in {res['elapsed_s']:.1f} s ({res['steps_per_s']:.3f} steps/s); "
+        f"{run.path / 'world.pt'}")
+    return {"model": model, "losses": res["losses"], "step": res["step"], "steps_per_s": res["steps_per_s"]}
 
 
 def main(argv=None) -> None:
