@@ -78,6 +78,26 @@ Inputs run_inputs(int count, int threads, bool prior_known = false) {
 }
 
 // max |ref - got| between a reference (K, voxels) and a runtime (voxels, K) array.
+// The golden fusion MLP with the class-mass input (fusion_known.in, fusion.out), owning its
+// weights; `f` points into them.
+struct GoldenFusion {
+  std::vector<float> w_in = golden().at("fusion_known.in.weight").floats();
+  std::vector<float> b_in = golden().at("fusion.in.bias").floats();
+  std::vector<float> w_out = golden().at("fusion.out.weight").floats();
+  std::vector<float> b_out = golden().at("fusion.out.bias").floats();
+  kernels::AlignedFusion f;
+  GoldenFusion() {
+    f.hidden = static_cast<int>(b_in.size());
+    f.known_input = true;
+    f.w_in = w_in.data();
+    f.b_in = b_in.data();
+    f.w_out = w_out.data();
+    f.b_out = b_out.data();
+  }
+  GoldenFusion(const GoldenFusion&) = delete;
+  GoldenFusion& operator=(const GoldenFusion&) = delete;
+};
+
 double worst_channels_last(const std::vector<float>& ref, const std::vector<float>& got, int n) {
   double worst = 0.0;
   for (int c = 0; c < kClasses; ++c)
@@ -224,15 +244,8 @@ TEST(AlignedKernels, GivenFusionOutputEqualsThePerVoxelMlp) {
   const auto& g = golden();
   const auto decoded = g.at("decoded").floats();
   const Inputs in = run_inputs(3, 1, true);
-  const auto w_k = g.at("fusion_known.in.weight").floats(), b_in = g.at("fusion.in.bias").floats();
-  const auto w_out = g.at("fusion.out.weight").floats(), b_out = g.at("fusion.out.bias").floats();
-  kernels::AlignedFusion f;
-  f.hidden = static_cast<int>(b_in.size());
-  f.known_input = true;
-  f.w_in = w_k.data();
-  f.b_in = b_in.data();
-  f.w_out = w_out.data();
-  f.b_out = b_out.data();
+  const GoldenFusion fused;
+  const kernels::AlignedFusion& f = fused.f;
   const int ni = f.inputs(kClasses), nh = f.hidden;
   std::vector<float> direct(static_cast<std::size_t>(n) * kClasses), given(direct.size());
   std::vector<std::uint8_t> la(static_cast<std::size_t>(n)), lb(la.size());
@@ -249,16 +262,16 @@ TEST(AlignedKernels, GivenFusionOutputEqualsThePerVoxelMlp) {
       const float* row = x.data() + static_cast<std::ptrdiff_t>(v) * ni;
       std::vector<double> h(static_cast<std::size_t>(nh));
       for (int j = 0; j < nh; ++j) {
-        double a = static_cast<double>(b_in[static_cast<std::size_t>(j)]);
+        double a = static_cast<double>(fused.b_in[static_cast<std::size_t>(j)]);
         for (int i = 0; i < ni; ++i)
-          a += static_cast<double>(w_k[static_cast<std::size_t>(j * ni + i)]) *
+          a += static_cast<double>(fused.w_in[static_cast<std::size_t>(j * ni + i)]) *
                static_cast<double>(row[i]);
         h[static_cast<std::size_t>(j)] = a > 0.0 ? a : 0.0;
       }
       for (int c = 0; c < kClasses; ++c) {
-        double a = static_cast<double>(b_out[static_cast<std::size_t>(c)]);
+        double a = static_cast<double>(fused.b_out[static_cast<std::size_t>(c)]);
         for (int j = 0; j < nh; ++j)
-          a += static_cast<double>(w_out[static_cast<std::size_t>(c * nh + j)]) *
+          a += static_cast<double>(fused.w_out[static_cast<std::size_t>(c * nh + j)]) *
                h[static_cast<std::size_t>(j)];
         out[static_cast<std::size_t>(v * kClasses + c)] = static_cast<float>(a);
       }
@@ -284,15 +297,8 @@ TEST(AlignedKernels, GatedFinishMatchesTheReference) {
   const float power = std::stof(g.metadata.at("gate_power"));
   const auto decoded = g.at("decoded").floats();
   const Inputs in = run_inputs(3, 1, true);
-  const auto w_k = g.at("fusion_known.in.weight").floats(), b_in = g.at("fusion.in.bias").floats();
-  const auto w_out = g.at("fusion.out.weight").floats(), b_out = g.at("fusion.out.bias").floats();
-  kernels::AlignedFusion f;
-  f.hidden = static_cast<int>(b_in.size());
-  f.known_input = true;
-  f.w_in = w_k.data();
-  f.b_in = b_in.data();
-  f.w_out = w_out.data();
-  f.b_out = b_out.data();
+  const GoldenFusion fused;
+  const kernels::AlignedFusion& f = fused.f;
   std::vector<float> logits(static_cast<std::size_t>(n) * kClasses);
   std::vector<std::uint8_t> labels(static_cast<std::size_t>(n), 255);
   for (int threads : {1, 2}) {

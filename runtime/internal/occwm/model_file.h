@@ -84,6 +84,12 @@ ModelFile open_model_file_from_memory(std::span<const std::uint8_t> bytes);
 // it for every byte before the trailer.
 std::uint64_t model_checksum(std::span<const std::uint8_t> bytes);
 
+// The checksum of `body` when it equals `stored` (a trailer's); otherwise throws FormatError
+// "<name>: checksum mismatch: ..." naming both sums. For the readers of the model file and the
+// session snapshot, which share the checksum.
+std::uint64_t verify_checksum(const std::string& name, std::span<const std::uint8_t> body,
+                              std::uint64_t stored);
+
 // Appends the trailer (magic + checksum of everything before it). For writers.
 void append_model_trailer(std::vector<std::uint8_t>& bytes);
 

@@ -6,8 +6,10 @@
 // bytes) is zero-extended into one more word; the lanes and the byte length are then folded
 // with the splitmix64 finaliser. About 8 bytes per cycle: checking 70 MB takes ~10 ms.
 #include <bit>
+#include <cstdio>
 #include <cstring>
 
+#include "occwm/error.h"
 #include "occwm/model_file.h"
 
 namespace occwm {
@@ -59,6 +61,20 @@ std::uint64_t model_checksum(std::span<const std::uint8_t> bytes) {
   std::uint64_t h = mix(bytes.size());
   for (std::uint64_t l : lane) h = mix(h ^ l) + kK1;
   return h;
+}
+
+std::uint64_t verify_checksum(const std::string& name, std::span<const std::uint8_t> body,
+                              std::uint64_t stored) {
+  const std::uint64_t actual = model_checksum(body);
+  if (stored != actual) {
+    char msg[160];
+    std::snprintf(msg, sizeof msg,
+                  "checksum mismatch: the trailer stores %016llx, the bytes give %016llx "
+                  "(the file is damaged)",
+                  static_cast<unsigned long long>(stored), static_cast<unsigned long long>(actual));
+    throw FormatError(name + ": " + msg);
+  }
+  return actual;
 }
 
 void append_model_trailer(std::vector<std::uint8_t>& bytes) {

@@ -7,7 +7,6 @@
 
 #include <cerrno>
 #include <cmath>
-#include <cstdio>
 #include <cstring>
 #include <new>
 #include <string>
@@ -186,16 +185,7 @@ ModelFile decode(std::span<const std::uint8_t> bytes, std::shared_ptr<const void
   const std::size_t body = bytes.size() - kModelTrailerSize;
   std::uint64_t stored = 0;
   std::memcpy(&stored, bytes.data() + body + 8, 8);
-  const std::uint64_t actual = model_checksum(bytes.first(body));
-  if (stored != actual) {
-    char msg[160];
-    std::snprintf(msg, sizeof msg,
-                  "checksum mismatch: the trailer stores %016llx, the bytes give %016llx "
-                  "(the file is damaged)",
-                  static_cast<unsigned long long>(stored), static_cast<unsigned long long>(actual));
-    fail(name, msg);
-  }
-  g.info.checksum = actual;
+  g.info.checksum = verify_checksum(name, bytes.first(body), stored);
 
   ModelFileLayout& l = out.layout;
   l.file_size = bytes.size();

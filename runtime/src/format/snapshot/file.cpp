@@ -55,15 +55,7 @@ const snap::Snapshot* open_snapshot(std::span<const std::uint8_t> file, const st
   }
   std::uint64_t stored;
   std::memcpy(&stored, trailer + 8, sizeof stored);
-  const std::uint64_t actual = model_checksum(body);
-  if (stored != actual) {
-    char msg[160];
-    std::snprintf(msg, sizeof msg,
-                  "checksum mismatch: the trailer stores %016llx, the bytes give %016llx (the "
-                  "file is damaged)",
-                  static_cast<unsigned long long>(stored), static_cast<unsigned long long>(actual));
-    fail(name, msg);
-  }
+  verify_checksum(name, body, stored);
   if (!snap::SnapshotBufferHasIdentifier(body.data()))
     fail(name, "not an occwm session snapshot (file identifier is not \"OCSN\")");
   flatbuffers::Verifier verifier(body.data(), body.size());
