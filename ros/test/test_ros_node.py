@@ -159,6 +159,16 @@ def labels_of(msg) -> np.ndarray:
     return np.frombuffer(bytes(msg.labels), np.uint8).reshape(60, 60, 36)
 
 
+def play(bag: Path, env, *topics: str, timeout: float = 120) -> None:
+    """`rosbag play` of the topics the node subscribes to, once each has its subscriber connected.
+
+    Without the wait, messages published before the node's subscription connects are lost (CI saw
+    a lossy replay miss its first frames). Only subscribed topics are played: the wait is per topic.
+    """
+    subprocess.run(["rosbag", "play", "-q", "--wait-for-subscribers", str(bag), "--topics", *topics],
+                   env=env, check=True, timeout=timeout, stdout=subprocess.DEVNULL)
+
+
 def publisher(topic, cls):
     pub = rospy.Publisher(topic, cls, queue_size=100)
     wait_for(lambda: pub.get_num_connections() > 0, 20, f"a subscriber of {topic}")
@@ -171,8 +181,7 @@ def test_replayed_bag_forecasts_equal_occwm_predict(ros_env, scene, tmp_path):
     assert occwm_rosbag.main(["--sequence", str(seq), "--out", str(bag), "--plan"]) == 0
     node = Node(ros_env, tmp_path, "replay", "_use_tf:=false")
     try:
-        subprocess.run(["rosbag", "play", "-q", str(bag)], env=ros_env, check=True, timeout=120,
-                       stdout=subprocess.DEVNULL)
+        play(bag, ros_env, "/occwm/frames", "/occwm/planned_poses")
         node.wait_received(len(frames))
         wait_for(lambda: node.status["observed"] == len(frames), 10, "every frame observed")
         time.sleep(0.5)  # the last forecasts in flight
@@ -253,8 +262,7 @@ def test_faults_are_counted_and_the_node_keeps_running(ros_env, scene, tmp_path)
     assert occwm_rosbag.main(["--sequence", str(seq), "--out", str(bag), "--frames", "6", "--drop", "2,3"]) == 0
     lossy = Node(ros_env, tmp_path, "lossy", "_use_tf:=true")
     try:
-        subprocess.run(["rosbag", "play", "-q", str(bag)], env=ros_env, check=True, timeout=60,
-                       stdout=subprocess.DEVNULL)
+        play(bag, ros_env, "/occwm/frames", "/tf")
         lossy.wait_received(4)
         assert (lossy.status["dropped"], lossy.status["observed"]) == (2, 4), lossy.status
     finally:
