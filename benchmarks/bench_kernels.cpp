@@ -4,11 +4,12 @@
 //                           independent multiply-adds (0 = avx2 fma, 1 = avx512 fma, 2 =
 //                           AVX512_BF16 vdpbf16ps, 2 bf16 products per fp32 lane), the measured
 //                           peak the kernels are compared with (docs/benchmarks.md "Kernels").
-//   BM_Conv/<shape>/<impl>  one conv of the models' dominant shapes as a GEMM:
-//                           impl 0 = the segmented GEMM, portable; 1 = avx2; 2 = avx512;
-//                           3 = im2col + Eigen GEMM (Eigen's own kernel, EIGEN_DONT_PARALLELIZE,
-//                           built with this binary's flags); 4 = the plain reference loop;
-//                           5 = the bf16 GEMM on AVX512_BF16 (bf16 operands, fp32 sums).
+//   BM_Conv/<shape>/<impl>  one conv of the models' dominant shapes as a GEMM: impl = each
+//                           entry of the GEMM's dispatch table (kernels/dispatch.h
+//                           gemm_table(): avx512, avx2, portable, avx512_bf16, bf16_portable;
+//                           bf16 = bf16 operands, fp32 sums), then eigen = im2col + Eigen GEMM
+//                           (Eigen's own kernel, EIGEN_DONT_PARALLELIZE, built with this
+//                           binary's flags) and reference = the plain reference loop.
 //   BM_Step/<preset>/<threads>/<what>/<bf16>  a Session call on golden-weight models:
 //                           what 0 = observe (commits the previous frame's world step, then
 //                           tokenises), 1 = predict (tokens only), 2 = predict (decoded
@@ -25,11 +26,14 @@
 #include <Eigen/Core>
 #include <memory>
 #include <random>
+#include <string>
+#include <utility>
 #include <vector>
 
 #include "engine/session_state.h"
 #include "kernels/aligned.h"
 #include "kernels/conv.h"
+#include "kernels/dispatch.h"
 #include "kernels/gemm.h"
 #include "kernels/isa.h"
 #include "kernels/reference.h"
@@ -130,9 +134,12 @@ void BM_Peak(benchmark::State& state) {
 }
 BENCHMARK(BM_Peak)->DenseRange(0, 2)->Unit(benchmark::kMicrosecond)->MinTime(0.3);
 
-void BM_Conv(benchmark::State& state) {
-  const ConvShape& s = kShapes[state.range(0)];
-  const int impl = static_cast<int>(state.range(1));
+// One conv of kShapes[shape] through `entry` of gemm_table(), or (entry null) `other`: Eigen or
+// the reference loop.
+enum class ConvOther { kEigen, kReference };
+
+void conv_bench(benchmark::State& state, int shape, const Impl<GemmFn>* entry, ConvOther other) {
+  const ConvShape& s = kShapes[shape];
   const int pad = s.k / 2;
   const long m = static_cast<long>(s.h) * s.h, k = static_cast<long>(s.cin) * s.kt * s.k * s.k;
   const auto w = random_vec(static_cast<size_t>(s.cout) * k, 1);
@@ -145,18 +152,20 @@ void BM_Conv(benchmark::State& state) {
   }
   std::vector<float> out(static_cast<size_t>(m) * s.cout);
   const FeatureMap om{out.data(), s.h, s.h, 0, s.cout, s.cout};
-  if (impl <= 2 || impl == 5) {
-    constexpr Isa kByImpl[] = {Isa::kPortable, Isa::kAvx2, Isa::kAvx512};
-    const Isa isa = impl == 5 ? Isa::kAvx512 : kByImpl[impl];
-    if (!isa_supported(isa) || (impl == 5 && !avx512_bf16_supported())) {
+  if (entry != nullptr) {
+    const bool bf16 = entry->precision == kernels::Precision::kBf16;
+    if (!isa_supported(entry->isa) ||
+        (bf16 && entry->isa == Isa::kAvx512 && !avx512_bf16_supported())) {
       state.SkipWithError("ISA not supported on this CPU");
       return;
     }
     const PackedWeights pw = pack_conv(w, b, s.cout, s.cin, s.kt, s.k, s.k);
     // bf16 as a session runs it: the inputs rounded once into the arena's scratch
     std::vector<std::uint16_t> scratch(static_cast<size_t>(s.kt) * maps[0].span_floats());
-    Exec exec{1, isa, impl == 5};
-    if (impl == 5) {
+    // The session's ISA and precision select the entry: the table's first of that ISA (or
+    // portable) and precision, which is `entry` itself for every entry of gemm_table().
+    Exec exec{1, entry->isa, bf16};
+    if (bf16) {
       exec.bf16_scratch = scratch.data();
       exec.bf16_scratch_len = static_cast<long>(scratch.size());
     }
@@ -164,7 +173,7 @@ void BM_Conv(benchmark::State& state) {
       conv(pw.view(), s.kt, s.k, s.k, 1, pad, maps.data(), om, nullptr, Act::kNone, exec);
       benchmark::DoNotOptimize(out.data());
     }
-  } else if (impl == 3) {
+  } else if (other == ConvOther::kEigen) {
     // im2col (rows = output pixels, K in (t, kx, ky, c) order) then one Eigen GEMM.
     Eigen::MatrixXf cols(k, m);  // column-major: one column per pixel
     Eigen::MatrixXf wt(s.cout, k);
@@ -203,11 +212,23 @@ void BM_Conv(benchmark::State& state) {
                                                  benchmark::Counter::kIs1000);
 }
 
-void conv_args(benchmark::internal::Benchmark* b) {
-  for (int s = 0; s < static_cast<int>(std::size(kShapes)); ++s)
-    for (int impl = 0; impl <= 5; ++impl) b->Args({s, impl});
+// BM_Conv/<shape>/<impl> for every entry of the GEMM's table, then eigen and reference.
+bool register_conv() {
+  for (int s = 0; s < static_cast<int>(std::size(kShapes)); ++s) {
+    const std::string base = std::string("BM_Conv/") + kShapes[s].name + "/";
+    for (const Impl<GemmFn>& e : gemm_table())
+      benchmark::RegisterBenchmark((base + e.name).c_str(), conv_bench, s, &e, ConvOther::kEigen)
+          ->Unit(benchmark::kMillisecond)
+          ->MinTime(0.3);
+    for (const auto& [name, other] :
+         {std::pair{"eigen", ConvOther::kEigen}, std::pair{"reference", ConvOther::kReference}})
+      benchmark::RegisterBenchmark((base + name).c_str(), conv_bench, s, nullptr, other)
+          ->Unit(benchmark::kMillisecond)
+          ->MinTime(0.3);
+  }
+  return true;
 }
-BENCHMARK(BM_Conv)->Apply(conv_args)->Unit(benchmark::kMillisecond)->MinTime(0.3);
+const bool kConvRegistered = register_conv();
 
 void BM_AlignedInputs(benchmark::State& state) {
   const Isa isa = state.range(0) == 2 ? Isa::kAvx512 : Isa::kPortable;
@@ -268,7 +289,8 @@ void BM_Step(benchmark::State& state) {
   const char* preset = state.range(0) == 0 ? "small" : "paper";
   const int threads = static_cast<int>(state.range(1));
   const int what = static_cast<int>(state.range(2));
-  const Precision precision = state.range(3) == 1 ? Precision::kBf16 : Precision::kFp32;
+  const occwm::Precision precision =
+      state.range(3) == 1 ? occwm::Precision::kBf16 : occwm::Precision::kFp32;
   static std::map<std::string, std::shared_ptr<const Model>> models;
   auto& m = models[preset];
   if (!m) m = Model::from_graph(golden_graph(preset).graph);

@@ -74,5 +74,7 @@ occwm_model_file_gtest(test_model_file
 target_compile_definitions(test_model_file PRIVATE OCCWM_REPO_DIR="${_mf_repo}")
 occwm_model_file_gtest(test_convert
   ${CMAKE_CURRENT_LIST_DIR}/test_convert.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/test_convert_aligned.cpp
   ${CMAKE_CURRENT_LIST_DIR}/test_convert_safetensors.cpp
   ${CMAKE_CURRENT_LIST_DIR}/test_model_file_helpers.cpp)
+target_compile_definitions(test_convert PRIVATE OCCWM_REPO_DIR="${_mf_repo}")

@@ -1,17 +1,20 @@
-// The generic blocks: Linear, Conv2d, GroupNorm, LayerNorm, ResBlock2d.
+// The generic blocks: Linear, Conv2d, GroupNorm, LayerNorm, ResBlock2d, written from their
+// descriptions (occwm/block_description.h) with the hyperparameters the graph gives.
 #include "block_builder.h"
+
+#include "description_writer.h"
 
 #include <vector>
 
 namespace occwm::convert {
 
 Offset<fbm::Linear> BlockBuilder::linear(const std::string& name, int in, int out) {
-  const int w = copy(name + ".weight", {out, in});
-  const int bias = copy(name + ".bias", {out});
-  return fbm::CreateLinear(fb_, in, out, w, bias);
+  Linear o;
+  return write<fbm::Linear>(name, o, in, out);
 }
 
 Offset<fbm::Linear> BlockBuilder::pointwise_conv3d(const std::string& name, int in, int out) {
+  // Not a described block: the export's 5-d conv weight is stored as the Linear it is.
   const int w = copy(name + ".weight", {out, in, 1, 1, 1}, {out, in});
   const int bias = copy(name + ".bias", {out});
   return fbm::CreateLinear(fb_, in, out, w, bias);
@@ -19,35 +22,42 @@ Offset<fbm::Linear> BlockBuilder::pointwise_conv3d(const std::string& name, int 
 
 Offset<fbm::Conv2d> BlockBuilder::conv2d(const std::string& name, int in, int out, int kernel,
                                          int stride, int pad) {
-  const int w = copy(name + ".weight", {out, in, kernel, kernel});
-  const int bias = copy(name + ".bias", {out});
-  return fbm::CreateConv2d(fb_, in, out, kernel, stride, pad, w, bias);
+  Conv2d o;
+  o.kernel = kernel;
+  o.stride = stride;
+  o.pad = pad;
+  return write<fbm::Conv2d>(name, o, in, out, stride);
 }
 
 Offset<fbm::GroupNorm> BlockBuilder::group_norm(const std::string& name, int channels, int groups,
                                                 float eps) {
-  const int w = copy(name + ".weight", {channels});
-  const int bias = copy(name + ".bias", {channels});
-  return fbm::CreateGroupNorm(fb_, channels, groups, eps, w, bias);
+  GroupNorm o;
+  o.groups = groups;
+  o.eps = eps;
+  return write<fbm::GroupNorm>(name, o, channels);
 }
 
 Offset<fbm::LayerNorm> BlockBuilder::layer_norm(const std::string& name, int channels, float eps,
                                                 bool affine) {
-  int w = -1, bias = -1;
-  if (affine) {
-    w = copy(name + ".weight", {channels});
-    bias = copy(name + ".bias", {channels});
-  }
-  return fbm::CreateLayerNorm(fb_, channels, eps, affine, w, bias);
+  LayerNorm o;
+  o.eps = eps;
+  o.affine = affine;
+  return write<fbm::LayerNorm>(name, o, channels, affine);
 }
 
 Offset<fbm::ResBlock2d> BlockBuilder::res_block(const std::string& name, int channels, int groups,
                                                 float eps) {
-  const auto norm1 = group_norm(name + ".norm1", channels, groups, eps);
-  const auto conv1 = conv2d(name + ".conv1", channels, channels, 3, 1, 1);
-  const auto norm2 = group_norm(name + ".norm2", channels, groups, eps);
-  const auto conv2 = conv2d(name + ".conv2", channels, channels, 3, 1, 1);
-  return fbm::CreateResBlock2d(fb_, norm1, conv1, norm2, conv2);
+  ResBlock2d o;
+  for (GroupNorm* n : {&o.norm1, &o.norm2}) {
+    n->groups = groups;
+    n->eps = eps;
+  }
+  for (Conv2d* c : {&o.conv1, &o.conv2}) {
+    c->kernel = 3;
+    c->stride = 1;
+    c->pad = 1;
+  }
+  return write<fbm::ResBlock2d>(name, o, channels);
 }
 
 OffsetVector<fbm::ResBlock2d> BlockBuilder::res_blocks(const std::string& prefix, int count,

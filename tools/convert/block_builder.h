@@ -31,6 +31,12 @@ class BlockBuilder {
     return pool_.copy(part_, name, shape, stored);
   }
 
+  // `o` written from its description (occwm/block_description.h) as a `Table`, its tensors
+  // `export_prefix`.* of this part; ctx as its describe() takes it. Defined in
+  // description_writer.h, which callers include.
+  template <typename Table, typename Block, typename... Ctx>
+  Offset<Table> write(const std::string& export_prefix, Block& o, Ctx&&... ctx);
+
   // `name`.weight (out, in) and `name`.bias (out).
   Offset<fbm::Linear> linear(const std::string& name, int in, int out);
   // A 1x1x1 Conv3d (out, in, 1, 1, 1) stored as the Linear it is.

@@ -1,6 +1,7 @@
 // Checked reading of model.json's config objects.
 #include "config.h"
 
+#include "occwm/block_description.h"
 #include "occwm/error.h"
 #include "occwm/limits.h"
 
@@ -122,20 +123,17 @@ WorldConfig read_world_config(const json& j, const std::string& where) {
 }
 
 AlignedConfig read_aligned_config(const json& j, const std::string& where) {
+  // Types and the bounds of what is sized from the config here; every rule across fields
+  // (pool divides the grid, empty_scale, prior_eps, gate_power, fusion blocks need the fusion)
+  // is the block's description's (occwm/block_description.h), checked when the block is written.
   AlignedConfig c;
-  c.grid = int_list<3>(j, "grid", where, 1, 1024);
+  c.grid = int_list<3>(j, "grid", where, 1, desc::kMaxGridDim);
   c.num_classes = json_int(j, "num_classes", where, 2, kMaxClasses);
   c.pool = json_int(j, "pool", where, 1, 16);
-  if (c.grid[0] % c.pool != 0 || c.grid[1] % c.pool != 0)
-    throw FormatError(where + ": grid X and Y must be multiples of 'pool'");
   c.history = json_int(j, "history", where, 1, kMaxHistory);
   c.empty_scale = json_number(j, "empty_scale", where);
-  if (!(c.empty_scale > 0.0 && c.empty_scale <= 1.0))
-    throw FormatError(where + ": 'empty_scale' must be in (0, 1]");
   c.prior_eps = json_number(j, "prior_eps", where);
-  if (!(c.prior_eps > 0.0 && c.prior_eps <= 1.0))
-    throw FormatError(where + ": 'prior_eps' must be in (0, 1]");
-  c.fusion_hidden = json_int(j, "fusion_hidden", where, 0, 64);
+  c.fusion_hidden = json_int(j, "fusion_hidden", where, 0, AlignedGraph::kMaxFusion);
   if (j.contains("prior_known")) {
     const json& k = json_member(j, "prior_known", where);
     if (!k.is_boolean()) throw FormatError(where + ": 'prior_known' is not a boolean");
@@ -143,20 +141,14 @@ AlignedConfig read_aligned_config(const json& j, const std::string& where) {
   }
   if (j.contains("fusion_dilations")) {
     const json& d = json_array(j, "fusion_dilations", where);
-    if (d.size() > 8) throw FormatError(where + ": more than 8 fusion_dilations");
     for (std::size_t i = 0; i < d.size(); ++i) {
       const json holder = {{"d", d[i]}};
-      c.fusion_dilations.push_back(
-          json_int(holder, "d", where + ".fusion_dilations[" + std::to_string(i) + "]", 1, 8));
+      c.fusion_dilations.push_back(json_int(holder, "d",
+                                            where + ".fusion_dilations[" + std::to_string(i) + "]",
+                                            1, desc::kMaxDilation));
     }
-    if (!c.fusion_dilations.empty() && c.fusion_hidden == 0)
-      throw FormatError(where + ": 'fusion_dilations' need 'fusion_hidden' > 0");
   }
-  if (j.contains("gate_power")) {
-    c.gate_power = json_number(j, "gate_power", where);
-    if (!(c.gate_power >= 0.0 && c.gate_power <= 8.0))
-      throw FormatError(where + ": 'gate_power' must be in [0, 8]");
-  }
+  if (j.contains("gate_power")) c.gate_power = json_number(j, "gate_power", where);
   return c;
 }
 

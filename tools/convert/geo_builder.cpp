@@ -6,6 +6,7 @@
 
 #include "block_builder.h"
 #include "config.h"
+#include "description_writer.h"
 
 namespace occwm::convert {
 
@@ -23,10 +24,10 @@ Offset<fbm::GeoHead> build_geo_head(BlockBuilder& b, const GeoConfig& c, int num
   std::vector<Offset<fbm::GeoBlock>> blocks;
   for (std::size_t i = 0; i < c.dilations.size(); ++i) {
     const std::string n = std::to_string(i);
-    const int w = b.copy("convs." + n + ".weight", {h, 1, k, k, k});
-    const auto dw = fbm::CreateDepthwiseConv3d(fb, h, k, c.dilations[i], w);
-    const auto pw = b.linear("points." + n, h, h);
-    blocks.push_back(fbm::CreateGeoBlock(fb, dw, pw));
+    GeoBlock g;
+    g.depthwise.kernel = k;
+    g.depthwise.dilation = c.dilations[i];
+    blocks.push_back(b.write<fbm::GeoBlock>("", g, h, "convs." + n, "points." + n));
   }
   const auto blocks_v = fb.CreateVector(blocks);
   const auto proj_out = b.linear("proj_out", h, num_classes);

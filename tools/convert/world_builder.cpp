@@ -1,10 +1,13 @@
 // The world model graph from its config and tensors (docs/model.md "Stage 2"), with the
-// conversion-time rewrites: BatchNorm -> ChannelAffine and the token embedding table.
+// conversion-time rewrites: BatchNorm -> ChannelAffine and the token embedding table. Its
+// layers' blocks are written from their descriptions (occwm/block_description.h).
 #include <cstring>
+#include <memory>
 #include <vector>
 
 #include "block_builder.h"
 #include "config.h"
+#include "description_writer.h"
 #include "occwm/error.h"
 #include "rewrites.h"
 
@@ -15,91 +18,90 @@ class WorldBuilder {
  public:
   WorldBuilder(BlockBuilder& b, const WorldConfig& c) : b_(b), fb_(b.fb()), c_(c) {}
 
-  Offset<fbm::ChannelAffine> batch_norm(const std::string& name) {
-    const Shape s{c_.dim};
-    const auto w = b_.pool().consume(b_.part(), name + ".weight", s);
-    const auto bias = b_.pool().consume(b_.part(), name + ".bias", s);
-    const auto mean = b_.pool().consume(b_.part(), name + ".running_mean", s);
-    const auto var = b_.pool().consume(b_.part(), name + ".running_var", s);
-    int scale = -1, shift = -1;
-    if (!w.empty() && !bias.empty() && !mean.empty() && !var.empty()) {
+  // BatchNorm `name` -> the ChannelAffine's scale and shift (rewrites.h), computed when the
+  // description reaches them.
+  void batch_norm(desc::WriteContext& ctx, const std::string& name) {
+    auto shift = std::make_shared<std::vector<float>>();
+    auto src = std::make_shared<std::vector<std::string>>();
+    ctx.rewrites[name + ".scale"] = [this, name, shift, src]() {
+      const Shape s{c_.dim};
+      const auto w = b_.pool().consume(b_.part(), name + ".weight", s);
+      const auto bias = b_.pool().consume(b_.part(), name + ".bias", s);
+      const auto mean = b_.pool().consume(b_.part(), name + ".running_mean", s);
+      const auto var = b_.pool().consume(b_.part(), name + ".running_var", s);
+      if (w.empty() || bias.empty() || mean.empty() || var.empty()) return -1;
       const std::string q = b_.part() + "." + name;
       auto a = batch_norm_affine(w, bias, mean, var, kBatchNormEps, q);
-      const std::vector<std::string> src{q + ".weight", q + ".bias", q + ".running_mean",
-                                         q + ".running_var"};
-      scale = b_.pool().add_derived(b_.part(), name + ".scale", s, std::move(a.scale), src);
-      shift = b_.pool().add_derived(b_.part(), name + ".shift", s, std::move(a.shift), src);
-    }
-    return fbm::CreateChannelAffine(fb_, c_.dim, scale, shift, static_cast<float>(kBatchNormEps));
+      *src = {q + ".weight", q + ".bias", q + ".running_mean", q + ".running_var"};
+      *shift = std::move(a.shift);
+      return b_.pool().add_derived(b_.part(), name + ".scale", s, std::move(a.scale), *src);
+    };
+    ctx.rewrites[name + ".shift"] = [this, name, shift, src]() {
+      if (src->empty()) return -1;
+      return b_.pool().add_derived(b_.part(), name + ".shift", {c_.dim}, std::move(*shift), *src);
+    };
   }
 
-  Offset<fbm::CausalConv3d> causal_conv(const std::string& name, std::array<int, 3> k) {
-    const int w = b_.copy(name + ".weight", {c_.dim, c_.dim, k[0], k[1], k[2]});
-    const int bias = b_.copy(name + ".bias", {c_.dim});
-    const std::vector<int> kv(k.begin(), k.end());
-    const auto kernel = fb_.CreateVector(kv);
-    return fbm::CreateCausalConv3d(fb_, c_.dim, c_.dim, kernel, w, bias);
+  WorldDims dims() const {
+    WorldDims d;
+    d.dim = c_.dim;
+    d.heads = c_.num_heads;
+    d.ffn = c_.ffn_dim;
+    d.pose_dim = c_.pose_dim;
+    d.pose_hidden = c_.pose_hidden;
+    d.window = c_.attn_window;
+    d.alibi = c_.temporal_bias == "alibi";
+    d.norm_eps = static_cast<float>(c_.norm_eps);
+    return d;
   }
 
-  Offset<fbm::HstaBranch> branch(const std::string& name, std::array<int, 3> k1,
-                                 std::array<int, 3> k2) {
-    const auto norm = batch_norm(name + ".norm");
-    const auto conv1 = causal_conv(name + ".conv1", k1);
-    const auto conv2 = causal_conv(name + ".conv2", k2);
-    return fbm::CreateHstaBranch(fb_, norm, conv1, conv2);
-  }
-
-  Offset<fbm::Hsta> hsta(const std::string& name) {
-    // The `spatial` block is HSTA with every temporal extent dropped to 1.
+  // HSTA (or `spatial`, every temporal extent dropped to 1) at export name `name`.
+  Offset<fbm::Hsta> hsta(desc::WriteContext& ctx, const std::string& name) {
     const bool spatial = !c_.uses_hsta;
     auto flat = [&](std::array<int, 3> k) {
       if (spatial) k[0] = 1;
       return k;
     };
-    const auto long_b = branch(name + ".long", flat(c_.long_kernel), flat(c_.long_kernel));
-    const auto short_b =
-        branch(name + ".short", flat(c_.short_kernels[0]), flat(c_.short_kernels[1]));
-    const auto fuse = b_.pointwise_conv3d(name + ".fuse", 2 * c_.dim, c_.dim);
-    return fbm::CreateHsta(fb_, spatial, long_b, short_b, fuse);
-  }
-
-  Offset<fbm::Attention> attention(const std::string& name) {
+    Hsta h;
+    h.long_branch.conv1.kernel = h.long_branch.conv2.kernel = flat(c_.long_kernel);
+    h.short_branch.conv1.kernel = flat(c_.short_kernels[0]);
+    h.short_branch.conv2.kernel = flat(c_.short_kernels[1]);
+    h.spatial = spatial;
+    for (const char* br : {".long", ".short"}) batch_norm(ctx, name + br + ".norm");
+    // The exported 1x1x1 fuse conv is stored as the Linear it is.
     const int d = c_.dim;
-    const auto q = b_.linear(name + ".q_proj", d, d);
-    const auto k = b_.linear(name + ".k_proj", d, d);
-    const auto v = b_.linear(name + ".v_proj", d, d);
-    const auto o = b_.linear(name + ".out_proj", d, d);
-    const int slopes = b_.copy(name + ".alibi_slopes", {c_.num_heads});
-    return fbm::CreateAttention(fb_, d, c_.num_heads, d / c_.num_heads, c_.attn_window, q, k, v, o,
-                                slopes);
-  }
-
-  Offset<fbm::Ffn> ffn(const std::string& name) {
-    const auto fc1 = b_.linear(name + ".fc1", c_.dim, c_.ffn_dim);
-    const auto fc2 = b_.linear(name + ".fc2", c_.ffn_dim, c_.dim);
-    return fbm::CreateFfn(fb_, fc1, fc2);
+    ctx.rewrites[name + ".fuse.weight"] = [this, name, d] {
+      return b_.copy(name + ".fuse.weight", {d, 2 * d, 1, 1, 1}, {d, 2 * d});
+    };
+    return desc::write_block<fbm::Hsta>(ctx, name, desc::join(b_.part(), name), h, c_.dim,
+                                        c_.uses_hsta);
   }
 
   Offset<fbm::WorldLayer> layer(const std::string& name) {
-    const auto spatio = hsta(name + (c_.uses_hsta ? ".hsta" : ".spatial"));
+    desc::WriteContext ctx{fb_, b_.pool(), b_.part(), {}};
+    const auto spatio = hsta(ctx, name + (c_.uses_hsta ? ".hsta" : ".spatial"));
     const auto eps = static_cast<float>(c_.norm_eps);
+    Attention attn;
+    attn.heads = c_.num_heads;
+    attn.window = c_.attn_window;
     if (c_.uses_ccsa) {
       const std::string n = name + ".ccsa";
-      const auto fc1 = b_.linear(n + ".pose_mlp.fc1", c_.pose_dim, c_.pose_hidden);
-      const auto fc2 = b_.linear(n + ".pose_mlp.fc2", c_.pose_hidden, c_.pose_hidden);
-      const auto mod = b_.linear(n + ".modulation", c_.pose_hidden, 6 * c_.dim);
-      const auto attn = attention(n + ".attn");
-      const auto f = ffn(n + ".ffn");
-      const auto ccsa = fbm::CreateCcsa(fb_, fc1, fc2, mod, attn, f, eps);
+      Ccsa cc;
+      cc.attn = attn;
+      cc.norm_eps = eps;
+      const auto ccsa = desc::write_block<fbm::Ccsa>(ctx, n, desc::join(b_.part(), n), cc, dims());
       return fbm::CreateWorldLayer(fb_, spatio, fbm::TemporalBlock::Ccsa, ccsa.Union());
     }
     const std::string n = name + ".temporal_attn";
-    const auto attn = attention(n + ".attn");
-    const auto f = ffn(n + ".ffn");
-    const auto norm1 = b_.layer_norm(n + ".norm1", c_.dim, eps, true);
-    const auto norm2 = b_.layer_norm(n + ".norm2", c_.dim, eps, true);
-    const auto ta = fbm::CreateTemporalAttention(fb_, attn, f, norm1, norm2);
-    return fbm::CreateWorldLayer(fb_, spatio, fbm::TemporalBlock::TemporalAttention, ta.Union());
+    TemporalAttention ta;
+    ta.attn = attn;
+    for (LayerNorm* ln : {&ta.norm1, &ta.norm2}) {
+      ln->eps = eps;
+      ln->affine = true;
+    }
+    const auto t =
+        desc::write_block<fbm::TemporalAttention>(ctx, n, desc::join(b_.part(), n), ta, dims());
+    return fbm::CreateWorldLayer(fb_, spatio, fbm::TemporalBlock::TemporalAttention, t.Union());
   }
 
   OffsetVector<fbm::WorldLayer> stack(const std::string& prefix, int count) {

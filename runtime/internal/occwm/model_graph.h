@@ -82,7 +82,8 @@ struct CausalConv3d {
 // padding of the following conv: never folded into it (docs/model.md "HSTA").
 struct ChannelAffine {
   int channels = 0;
-  TensorView scale, shift;  // (channels)
+  TensorView scale, shift;   // (channels)
+  float source_eps = 1e-5f;  // the BatchNorm eps the converter used (informational)
 };
 
 // One HSTA branch: S1 = ReLU(conv1(norm(x))), S2 = ReLU(conv2(S1) + x).

@@ -4,28 +4,19 @@
 #include <cmath>
 #include <string>
 
+#include "format/model_file/description_reader.h"
 #include "format/model_file/internal.h"
 
 namespace occwm::detail {
 namespace {
 
 constexpr int kMaxGeoBlocks = 16;
-constexpr int kMaxDilation = 8;
-constexpr int kMaxGeoKernel = 7;
 
 }  // namespace
 
 DepthwiseConv3d read_depthwise(GraphReader& r, const fbm::DepthwiseConv3d* b,
                                const std::string& where, int channels) {
-  const auto& c = r.need(b, where);
-  DepthwiseConv3d o;
-  o.channels = r.in_range(where, "channels", c.channels(), 1, kMaxChannels);
-  r.expect(where, "channels", o.channels, channels, "the head's hidden width");
-  o.kernel = r.in_range(where, "kernel", c.kernel(), 1, kMaxGeoKernel);
-  if (o.kernel % 2 == 0) r.fail(where, "kernel " + std::to_string(o.kernel) + " is not odd");
-  o.dilation = r.in_range(where, "dilation", c.dilation(), 1, kMaxDilation);
-  o.weight = r.tensor(where, "weight", c.weight(), {o.channels, 1, o.kernel, o.kernel, o.kernel});
-  return o;
+  return desc::read_block<DepthwiseConv3d>(r, b, where, channels);
 }
 
 GeoHeadGraph read_geo_head(GraphReader& r, const fbm::GeoHead* g, const TokenizerGraph& tok) {

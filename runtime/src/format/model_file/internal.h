@@ -6,6 +6,7 @@
 #include <utility>
 #include <vector>
 
+#include "occwm/block_description.h"
 #include "occwm/model_graph.h"
 #include "occwm_generated.h"
 
@@ -14,13 +15,13 @@ namespace occwm::detail {
 namespace fbm = occwm::fbs::model;
 
 // Bounds that keep a hostile file from asking for absurd sizes; generous for real models.
-inline constexpr int kMaxChannels = 1 << 16;
-inline constexpr int kMaxKernel = 31;
-inline constexpr int kMaxTemporalKernel = 64;
+using desc::kMaxChannels;
+using desc::kMaxKernel;
+using desc::kMaxTemporalKernel;
 inline constexpr int kMaxLayers = 64;
-inline constexpr int kMaxHeads = 256;
-inline constexpr int kMaxWindow = 4096;
-inline constexpr int kMaxGridDim = 1024;
+using desc::kMaxGridDim;
+using desc::kMaxHeads;
+using desc::kMaxWindow;
 inline constexpr int kMaxRank = 6;
 inline constexpr std::int64_t kMaxDim = std::int64_t{1} << 31;
 inline constexpr std::size_t kMaxTensors = 1u << 20;
@@ -95,7 +96,8 @@ std::string shape_str(const std::vector<std::int64_t>& shape);
 // bytes replaced by '?'.
 std::string printable(const std::string& s);
 
-// Blocks (blocks.cpp). `in`/`out` are the widths the enclosing graph implies.
+// Blocks (blocks.cpp; described in occwm/block_description.h). `in`/`out` are the widths the
+// enclosing graph implies.
 Linear read_linear(GraphReader& r, const fbm::Linear* b, const std::string& where, int in, int out);
 Conv2d read_conv2d(GraphReader& r, const fbm::Conv2d* b, const std::string& where, int in, int out,
                    int stride);

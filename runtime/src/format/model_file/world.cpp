@@ -1,8 +1,8 @@
 // The world model graph: hyperparameters, the variant's block kinds, then every layer with the
-// widths the hyperparameters imply.
-#include <cmath>
+// widths the hyperparameters imply (the layers' blocks: occwm/block_description.h).
 #include <string>
 
+#include "format/model_file/description_reader.h"
 #include "format/model_file/internal.h"
 
 namespace occwm::detail {
@@ -19,14 +19,7 @@ constexpr Variant kVariants[] = {
     {"occworld", false, false},
 };
 
-// The hyperparameters every layer is checked against.
-struct WorldDims {
-  int dim, heads, ffn, pose_dim, pose_hidden, window;
-  bool alibi;
-  float norm_eps;
-};
-
-// Every LayerNorm of the world model and its middle GroupNorms use the model's norm_eps.
+// Every middle GroupNorm and the head's LayerNorm use the model's norm_eps.
 void same_eps(GraphReader& r, const std::string& where, float eps, const WorldDims& d) {
   if (eps != d.norm_eps) {
     r.fail(where, "eps = " + std::to_string(eps) +
@@ -34,120 +27,19 @@ void same_eps(GraphReader& r, const std::string& where, float eps, const WorldDi
   }
 }
 
-CausalConv3d read_causal_conv(GraphReader& r, const fbm::CausalConv3d* b, const std::string& where,
-                              int channels, bool spatial) {
-  const auto& c = r.need(b, where);
-  CausalConv3d o;
-  o.in = r.in_range(where, "in_channels", c.in_channels(), 1, kMaxChannels);
-  o.out = r.in_range(where, "out_channels", c.out_channels(), 1, kMaxChannels);
-  r.expect(where, "in_channels", o.in, channels, "the stream width C");
-  r.expect(where, "out_channels", o.out, channels, "the stream width C");
-  const auto* k = c.kernel();
-  if (k == nullptr || k->size() != 3) r.fail(where, "kernel must have 3 values (kt, kx, ky)");
-  o.kernel[0] = r.in_range(where, "kernel kt", k->Get(0), 1, kMaxTemporalKernel);
-  o.kernel[1] = r.in_range(where, "kernel kx", k->Get(1), 1, kMaxKernel);
-  o.kernel[2] = r.in_range(where, "kernel ky", k->Get(2), 1, kMaxKernel);
-  if (o.kernel[1] % 2 == 0 || o.kernel[2] % 2 == 0) r.fail(where, "spatial kernel is not odd");
-  if (spatial && o.kernel[0] != 1) {
-    r.fail(where, "kernel kt = " + std::to_string(o.kernel[0]) +
-                      " in a per-frame spatial block (expected 1)");
-  }
-  o.weight =
-      r.tensor(where, "weight", c.weight(), {o.out, o.in, o.kernel[0], o.kernel[1], o.kernel[2]});
-  o.bias = r.tensor(where, "bias", c.bias(), {o.out});
-  return o;
-}
-
-HstaBranch read_branch(GraphReader& r, const fbm::HstaBranch* b, const std::string& where,
-                       int channels, bool spatial) {
-  const auto& br = r.need(b, where);
-  HstaBranch o;
-  const std::string nw = where + ".norm";
-  const auto& n = r.need(br.norm(), nw);
-  o.norm.channels = r.in_range(nw, "channels", n.channels(), 1, kMaxChannels);
-  r.expect(nw, "channels", o.norm.channels, channels, "the stream width C");
-  r.eps(nw, "source_eps", n.source_eps());
-  o.norm.scale = r.tensor(nw, "scale", n.scale(), {channels});
-  o.norm.shift = r.tensor(nw, "shift", n.shift(), {channels});
-  o.conv1 = read_causal_conv(r, br.conv1(), where + ".conv1", channels, spatial);
-  o.conv2 = read_causal_conv(r, br.conv2(), where + ".conv2", channels, spatial);
-  return o;
-}
-
-Hsta read_hsta(GraphReader& r, const fbm::Hsta* b, const std::string& where, int channels,
-               bool uses_hsta) {
-  const auto& h = r.need(b, where);
-  Hsta o;
-  o.spatial = h.spatial();
-  if (o.spatial == uses_hsta) {
-    r.fail(where, std::string("spatial = ") + (o.spatial ? "true" : "false") +
-                      " disagrees with the variant");
-  }
-  o.long_branch = read_branch(r, h.long_branch(), where + ".long", channels, o.spatial);
-  o.short_branch = read_branch(r, h.short_branch(), where + ".short", channels, o.spatial);
-  o.fuse = read_linear(r, h.fuse(), where + ".fuse", 2 * channels, channels);
-  return o;
-}
-
-Attention read_attention(GraphReader& r, const fbm::Attention* b, const std::string& where,
-                         const WorldDims& d) {
-  const auto& a = r.need(b, where);
-  Attention o;
-  o.dim = r.in_range(where, "dim", a.dim(), 1, kMaxChannels);
-  r.expect(where, "dim", o.dim, d.dim, "the stream width C");
-  o.heads = r.in_range(where, "heads", a.heads(), 1, kMaxHeads);
-  r.expect(where, "heads", o.heads, d.heads, "the model's num_heads");
-  o.head_dim = r.in_range(where, "head_dim", a.head_dim(), 1, kMaxChannels);
-  r.expect(where, "head_dim", o.head_dim, o.dim / o.heads, "dim / heads");
-  o.window = r.in_range(where, "window", a.window(), 1, kMaxWindow);
-  r.expect(where, "window", o.window, d.window, "the model's attn_window");
-  o.q_proj = read_linear(r, a.q_proj(), where + ".q_proj", o.dim, o.dim);
-  o.k_proj = read_linear(r, a.k_proj(), where + ".k_proj", o.dim, o.dim);
-  o.v_proj = read_linear(r, a.v_proj(), where + ".v_proj", o.dim, o.dim);
-  o.out_proj = read_linear(r, a.out_proj(), where + ".out_proj", o.dim, o.dim);
-  const TensorView s = r.tensor(where, "alibi_slopes", a.alibi_slopes(), {o.heads});
-  o.alibi_slopes.assign(s.data, s.data + o.heads);
-  for (float v : o.alibi_slopes) {
-    if (!std::isfinite(v) || v < 0.0f || v > 16.0f) {
-      r.fail(where, "alibi slope " + std::to_string(v) + " is not in 0..16");
-    }
-    if (!d.alibi && v != 0.0f) r.fail(where, "temporal_bias is \"none\" but a slope is not 0");
-  }
-  return o;
-}
-
-Ffn read_ffn(GraphReader& r, const fbm::Ffn* b, const std::string& where, const WorldDims& d) {
-  const auto& f = r.need(b, where);
-  return Ffn{read_linear(r, f.fc1(), where + ".fc1", d.dim, d.ffn),
-             read_linear(r, f.fc2(), where + ".fc2", d.ffn, d.dim)};
-}
-
+// The layer's temporal block: the union member the variant has (CCSA or temporal attention).
 TemporalBlock read_temporal(GraphReader& r, const fbm::WorldLayer& l, const std::string& where,
                             const WorldDims& d, bool uses_ccsa) {
   TemporalBlock o;
   o.pose_conditioned = uses_ccsa;
   if (uses_ccsa) {
-    const std::string cw = where + ".ccsa";
     const fbm::Ccsa* c = l.temporal_as_Ccsa();
     if (c == nullptr) r.fail(where, "temporal block is not the variant's CCSA");
-    o.ccsa.pose_fc1 = read_linear(r, c->pose_fc1(), cw + ".pose_fc1", d.pose_dim, d.pose_hidden);
-    o.ccsa.pose_fc2 = read_linear(r, c->pose_fc2(), cw + ".pose_fc2", d.pose_hidden, d.pose_hidden);
-    o.ccsa.modulation =
-        read_linear(r, c->modulation(), cw + ".modulation", d.pose_hidden, 6 * d.dim);
-    o.ccsa.attn = read_attention(r, c->attn(), cw + ".attn", d);
-    o.ccsa.ffn = read_ffn(r, c->ffn(), cw + ".ffn", d);
-    o.ccsa.norm_eps = r.eps(cw, "norm_eps", c->norm_eps());
-    same_eps(r, cw, o.ccsa.norm_eps, d);
+    o.ccsa = desc::read_block<Ccsa>(r, c, where + ".ccsa", d);
   } else {
-    const std::string tw = where + ".temporal_attn";
     const fbm::TemporalAttention* t = l.temporal_as_TemporalAttention();
     if (t == nullptr) r.fail(where, "temporal block is not the variant's temporal attention");
-    o.temporal_attn.attn = read_attention(r, t->attn(), tw + ".attn", d);
-    o.temporal_attn.ffn = read_ffn(r, t->ffn(), tw + ".ffn", d);
-    o.temporal_attn.norm1 = read_layer_norm(r, t->norm1(), tw + ".norm1", d.dim, true);
-    o.temporal_attn.norm2 = read_layer_norm(r, t->norm2(), tw + ".norm2", d.dim, true);
-    same_eps(r, tw + ".norm1", o.temporal_attn.norm1.eps, d);
-    same_eps(r, tw + ".norm2", o.temporal_attn.norm2.eps, d);
+    o.temporal_attn = desc::read_block<TemporalAttention>(r, t, where + ".temporal_attn", d);
   }
   return o;
 }
@@ -162,7 +54,8 @@ std::vector<WorldLayer> read_layers(
     const std::string lw = where + "[" + std::to_string(i) + "]";
     const auto& l = r.need(v->Get(i), lw);
     WorldLayer o;
-    o.hsta = read_hsta(r, l.hsta(), lw + (uses_hsta ? ".hsta" : ".spatial"), d.dim, uses_hsta);
+    o.hsta = desc::read_block<Hsta>(r, l.hsta(), lw + (uses_hsta ? ".hsta" : ".spatial"), d.dim,
+                                    uses_hsta);
     o.temporal = read_temporal(r, l, lw, d, uses_ccsa);
     out.push_back(std::move(o));
   }
