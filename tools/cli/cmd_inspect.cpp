@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "commands.h"
+#include "inspect_graph.h"
 #include "inspect_snapshot.h"
 #include "occwm/model_file.h"
 
@@ -351,6 +352,7 @@ struct InspectArgs {
   std::string file;
   bool json = false;
   bool summary = false;
+  bool graph = false;
 };
 
 }  // namespace
@@ -366,12 +368,19 @@ void register_inspect(CLI::App& app) {
   cmd->add_flag("--json", a->json, "Print one JSON object");
   cmd->add_flag("--summary", a->summary,
                 "Text: only the metadata and totals (no block and tensor lists)");
+  cmd->add_flag("--graph", a->graph,
+                "Print the loaded graph as one JSON object: every block's schema fields, tensors "
+                "and child blocks (through the blocks' descriptions)");
   cmd->callback([a] {
     if (is_snapshot_file(a->file)) {
       inspect_snapshot(a->file, a->json);
       return;
     }
     const ModelFile f = open_model_file(a->file);
+    if (a->graph) {
+      std::printf("%s\n", graph_json(f.graph).dump(2).c_str());
+      return;
+    }
     const json j = describe(a->file, f);
     if (a->json) {
       std::printf("%s\n", j.dump(2).c_str());

@@ -5,8 +5,10 @@
 //   - desc::Reader (format/model_file/description_reader.h): the model file -> the block, every
 //     field checked, an error that names the block and field;
 //   - desc::Writer (tools/convert/description_writer.h): the block -> the model file, tensors
-//     taken from the export by name;
-//   - the same checks run in both, so the converter cannot write what the loader refuses.
+//     taken from the export by name; the same checks as the reader's, so the converter cannot
+//     write what the loader refuses;
+//   - the inspector's JsonVisitor (tools/cli/inspect_graph.cpp): the block -> `occwm inspect
+//     --graph`.
 // A description is a function template `describe(V& v, Block& o, context...)`; the visitor's
 // calls are (docs/adding-a-block.md):
 //   v.integer(F, x, lo, hi)            an int field in [lo, hi]
