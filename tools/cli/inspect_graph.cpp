@@ -27,7 +27,6 @@ ordered_json tensor_json(const TensorView& t) { return {{"tensor", t.name}, {"sh
 // loader's and the converter's business and record nothing.
 class JsonVisitor {
  public:
-  static constexpr bool kReading = false;
   ordered_json j = ordered_json::object();
 
   template <auto G, auto A>

@@ -129,7 +129,7 @@ AlignedConfig read_aligned_config(const json& j, const std::string& where) {
   AlignedConfig c;
   c.grid = int_list<3>(j, "grid", where, 1, desc::kMaxGridDim);
   c.num_classes = json_int(j, "num_classes", where, 2, kMaxClasses);
-  c.pool = json_int(j, "pool", where, 1, 16);
+  c.pool = json_int(j, "pool", where, 1, desc::kMaxPool);
   c.history = json_int(j, "history", where, 1, kMaxHistory);
   c.empty_scale = json_number(j, "empty_scale", where);
   c.prior_eps = json_number(j, "prior_eps", where);

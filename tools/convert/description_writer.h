@@ -65,7 +65,6 @@ class Writer {
   Writer(WriteContext& c, std::string export_prefix, std::string where)
       : c_(c), export_(std::move(export_prefix)), where_(std::move(where)) {}
 
-  static constexpr bool kReading = false;
 
   template <auto G, auto A>
   void integer(Field<G, A> f, int& x, std::int64_t lo, std::int64_t hi) {

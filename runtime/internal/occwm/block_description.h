@@ -50,6 +50,7 @@ inline constexpr int kMaxGridDim = 1024;
 inline constexpr int kMaxDepthwiseKernel = 7;
 inline constexpr int kMaxDilation = 8;
 inline constexpr int kMaxFusionBlocks = 8;
+inline constexpr int kMaxPool = 16;  // voxels per cell side of an aligned model
 inline constexpr int kMaxTemporalKernel = 64;
 inline constexpr int kMaxHeads = 256;
 inline constexpr int kMaxWindow = 4096;
@@ -284,7 +285,7 @@ void describe_aligned_grid(V& v, TokenizerGraph& g) {
   v.integer(OCCWM_FIELD(AlignedHead, num_classes), g.num_classes, 2, AlignedGraph::kMaxClasses);
   v.integer(OCCWM_FIELD(AlignedHead, unknown_label), g.unknown_label, g.num_classes, 255);
   int pool = g.token_hw[0] > 0 ? g.grid[0] / g.token_hw[0] : 0;
-  v.integer(OCCWM_FIELD(AlignedHead, pool), pool, 1, 16);
+  v.integer(OCCWM_FIELD(AlignedHead, pool), pool, 1, desc::kMaxPool);
   v.check(g.grid[0] % pool == 0 && g.grid[1] % pool == 0,
           "grid X and Y must be multiples of pool " + std::to_string(pool));
   g.token_hw = {g.grid[0] / pool, g.grid[1] / pool};

@@ -39,7 +39,6 @@ class Reader {
   Reader(detail::GraphReader& r, const Table& t, std::string where)
       : r_(r), t_(t), where_(std::move(where)) {}
 
-  static constexpr bool kReading = true;
 
   template <auto G, auto A>
   void integer(Field<G, A> f, int& x, std::int64_t lo, std::int64_t hi) {
