@@ -3,11 +3,13 @@
 // (kernels/aligned.cpp), bit for bit: a grid whose column is not a multiple of the eight lanes,
 // sources turned in yaw and pitch (fractional corners, class boundaries), one shifted off the
 // grid, one wholly outside it, one with a NaN pose, and thread counts; the fusion MLP's one-pass
-// kernel against aligned_finish's per-voxel MLP.
+// kernel against aligned_finish's per-voxel MLP; every entry of the finish's table against its
+// portable loop.
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <limits>
 #include <random>
 #include <vector>
@@ -170,6 +172,94 @@ TEST(AlignedIsa, FusionOutputEqualsThePerVoxelMlpOnEveryIsa) {
         }
       }
     }
+}
+
+// Every entry of aligned_finish's table against the portable entry, bit for bit (logits and
+// labels): the ablation, no fusion, a given fusion output, the MLP in the finish (16 and 7 hidden
+// units, with and without the class mass), the residual gate (powers 2 and 0.5), labels over
+// fewer classes than the logits, NaN logits, 1 and 2 threads.
+TEST(AlignedIsa, FinishEqualsThePortableLoopOnEveryIsa) {
+  const AlignedShape s = shape();
+  const long voxels = static_cast<long>(kNx) * kNy * kNz;
+  std::mt19937 rng(11);
+  std::normal_distribution<float> g(0.0f, 1.0f);
+  const auto random = [&](std::size_t n, float scale) {
+    std::vector<float> v(n);
+    for (float& x : v) x = scale * g(rng);
+    return v;
+  };
+  auto decoded = random(static_cast<std::size_t>(voxels) * kClasses, 2.0f);
+  decoded[7 * kClasses + 3] = std::numeric_limits<float>::quiet_NaN();
+  for (int c = 0; c < kClasses; ++c) decoded[9 * kClasses + c] = 1.0f;  // ties
+  const auto prior = random(static_cast<std::size_t>(voxels) * kClasses, 3.0f);
+  std::vector<float> known(static_cast<std::size_t>(voxels));
+  std::uniform_real_distribution<float> u(-0.2f, 1.2f);  // clamped to [0, 1] by the gate
+  for (float& m : known) m = u(rng);
+  const auto fout = random(static_cast<std::size_t>(voxels) * kClasses, 1.0f);
+  struct Case {
+    const char* name;
+    bool ablation;
+    int hidden;  // 0: no fusion
+    bool given, known_input;
+    float gate;
+    int label_classes;
+  };
+  const Case cases[] = {
+      {"ablation", true, 0, false, false, 0.0f, kClasses},
+      {"no fusion", false, 0, false, false, 0.0f, kClasses},
+      {"given output", false, 16, true, true, 0.0f, kClasses},
+      {"mlp 16 with m", false, 16, false, true, 0.0f, kClasses},
+      {"mlp 7", false, 7, false, false, 0.0f, kClasses},
+      {"mlp 16, gate 2", false, 16, false, true, 2.0f, kClasses},
+      {"given, gate 0.5, 12 labels", false, 16, true, true, 0.5f, 12},
+      {"no fusion, gate 2", false, 0, false, false, 2.0f, kClasses},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.name);
+    kernels::AlignedFusion f;
+    std::vector<float> w_in, b_in, w_out, b_out;
+    if (c.hidden > 0) {
+      f.hidden = c.hidden;
+      f.known_input = c.known_input;
+      w_in = random(static_cast<std::size_t>(c.hidden) * f.inputs(kClasses), 0.4f);
+      b_in = random(static_cast<std::size_t>(c.hidden), 0.2f);
+      w_out = random(static_cast<std::size_t>(kClasses) * c.hidden, 0.4f);
+      b_out = random(static_cast<std::size_t>(kClasses), 0.2f);
+      f.w_in = w_in.data();
+      f.b_in = b_in.data();
+      f.w_out = w_out.data();
+      f.b_out = b_out.data();
+      if (c.given) f.output = fout.data();
+    }
+    const auto finish = [&](Exec e, std::vector<float>& logits, std::vector<std::uint8_t>& labels) {
+      logits.assign(static_cast<std::size_t>(voxels) * kClasses, -9.0f);
+      labels.assign(static_cast<std::size_t>(voxels), 99);
+      kernels::aligned_finish(c.ablation ? nullptr : decoded.data(), prior.data(), known.data(), s,
+                              1.75f, c.gate, c.hidden > 0 ? &f : nullptr, c.label_classes,
+                              logits.data(), labels.data(), e);
+    };
+    std::vector<float> want_logits, got_logits;
+    std::vector<std::uint8_t> want_labels, got_labels;
+    finish(Exec{}, want_logits, want_labels);
+    int taken = 0;
+    for (const auto& entry : kernels::aligned_finish_table()) {
+      if (!kernels::isa_supported(entry.isa)) continue;
+      for (int threads : {1, 2}) {
+        Exec e;
+        e.isa = entry.isa;
+        e.threads = threads;
+        finish(e, got_logits, got_labels);
+        ++taken;
+        // NaN logits compare unequal: compare the bytes.
+        EXPECT_EQ(
+            std::memcmp(got_logits.data(), want_logits.data(), sizeof(float) * want_logits.size()),
+            0)
+            << entry.name << ", " << threads << " threads";
+        EXPECT_EQ(got_labels, want_labels) << entry.name << ", " << threads << " threads";
+      }
+    }
+    EXPECT_GE(taken, 2);
+  }
 }
 
 }  // namespace

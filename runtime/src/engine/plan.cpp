@@ -133,11 +133,12 @@ void plan_aligned(Bump& b, const AlignedP& a, AlignedBufs& o) {
   o.known = b.take<float>(voxels);
   o.decoded = b.take<float>(cells * static_cast<std::size_t>(s.pool * s.pool) * s.nz * k);
   o.logits = b.take<float>(voxels * k);
+  // Without voxel-context blocks the fusion MLP runs per voxel inside the finish
+  // (kernels::aligned_finish), nothing stored; with them, as GEMMs over its input rows and hidden
+  // volume, its output [voxels][K] kept for the finish.
   if (a.has_fusion) {
-    o.fout = b.take<float>(voxels * k);
-    // Without voxel-context blocks the MLP runs per voxel in one pass
-    // (kernels::aligned_fusion_output); with them, as GEMMs over its input rows and hidden volume.
     if (!a.fusion_blocks.empty()) {
+      o.fout = b.take<float>(voxels * k);
       const std::size_t h = static_cast<std::size_t>(a.fusion.hidden);
       o.xin = b.take<float>(voxels * static_cast<std::size_t>(a.fusion.inputs(s.classes)));
       o.h0 = b.take<float>(voxels * h);

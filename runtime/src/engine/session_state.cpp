@@ -493,13 +493,10 @@ void SessionState::aligned_finish(std::uint8_t* labels, float* probs) noexcept {
   const AlignedBufs& ab = b_.aligned;
   const int k = a.shape.classes;
   auto stage = [&]() noexcept {
+    // Without voxel-context blocks the fusion MLP runs per voxel inside the finish (its output
+    // not stored): fusion.output stays nullptr.
     kernels::AlignedFusion fusion = a.fusion;
-    if (world_ && a.has_fusion && a.fusion_blocks.empty()) {
-      // The per-voxel fusion MLP in one pass (no input rows, no hidden volume).
-      kernels::aligned_fusion_output(ab.decoded, ab.prior, ab.known, a.shape, a.fusion, ab.fout,
-                                     exec_);
-      fusion.output = ab.fout;
-    } else if (world_ && a.has_fusion) {
+    if (world_ && a.has_fusion && !a.fusion_blocks.empty()) {
       // The fusion MLP as GEMMs over every voxel, the voxel-context blocks on its hidden volume.
       const int in = a.fusion.inputs(k), hid = a.fusion.hidden;
       kernels::aligned_fusion_inputs(ab.decoded, ab.prior, ab.known, a.shape, a.fusion.known_input,

@@ -86,8 +86,8 @@ struct AlignedBufs {
   float* known = nullptr;     // [voxels] the vote's class mass
   float* decoded = nullptr;   // [cells][pool^2 Z K]
   float* logits = nullptr;    // [voxels][K] (class probabilities asked for)
-  // the fusion MLP's output [voxels][K]; with voxel-context blocks (the MLP as GEMMs) also its
-  // input rows [voxels][2 K (+ 1)], hidden volumes and the blocks' scratch [voxels][H]
+  // with voxel-context blocks (the fusion MLP as GEMMs): its output [voxels][K], input rows
+  // [voxels][2 K (+ 1)], hidden volumes and the blocks' scratch [voxels][H]
   float *xin = nullptr, *h0 = nullptr, *h1 = nullptr, *u = nullptr, *fout = nullptr;
 };
 

@@ -128,52 +128,73 @@ void aligned_finish(const float* decoded, const float* prior, const float* known
                     std::uint8_t* labels, const Exec& exec) noexcept {
   if (fusion != nullptr && (fusion->hidden < 1 || fusion->hidden > kAlignedMaxFusion)) return;
   if (fusion != nullptr && fusion->known_input && known == nullptr) return;
-  const bool gated = gate_power > 0.0f && decoded != nullptr;
-  if (gated && known == nullptr) return;
+  if (gate_power > 0.0f && decoded != nullptr && known == nullptr) return;
   if (decoded == nullptr) fusion = nullptr;  // the ablation: the prior alone
-  const int K = s.classes, nz = s.nz, p = s.pool;
+  const int K = s.classes;
   const int n = label_classes < 1 || label_classes > K ? K : label_classes;
-  const long per_cell = static_cast<long>(p) * p * nz * K;
+  const AlignedFinishArgs args{decoded,    prior,  known, &s,     prior_scale,
+                               gate_power, fusion, n,     logits, labels};
   parallel_ranges(
       s.nx, exec.threads,
       [&](int x0, int x1) {
-        float l[kAlignedMaxClasses];
-        for (int x = x0; x < x1; ++x)
-          for (int y = 0; y < s.ny; ++y) {
-            const long cell = (static_cast<long>(x / p) * s.cells_y() + y / p) * per_cell;
-            for (int z = 0; z < nz; ++z) {
-              const long v = (static_cast<long>(x) * s.ny + y) * nz + z;
-              const float* pr = prior + v * K;
-              if (decoded == nullptr) {
-                for (int c = 0; c < K; ++c) l[c] = prior_scale * pr[c];
-              } else {
-                const float* d =
-                    decoded + cell + (static_cast<long>((x % p) * p + (y % p)) * nz + z) * K;
-                // The residual, and without a gate the prior in it (the reference's order).
-                for (int c = 0; c < K; ++c) l[c] = gated ? d[c] : d[c] + prior_scale * pr[c];
-                if (fusion != nullptr && fusion->output != nullptr) {
-                  const float* f = fusion->output + v * K;
-                  for (int c = 0; c < K; ++c) l[c] += f[c];
-                } else if (fusion != nullptr) {
-                  float h[kAlignedMaxFusion];
-                  fuse_hidden(*fusion, K, d, pr, fusion->known_input ? known[v] : 0.0f, h);
-                  fuse_out(*fusion, K, h, l);
-                }
-                if (gated) {
-                  const float g = std::pow(1.0f - std::clamp(known[v], 0.0f, 1.0f), gate_power);
-                  for (int c = 0; c < K; ++c) l[c] = prior_scale * pr[c] + g * l[c];
-                }
-              }
-              if (logits != nullptr)
-                for (int c = 0; c < K; ++c) logits[v * K + c] = l[c];
-              if (labels != nullptr) labels[v] = argmax_lowest(l, n);
-            }
-          }
+        run_first(aligned_finish_table(), exec.isa, Precision::kFp32, x0, x1, args);
       },
-      static_cast<long>(s.nx) * s.ny * nz * K * 3);
+      static_cast<long>(s.nx) * s.ny * s.nz * K * 3);
 }
 
 namespace {
+
+bool finish_rows_portable(int x0, int x1, const AlignedFinishArgs& a) {
+  const AlignedShape& s = *a.shape;
+  const float *decoded = a.decoded, *prior = a.prior, *known = a.known;
+  const AlignedFusion* fusion = a.fusion;
+  const float prior_scale = a.prior_scale, gate_power = a.gate_power;
+  const bool gated = gate_power > 0.0f && decoded != nullptr;
+  const int K = s.classes, nz = s.nz, p = s.pool;
+  const long per_cell = static_cast<long>(p) * p * nz * K;
+  float l[kAlignedMaxClasses];
+  for (int x = x0; x < x1; ++x)
+    for (int y = 0; y < s.ny; ++y) {
+      const long cell = (static_cast<long>(x / p) * s.cells_y() + y / p) * per_cell;
+      for (int z = 0; z < nz; ++z) {
+        const long v = (static_cast<long>(x) * s.ny + y) * nz + z;
+        const float* pr = prior + v * K;
+        if (decoded == nullptr) {
+          for (int c = 0; c < K; ++c) l[c] = prior_scale * pr[c];
+        } else {
+          const float* d = decoded + cell + (static_cast<long>((x % p) * p + (y % p)) * nz + z) * K;
+          // The residual, and without a gate the prior in it (the reference's order).
+          for (int c = 0; c < K; ++c) l[c] = gated ? d[c] : d[c] + prior_scale * pr[c];
+          if (fusion != nullptr && fusion->output != nullptr) {
+            const float* f = fusion->output + v * K;
+            for (int c = 0; c < K; ++c) l[c] += f[c];
+          } else if (fusion != nullptr) {
+            float h[kAlignedMaxFusion];
+            fuse_hidden(*fusion, K, d, pr, fusion->known_input ? known[v] : 0.0f, h);
+            fuse_out(*fusion, K, h, l);
+          }
+          if (gated) {
+            const float g = std::pow(1.0f - std::clamp(known[v], 0.0f, 1.0f), gate_power);
+            for (int c = 0; c < K; ++c) l[c] = prior_scale * pr[c] + g * l[c];
+          }
+        }
+        if (a.logits != nullptr)
+          for (int c = 0; c < K; ++c) a.logits[v * K + c] = l[c];
+        if (a.labels != nullptr) a.labels[v] = argmax_lowest(l, a.label_classes);
+      }
+    }
+  return true;
+}
+
+bool finish_rows_avx512(int x0, int x1, const AlignedFinishArgs& a) {
+  return avx512::aligned_finish_rows(x0, x1, a.decoded, a.prior, a.known, *a.shape, a.prior_scale,
+                                     a.gate_power, a.fusion, a.label_classes, a.logits, a.labels);
+}
+
+constexpr Impl<AlignedFinishFn> kAlignedFinish[] = {
+    {Isa::kAvx512, Precision::kFp32, "avx512", finish_rows_avx512},
+    {Isa::kPortable, Precision::kFp32, "portable", finish_rows_portable},
+};
 
 bool fusion_rows_portable(int x0, int x1, const AlignedFusionArgs& args) {
   const AlignedShape& s = *args.shape;
@@ -216,6 +237,7 @@ constexpr Impl<AlignedFusionFn> kAlignedFusion[] = {
 
 std::span<const Impl<AlignedInputsFn>> aligned_inputs_table() noexcept { return kAlignedInputs; }
 std::span<const Impl<AlignedFusionFn>> aligned_fusion_table() noexcept { return kAlignedFusion; }
+std::span<const Impl<AlignedFinishFn>> aligned_finish_table() noexcept { return kAlignedFinish; }
 
 void aligned_fusion_output(const float* decoded, const float* prior, const float* known,
                            const AlignedShape& s, const AlignedFusion& fusion, float* out,

@@ -3,7 +3,10 @@
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #include <immintrin.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstring>
+#include <limits>
 
 namespace occwm::kernels::avx512 {
 namespace {
@@ -227,49 +230,134 @@ OCCWM_AVX512 void finish_lanes(const double (*acc)[kLanes], const float (*newest
   if (known != nullptr) _mm512_mask_storeu_ps(known, live, mass);
 }
 
-OCCWM_AVX512 void fusion_rows(int x0, int x1, const float* decoded, const float* prior,
-                              const float* known, const AlignedShape& s, const AlignedFusion& f,
-                              float* out) {
-  const int K = s.classes, nz = s.nz, p = s.pool, in = f.inputs(K), H = f.hidden;
-  const long per_cell = static_cast<long>(p) * p * nz * K;
-  const __mmask16 hm = static_cast<__mmask16>((1u << H) - 1u),
-                  km = static_cast<__mmask16>((1u << K) - 1u);
-  // The weights by column: w_in[.][c] over the hidden units, w_out[.][j] over the classes.
-  __m512 win[2 * kAlignedMaxClasses + 1], wout[16];
+// The fusion MLP's weights by column, in registers: win[c] = w_in[.][c] over the hidden units,
+// wout[j] = w_out[.][j] over the classes.
+struct FusionRegs {
+  __m512 win[2 * kAlignedMaxClasses + 1], wout[16], b_in, b_out;
+  int K = 0, H = 0;
+  bool known_input = false;
+};
+
+OCCWM_AVX512 void load_fusion(const AlignedFusion& f, int K, FusionRegs& r) {
+  const int in = f.inputs(K), H = f.hidden;
+  r.K = K;
+  r.H = H;
+  r.known_input = f.known_input;
   for (int c = 0; c < in; ++c) {
     alignas(64) float col[16] = {};
     for (int j = 0; j < H; ++j) col[j] = f.w_in[static_cast<long>(j) * in + c];
-    win[c] = _mm512_load_ps(col);
+    r.win[c] = _mm512_load_ps(col);
   }
   for (int j = 0; j < H; ++j) {
     alignas(64) float col[16] = {};
     for (int c = 0; c < K; ++c) col[c] = f.w_out[static_cast<long>(c) * H + j];
-    wout[j] = _mm512_load_ps(col);
+    r.wout[j] = _mm512_load_ps(col);
   }
+  r.b_in = _mm512_maskz_loadu_ps(static_cast<__mmask16>((1u << H) - 1u), f.b_in);
+  r.b_out = _mm512_maskz_loadu_ps(static_cast<__mmask16>((1u << K) - 1u), f.b_out);
+}
+
+// One voxel's MLP output w_out ReLU(w_in [d, p, m] + b_in) + b_out, the classes in the lanes:
+// each sum in aligned_detail's order, separate multiplies and adds.
+OCCWM_AVX512 inline __m512 fusion_voxel(const FusionRegs& r, const float* d, const float* pr,
+                                        float m) {
+  const int K = r.K;
+  __m512 h = r.b_in;
+  for (int c = 0; c < K; ++c) h = _mm512_add_ps(h, _mm512_mul_ps(r.win[c], _mm512_set1_ps(d[c])));
+  for (int c = 0; c < K; ++c)
+    h = _mm512_add_ps(h, _mm512_mul_ps(r.win[K + c], _mm512_set1_ps(pr[c])));
+  if (r.known_input) h = _mm512_add_ps(h, _mm512_mul_ps(r.win[2 * K], _mm512_set1_ps(m)));
   const __m512 zero = _mm512_setzero_ps();
-  const __m512 b_in = _mm512_maskz_loadu_ps(hm, f.b_in), b_out = _mm512_maskz_loadu_ps(km, f.b_out);
+  h = _mm512_mask_max_ps(zero, 0xFFFF, h, zero);  // ReLU (h > 0 ? h : 0; NaN -> 0)
+  alignas(64) float hv[16];
+  _mm512_store_ps(hv, h);
+  __m512 o = r.b_out;
+  for (int j = 0; j < r.H; ++j)
+    o = _mm512_add_ps(o, _mm512_mul_ps(r.wout[j], _mm512_set1_ps(hv[j])));
+  return o;
+}
+
+OCCWM_AVX512 void fusion_rows(int x0, int x1, const float* decoded, const float* prior,
+                              const float* known, const AlignedShape& s, const AlignedFusion& f,
+                              float* out) {
+  const int K = s.classes, nz = s.nz, p = s.pool;
+  const long per_cell = static_cast<long>(p) * p * nz * K;
+  const __mmask16 km = static_cast<__mmask16>((1u << K) - 1u);
+  FusionRegs r;
+  load_fusion(f, K, r);
   for (int x = x0; x < x1; ++x)
     for (int y = 0; y < s.ny; ++y) {
       const long cell = (static_cast<long>(x / p) * s.cells_y() + y / p) * per_cell;
       for (int z = 0; z < nz; ++z) {
         const long v = (static_cast<long>(x) * s.ny + y) * nz + z;
         const float* d = decoded + cell + (static_cast<long>((x % p) * p + (y % p)) * nz + z) * K;
-        const float* pr = prior + v * K;
-        __m512 h = b_in;
-        for (int c = 0; c < K; ++c)
-          h = _mm512_add_ps(h, _mm512_mul_ps(win[c], _mm512_set1_ps(d[c])));
-        for (int c = 0; c < K; ++c)
-          h = _mm512_add_ps(h, _mm512_mul_ps(win[K + c], _mm512_set1_ps(pr[c])));
-        if (f.known_input)
-          h = _mm512_add_ps(h, _mm512_mul_ps(win[2 * K], _mm512_set1_ps(known[v])));
-        h = _mm512_mask_max_ps(zero, 0xFFFF, h,
-                               zero);  // ReLU (h > 0 ? h : 0; no NaN from finite inputs)
-        alignas(64) float hv[16];
-        _mm512_store_ps(hv, h);
-        __m512 o = b_out;
-        for (int j = 0; j < H; ++j)
-          o = _mm512_add_ps(o, _mm512_mul_ps(wout[j], _mm512_set1_ps(hv[j])));
+        const __m512 o = fusion_voxel(r, d, prior + v * K, f.known_input ? known[v] : 0.0f);
         _mm512_mask_storeu_ps(out + v * K, km, o);
+      }
+    }
+}
+
+// argmax over the lanes of `live` (the first n), lowest index on ties, as argmax_lowest.
+OCCWM_AVX512 inline std::uint8_t argmax_lanes(__m512 l, __mmask16 live, int n) {
+  if (_mm512_mask_cmp_ps_mask(live, l, l, _CMP_UNORD_Q) != 0) {  // NaN: the scalar rule
+    alignas(64) float t[16];
+    _mm512_store_ps(t, l);
+    int best = 0;
+    for (int c = 1; c < n; ++c)
+      if (t[c] > t[best]) best = c;
+    return static_cast<std::uint8_t>(best);
+  }
+  // The largest value in every lane (inactive lanes -inf): halves, quarters, pairs, neighbours.
+  constexpr __mmask16 kAll = 0xFFFF;
+  __m512 m = _mm512_mask_mov_ps(_mm512_set1_ps(-std::numeric_limits<float>::infinity()), live, l);
+  m = _mm512_mask_max_ps(m, kAll, m, _mm512_mask_shuffle_f32x4(m, kAll, m, m, 0x4E));
+  m = _mm512_mask_max_ps(m, kAll, m, _mm512_mask_shuffle_f32x4(m, kAll, m, m, 0xB1));
+  m = _mm512_mask_max_ps(m, kAll, m, _mm512_mask_permute_ps(m, kAll, m, 0x4E));
+  m = _mm512_mask_max_ps(m, kAll, m, _mm512_mask_permute_ps(m, kAll, m, 0xB1));
+  const auto eq = static_cast<unsigned>(_mm512_mask_cmp_ps_mask(live, l, m, _CMP_EQ_OQ));
+  return static_cast<std::uint8_t>(__builtin_ctz(eq));
+}
+
+// aligned_finish of x rows [x0, x1), the classes of a voxel in the lanes; the fusion MLP (when
+// its output is not precomputed) computed in the same pass.
+OCCWM_AVX512 void finish_rows(int x0, int x1, const float* decoded, const float* prior,
+                              const float* known, const AlignedShape& s, float prior_scale,
+                              float gate_power, const AlignedFusion* f, int n, float* logits,
+                              std::uint8_t* labels) {
+  const int K = s.classes, nz = s.nz, p = s.pool;
+  const long per_cell = static_cast<long>(p) * p * nz * K;
+  const bool gated = gate_power > 0.0f && decoded != nullptr;
+  const bool mlp = f != nullptr && f->output == nullptr;
+  const __mmask16 km = static_cast<__mmask16>((1u << K) - 1u),
+                  nm = static_cast<__mmask16>((1u << n) - 1u);
+  const __m512 sc = _mm512_set1_ps(prior_scale);
+  FusionRegs r;
+  if (mlp) load_fusion(*f, K, r);
+  for (int x = x0; x < x1; ++x)
+    for (int y = 0; y < s.ny; ++y) {
+      const long cell = (static_cast<long>(x / p) * s.cells_y() + y / p) * per_cell;
+      for (int z = 0; z < nz; ++z) {
+        const long v = (static_cast<long>(x) * s.ny + y) * nz + z;
+        const float* pr = prior + v * K;
+        const __m512 pv = _mm512_maskz_loadu_ps(km, pr);
+        __m512 l;
+        if (decoded == nullptr) {
+          l = _mm512_mul_ps(sc, pv);
+        } else {
+          const float* d = decoded + cell + (static_cast<long>((x % p) * p + (y % p)) * nz + z) * K;
+          const __m512 dv = _mm512_maskz_loadu_ps(km, d);
+          l = gated ? dv : _mm512_add_ps(dv, _mm512_mul_ps(sc, pv));
+          if (mlp)
+            l = _mm512_add_ps(l, fusion_voxel(r, d, pr, f->known_input ? known[v] : 0.0f));
+          else if (f != nullptr)
+            l = _mm512_add_ps(l, _mm512_maskz_loadu_ps(km, f->output + v * K));
+          if (gated) {
+            const float g = std::pow(1.0f - std::clamp(known[v], 0.0f, 1.0f), gate_power);
+            l = _mm512_add_ps(_mm512_mul_ps(sc, pv), _mm512_mul_ps(_mm512_set1_ps(g), l));
+          }
+        }
+        if (logits != nullptr) _mm512_mask_storeu_ps(logits + v * K, km, l);
+        if (labels != nullptr) labels[v] = argmax_lanes(l, nm, n);
       }
     }
 }
@@ -296,6 +384,20 @@ bool aligned_fusion_rows(int x0, int x1, const float* decoded, const float* prio
   return true;
 }
 
+bool aligned_finish_rows(int x0, int x1, const float* decoded, const float* prior,
+                         const float* known, const AlignedShape& s, float prior_scale,
+                         float gate_power, const AlignedFusion* fusion, int label_classes,
+                         float* logits, std::uint8_t* labels) noexcept {
+  if (s.classes < 1 || s.classes > 16 || label_classes < 1 || label_classes > s.classes)
+    return false;
+  if (fusion != nullptr && fusion->output == nullptr &&
+      (fusion->hidden < 1 || fusion->hidden > 16 || (fusion->known_input && known == nullptr)))
+    return false;
+  finish_rows(x0, x1, decoded, prior, known, s, prior_scale, gate_power, fusion, label_classes,
+              logits, labels);
+  return true;
+}
+
 bool aligned_votes(const GeoSource* src, int count, const AlignedShape& s, int x, int y, int z0,
                    int lanes, double (*acc)[kLanes], float (*newest)[kLanes]) noexcept {
   if (static_cast<long>(s.nx) * s.ny * s.nz >= (1L << 31) || lanes < 1 || lanes > kLanes ||
@@ -316,6 +418,10 @@ bool aligned_votes(const GeoSource*, int, const AlignedShape&, int, int, int, in
 }
 bool aligned_fusion_rows(int, int, const float*, const float*, const float*, const AlignedShape&,
                          const AlignedFusion&, float*) noexcept {
+  return false;
+}
+bool aligned_finish_rows(int, int, const float*, const float*, const float*, const AlignedShape&,
+                         float, float, const AlignedFusion*, int, float*, std::uint8_t*) noexcept {
   return false;
 }
 bool aligned_finish_lanes(const double (*)[aligned_detail::kLanes],

@@ -35,4 +35,14 @@ bool aligned_fusion_rows(int x0, int x1, const float* decoded, const float* prio
                          const float* known, const AlignedShape& s, const AlignedFusion& fusion,
                          float* out) noexcept;
 
+// aligned_finish (aligned.h) for the voxels of x rows [x0, x1), the classes of a voxel in the
+// lanes: the same values bit for bit (the sums in its order, separate multiplies and adds, the
+// gate through std::pow); a fusion without a precomputed output runs its MLP in the same pass
+// (aligned_fusion_rows' arithmetic). False, touching nothing, for more than 16 classes or, with
+// that MLP, more than 16 hidden units.
+bool aligned_finish_rows(int x0, int x1, const float* decoded, const float* prior,
+                         const float* known, const AlignedShape& s, float prior_scale,
+                         float gate_power, const AlignedFusion* fusion, int label_classes,
+                         float* logits, std::uint8_t* labels) noexcept;
+
 }  // namespace occwm::kernels::avx512

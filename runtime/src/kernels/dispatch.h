@@ -140,4 +140,20 @@ struct AlignedFusionArgs {
 using AlignedFusionFn = bool(int x0, int x1, const AlignedFusionArgs& a);
 std::span<const Impl<AlignedFusionFn>> aligned_fusion_table() noexcept;
 
+// aligned_finish (aligned.h) of grid rows [x0, x1); label_classes already clamped to 1..K, the
+// fusion nullptr for the ablation.
+struct AlignedFinishArgs {
+  const float* decoded;
+  const float* prior;
+  const float* known;
+  const AlignedShape* shape;
+  float prior_scale, gate_power;
+  const AlignedFusion* fusion;
+  int label_classes;
+  float* logits;
+  std::uint8_t* labels;
+};
+using AlignedFinishFn = bool(int x0, int x1, const AlignedFinishArgs& a);
+std::span<const Impl<AlignedFinishFn>> aligned_finish_table() noexcept;
+
 }  // namespace occwm::kernels
