@@ -2,9 +2,8 @@
 // table) against the portable loop
 // (kernels/aligned.cpp), bit for bit: a grid whose column is not a multiple of the eight lanes,
 // sources turned in yaw and pitch (fractional corners, class boundaries), one shifted off the
-// grid, one wholly outside it, one with a NaN pose, and thread counts; the fusion MLP's one-pass
-// kernel against aligned_finish's per-voxel MLP; every entry of the finish's table against its
-// portable loop.
+// grid, one wholly outside it, one with a NaN pose, and thread counts; every entry of the voxel
+// finish's table (the fusion MLP inside it or given) against its portable loop.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -112,63 +111,6 @@ TEST(AlignedIsa, EveryWarpEntryEqualsThePortableLoop) {
           EXPECT_EQ(vec.features, portable.features) << entry.name;
           EXPECT_EQ(vec.prior, portable.prior) << entry.name;
           EXPECT_EQ(vec.known, portable.known) << entry.name;
-        }
-      }
-    }
-}
-
-// The fusion MLP in one pass (aligned_fusion_output) on every ISA equals aligned_finish's own
-// per-voxel MLP: the same logits bit for bit, with and without the class-mass input.
-TEST(AlignedIsa, FusionOutputEqualsThePerVoxelMlpOnEveryIsa) {
-  const AlignedShape s = shape();
-  const long voxels = static_cast<long>(kNx) * kNy * kNz;
-  std::mt19937 rng(5);
-  std::normal_distribution<float> g(0.0f, 1.0f);
-  const auto random = [&](std::size_t n, float scale) {
-    std::vector<float> v(n);
-    for (float& x : v) x = scale * g(rng);
-    return v;
-  };
-  const auto decoded = random(static_cast<std::size_t>(voxels) * kClasses, 2.0f);
-  const auto prior = random(static_cast<std::size_t>(voxels) * kClasses, 3.0f);
-  std::vector<float> known(static_cast<std::size_t>(voxels));
-  std::uniform_real_distribution<float> u01(0.0f, 1.0f);
-  for (float& m : known) m = u01(rng);
-  for (int hidden : {16, 7})
-    for (bool known_input : {true, false}) {
-      SCOPED_TRACE("hidden " + std::to_string(hidden) + (known_input ? ", with m" : ""));
-      kernels::AlignedFusion f;
-      f.hidden = hidden;
-      f.known_input = known_input;
-      const int in = f.inputs(kClasses);
-      const auto w_in = random(static_cast<std::size_t>(hidden) * in, 0.4f);
-      const auto b_in = random(static_cast<std::size_t>(hidden), 0.2f);
-      const auto w_out = random(static_cast<std::size_t>(kClasses) * hidden, 0.4f);
-      const auto b_out = random(static_cast<std::size_t>(kClasses), 0.2f);
-      f.w_in = w_in.data();
-      f.b_in = b_in.data();
-      f.w_out = w_out.data();
-      f.b_out = b_out.data();
-      // The per-voxel MLP inside aligned_finish (no given output).
-      std::vector<float> want(static_cast<std::size_t>(voxels) * kClasses);
-      kernels::aligned_finish(decoded.data(), prior.data(), known.data(), s, 1.75f, 0.0f, &f,
-                              kClasses, want.data(), nullptr, Exec{});
-      for (const auto& entry : kernels::aligned_fusion_table()) {
-        const kernels::Isa isa = entry.isa;
-        if (!kernels::isa_supported(isa)) continue;
-        for (int threads : {1, 2}) {
-          Exec e;
-          e.isa = isa;
-          e.threads = threads;
-          std::vector<float> out(static_cast<std::size_t>(voxels) * kClasses, -9.0f);
-          kernels::aligned_fusion_output(decoded.data(), prior.data(), known.data(), s, f,
-                                         out.data(), e);
-          kernels::AlignedFusion given = f;
-          given.output = out.data();
-          std::vector<float> got(want.size());
-          kernels::aligned_finish(decoded.data(), prior.data(), known.data(), s, 1.75f, 0.0f,
-                                  &given, kClasses, got.data(), nullptr, e);
-          EXPECT_EQ(got, want) << kernels::isa_name(isa) << ", " << threads << " threads";
         }
       }
     }

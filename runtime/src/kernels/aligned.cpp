@@ -196,62 +196,10 @@ constexpr Impl<AlignedFinishFn> kAlignedFinish[] = {
     {Isa::kPortable, Precision::kFp32, "portable", finish_rows_portable},
 };
 
-bool fusion_rows_portable(int x0, int x1, const AlignedFusionArgs& args) {
-  const AlignedShape& s = *args.shape;
-  const AlignedFusion& fusion = *args.fusion;
-  const float *decoded = args.decoded, *prior = args.prior, *known = args.known;
-  float* out = args.out;
-  const int K = s.classes, nz = s.nz, p = s.pool;
-  const long per_cell = static_cast<long>(p) * p * nz * K;
-  float h[kAlignedMaxFusion];
-  for (int x = x0; x < x1; ++x)
-    for (int y = 0; y < s.ny; ++y) {
-      const long cell = (static_cast<long>(x / p) * s.cells_y() + y / p) * per_cell;
-      for (int z = 0; z < nz; ++z) {
-        const long v = (static_cast<long>(x) * s.ny + y) * nz + z;
-        const float* d = decoded + cell + (static_cast<long>((x % p) * p + (y % p)) * nz + z) * K;
-        fuse_hidden(fusion, K, d, prior + v * K, fusion.known_input ? known[v] : 0.0f, h);
-        float* o = out + v * K;
-        for (int c = 0; c < K; ++c) {  // fuse_out's sums, stored
-          const float* w = fusion.w_out + static_cast<long>(c) * fusion.hidden;
-          float a = fusion.b_out[c];
-          for (int j = 0; j < fusion.hidden; ++j) a += w[j] * h[j];
-          o[c] = a;
-        }
-      }
-    }
-  return true;
-}
-
-bool fusion_rows_avx512(int x0, int x1, const AlignedFusionArgs& a) {
-  return avx512::aligned_fusion_rows(x0, x1, a.decoded, a.prior, a.known, *a.shape, *a.fusion,
-                                     a.out);
-}
-
-constexpr Impl<AlignedFusionFn> kAlignedFusion[] = {
-    {Isa::kAvx512, Precision::kFp32, "avx512", fusion_rows_avx512},
-    {Isa::kPortable, Precision::kFp32, "portable", fusion_rows_portable},
-};
-
 }  // namespace
 
 std::span<const Impl<AlignedInputsFn>> aligned_inputs_table() noexcept { return kAlignedInputs; }
-std::span<const Impl<AlignedFusionFn>> aligned_fusion_table() noexcept { return kAlignedFusion; }
 std::span<const Impl<AlignedFinishFn>> aligned_finish_table() noexcept { return kAlignedFinish; }
-
-void aligned_fusion_output(const float* decoded, const float* prior, const float* known,
-                           const AlignedShape& s, const AlignedFusion& fusion, float* out,
-                           const Exec& exec) noexcept {
-  if (fusion.hidden < 1 || fusion.hidden > kAlignedMaxFusion) return;
-  if (fusion.known_input && known == nullptr) return;
-  const AlignedFusionArgs args{decoded, prior, known, &s, &fusion, out};
-  parallel_ranges(
-      s.nx, exec.threads,
-      [&](int x0, int x1) {
-        run_first(aligned_fusion_table(), exec.isa, Precision::kFp32, x0, x1, args);
-      },
-      static_cast<long>(s.nx) * s.ny * s.nz * fusion.hidden * (2 * s.classes + 2));
-}
 
 void aligned_fusion_inputs(const float* decoded, const float* prior, const float* known,
                            const AlignedShape& s, bool known_input, float* x,

@@ -52,10 +52,10 @@ void aligned_inputs(const GeoSource* sources, int count, const AlignedShape& s,
 
 // The per-voxel fusion MLP of the voxel head (AlignedConfig.fusion_hidden):
 // f = w_out ReLU(w_in [decoded (K), prior (K) (, m)] + b_in) + b_out, row-major weights.
-// The engine computes the MLP's output once per voxel (aligned_fusion_output) or, with the
-// voxel-context blocks of AlignedConfig.fusion_dilations, as GEMMs over every voxel
-// (aligned_fusion_inputs, the two linears, the geometry head's blocks between them), and passes
-// it as `output`; without it aligned_finish runs the MLP per voxel itself.
+// Without voxel-context blocks aligned_finish runs the MLP per voxel itself (`output` nullptr);
+// with the blocks of AlignedConfig.fusion_dilations the engine computes it as GEMMs over every
+// voxel (aligned_fusion_inputs, the two linears, the geometry head's blocks between them) and
+// passes it as `output`.
 struct AlignedFusion {
   int hidden = 0;                 // <= kAlignedMaxFusion
   bool known_input = false;       // the vote's class mass m is the last input (prior_known)
@@ -72,15 +72,6 @@ inline constexpr int kAlignedMaxFusion = 64;
 // aligned_finish), [voxels][fusion.inputs(K)].
 void aligned_fusion_inputs(const float* decoded, const float* prior, const float* known,
                            const AlignedShape& s, bool known_input, float* x,
-                           const Exec& exec) noexcept;
-
-// The fusion MLP's output of every voxel, out[v] = w_out ReLU(w_in [decoded, prior (, m)] +
-// b_in) + b_out ([voxels][K], `fusion.output` of aligned_finish), in the order of
-// aligned_finish's own per-voxel MLP (each sum in input order, separate multiplies and adds),
-// so equal to it bit for bit on every ISA. AVX-512 (hidden and K at most 16): one voxel's
-// hidden units, then its classes, in the lanes.
-void aligned_fusion_output(const float* decoded, const float* prior, const float* known,
-                           const AlignedShape& s, const AlignedFusion& fusion, float* out,
                            const Exec& exec) noexcept;
 
 // The voxel head's finish: decoded (cells x pool^2 Z K, entry ((px * pool + py) * Z + z) * K + c

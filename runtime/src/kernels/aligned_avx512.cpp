@@ -277,26 +277,6 @@ OCCWM_AVX512 inline __m512 fusion_voxel(const FusionRegs& r, const float* d, con
   return o;
 }
 
-OCCWM_AVX512 void fusion_rows(int x0, int x1, const float* decoded, const float* prior,
-                              const float* known, const AlignedShape& s, const AlignedFusion& f,
-                              float* out) {
-  const int K = s.classes, nz = s.nz, p = s.pool;
-  const long per_cell = static_cast<long>(p) * p * nz * K;
-  const __mmask16 km = static_cast<__mmask16>((1u << K) - 1u);
-  FusionRegs r;
-  load_fusion(f, K, r);
-  for (int x = x0; x < x1; ++x)
-    for (int y = 0; y < s.ny; ++y) {
-      const long cell = (static_cast<long>(x / p) * s.cells_y() + y / p) * per_cell;
-      for (int z = 0; z < nz; ++z) {
-        const long v = (static_cast<long>(x) * s.ny + y) * nz + z;
-        const float* d = decoded + cell + (static_cast<long>((x % p) * p + (y % p)) * nz + z) * K;
-        const __m512 o = fusion_voxel(r, d, prior + v * K, f.known_input ? known[v] : 0.0f);
-        _mm512_mask_storeu_ps(out + v * K, km, o);
-      }
-    }
-}
-
 // argmax over the lanes of `live` (the first n), lowest index on ties, as argmax_lowest.
 OCCWM_AVX512 inline std::uint8_t argmax_lanes(__m512 l, __mmask16 live, int n) {
   if (_mm512_mask_cmp_ps_mask(live, l, l, _CMP_UNORD_Q) != 0) {  // NaN: the scalar rule
@@ -331,7 +311,7 @@ OCCWM_AVX512 void finish_rows(int x0, int x1, const float* decoded, const float*
   const __mmask16 km = static_cast<__mmask16>((1u << K) - 1u),
                   nm = static_cast<__mmask16>((1u << n) - 1u);
   const __m512 sc = _mm512_set1_ps(prior_scale);
-  FusionRegs r;
+  FusionRegs r{};
   if (mlp) load_fusion(*f, K, r);
   for (int x = x0; x < x1; ++x)
     for (int y = 0; y < s.ny; ++y) {
@@ -374,16 +354,6 @@ bool aligned_finish_lanes(const double (*acc)[kLanes], const float (*newest)[kLa
   return true;
 }
 
-bool aligned_fusion_rows(int x0, int x1, const float* decoded, const float* prior,
-                         const float* known, const AlignedShape& s, const AlignedFusion& fusion,
-                         float* out) noexcept {
-  if (fusion.hidden < 1 || fusion.hidden > 16 || s.classes < 1 || s.classes > 16 ||
-      (fusion.known_input && known == nullptr))
-    return false;
-  fusion_rows(x0, x1, decoded, prior, known, s, fusion, out);
-  return true;
-}
-
 bool aligned_finish_rows(int x0, int x1, const float* decoded, const float* prior,
                          const float* known, const AlignedShape& s, float prior_scale,
                          float gate_power, const AlignedFusion* fusion, int label_classes,
@@ -414,10 +384,6 @@ bool aligned_votes(const GeoSource* src, int count, const AlignedShape& s, int x
 namespace occwm::kernels::avx512 {
 bool aligned_votes(const GeoSource*, int, const AlignedShape&, int, int, int, int,
                    double (*)[aligned_detail::kLanes], float (*)[aligned_detail::kLanes]) noexcept {
-  return false;
-}
-bool aligned_fusion_rows(int, int, const float*, const float*, const float*, const AlignedShape&,
-                         const AlignedFusion&, float*) noexcept {
   return false;
 }
 bool aligned_finish_rows(int, int, const float*, const float*, const float*, const AlignedShape&,

@@ -29,17 +29,11 @@ bool aligned_finish_lanes(const double (*acc)[aligned_detail::kLanes],
                           const AlignedShape& s, const AlignedPrior& rule, float log_eps, int z0,
                           int lanes, float* feat, float* prior, float* known) noexcept;
 
-// aligned_fusion_output (aligned.h) for the voxels of x rows [x0, x1), the same arithmetic per
-// voxel. False, touching nothing, unless fusion.hidden and the class count are at most 16.
-bool aligned_fusion_rows(int x0, int x1, const float* decoded, const float* prior,
-                         const float* known, const AlignedShape& s, const AlignedFusion& fusion,
-                         float* out) noexcept;
-
 // aligned_finish (aligned.h) for the voxels of x rows [x0, x1), the classes of a voxel in the
 // lanes: the same values bit for bit (the sums in its order, separate multiplies and adds, the
 // gate through std::pow); a fusion without a precomputed output runs its MLP in the same pass
-// (aligned_fusion_rows' arithmetic). False, touching nothing, for more than 16 classes or, with
-// that MLP, more than 16 hidden units.
+// (each sum in the portable MLP's order). False, touching nothing, for more than 16 classes or,
+// with that MLP, more than 16 hidden units.
 bool aligned_finish_rows(int x0, int x1, const float* decoded, const float* prior,
                          const float* known, const AlignedShape& s, float prior_scale,
                          float gate_power, const AlignedFusion* fusion, int label_classes,

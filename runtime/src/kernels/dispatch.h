@@ -128,18 +128,6 @@ struct AlignedInputsArgs {
 using AlignedInputsFn = bool(int x0, int x1, const AlignedInputsArgs& a);
 std::span<const Impl<AlignedInputsFn>> aligned_inputs_table() noexcept;
 
-// aligned_fusion_output (aligned.h) of grid rows [x0, x1).
-struct AlignedFusionArgs {
-  const float* decoded;
-  const float* prior;
-  const float* known;
-  const AlignedShape* shape;
-  const AlignedFusion* fusion;
-  float* out;
-};
-using AlignedFusionFn = bool(int x0, int x1, const AlignedFusionArgs& a);
-std::span<const Impl<AlignedFusionFn>> aligned_fusion_table() noexcept;
-
 // aligned_finish (aligned.h) of grid rows [x0, x1); label_classes already clamped to 1..K, the
 // fusion nullptr for the ablation.
 struct AlignedFinishArgs {
