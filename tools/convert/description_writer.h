@@ -33,20 +33,6 @@ struct AddArg<void (B::*)(T)> {
   using type = T;
 };
 
-template <typename Getter>
-struct GetResult;
-template <typename R, typename C>
-struct GetResult<R (C::*)() const> {
-  using type = std::remove_const_t<std::remove_pointer_t<R>>;
-};
-
-template <typename V>
-struct VectorOf;
-template <typename T>
-struct VectorOf<flatbuffers::Vector<flatbuffers::Offset<T>>> {
-  using type = T;
-};
-
 struct WriteContext {
   flatbuffers::FlatBufferBuilder& fb;
   convert::TensorPool& pool;
@@ -64,7 +50,6 @@ class Writer {
 
   Writer(WriteContext& c, std::string export_prefix, std::string where)
       : c_(c), export_(std::move(export_prefix)), where_(std::move(where)) {}
-
 
   template <auto G, auto A>
   void integer(Field<G, A> f, int& x, std::int64_t lo, std::int64_t hi) {
@@ -135,7 +120,7 @@ class Writer {
   }
   template <auto G, auto A, typename Block, typename... Ctx>
   void child(Field<G, A> f, Block& x, const std::string& name, Ctx&&... ctx) {
-    using Child = typename GetResult<decltype(G)>::type;
+    using Child = ChildTable<G>;
     Writer<Child> w(c_, join(export_, name), where_ + "." + f.path);
     describe(w, x, std::forward<Ctx>(ctx)...);
     add<A>(w.finish());
@@ -146,7 +131,7 @@ class Writer {
     check(n >= lo && n <= hi, std::string(f.name) + " = " + std::to_string(n) + " is outside " +
                                   std::to_string(lo) + ".." + std::to_string(hi));
     if (xs.empty()) return;  // absent == empty
-    using Elem = typename VectorOf<typename GetResult<decltype(G)>::type>::type;
+    using Elem = VectorElement<ChildTable<G>>;
     std::vector<flatbuffers::Offset<Elem>> out;
     for (std::size_t i = 0; i < xs.size(); ++i) {
       Writer<Elem> w(c_, export_, where_ + "." + f.name + "." + std::to_string(i));

@@ -34,6 +34,7 @@
 #include <cmath>
 #include <cstdint>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "occwm/model_graph.h"
@@ -74,6 +75,26 @@ struct Field {
                        &::occwm::fbs::model::Table##Builder::add_##field> { \
 #field, path                                                            \
   }
+
+// The table a child field's accessor returns (`const T* (Table::*)() const` -> T), and the
+// element table of a vector-of-tables field: what the visitors recurse into.
+template <typename Getter>
+struct Returned;
+template <typename R, typename C>
+struct Returned<R (C::*)() const> {
+  using type = std::remove_const_t<std::remove_pointer_t<R>>;
+};
+template <auto Get>
+using ChildTable = typename Returned<decltype(Get)>::type;
+
+template <typename V>
+struct VectorElementOf;
+template <typename T>
+struct VectorElementOf<flatbuffers::Vector<flatbuffers::Offset<T>>> {
+  using type = T;
+};
+template <typename V>
+using VectorElement = typename VectorElementOf<V>::type;
 
 // An export name below `prefix` ("" at a part's root).
 inline std::string join(const std::string& prefix, const std::string& name) {

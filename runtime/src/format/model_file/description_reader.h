@@ -6,7 +6,6 @@
 #include <cmath>
 #include <cstdint>
 #include <string>
-#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -15,30 +14,11 @@
 
 namespace occwm::desc {
 
-// The table type a child accessor returns: `const T* (Table::*)() const` -> T.
-template <typename Getter>
-struct Returned;
-template <typename R, typename C>
-struct Returned<R (C::*)() const> {
-  using type = std::remove_const_t<std::remove_pointer_t<R>>;
-};
-template <auto Get>
-using ChildTable = typename Returned<decltype(Get)>::type;
-
-// The element table of a vector-of-tables accessor.
-template <typename V>
-struct VectorElement;
-template <typename T>
-struct VectorElement<flatbuffers::Vector<flatbuffers::Offset<T>>> {
-  using type = T;
-};
-
 template <typename Table>
 class Reader {
  public:
   Reader(detail::GraphReader& r, const Table& t, std::string where)
       : r_(r), t_(t), where_(std::move(where)) {}
-
 
   template <auto G, auto A>
   void integer(Field<G, A> f, int& x, std::int64_t lo, std::int64_t hi) {
@@ -109,7 +89,7 @@ class Reader {
     const auto* vec = (t_.*G)();
     const int n = vec == nullptr ? 0 : static_cast<int>(vec->size());
     r_.in_range(where_, f.name, n, lo, hi);
-    using Elem = typename VectorElement<ChildTable<G>>::type;
+    using Elem = VectorElement<ChildTable<G>>;
     xs.clear();
     for (int i = 0; i < n; ++i) {
       const std::string where = where_ + "." + f.name + "." + std::to_string(i);
