@@ -4,6 +4,7 @@
 #include <algorithm>
 
 #include "engine/state.h"
+#include "kernels/history_fusion.h"
 
 namespace occwm::engine {
 namespace {
@@ -168,7 +169,7 @@ long bf16_conv_inputs(const Buffers& o, const Prepared& p, bool world, int hx, i
 }  // namespace
 
 std::size_t plan_buffers(std::byte* base, const Prepared& p, int max_rollout, bool world, bool bf16,
-                         Buffers* out) {
+                         bool fused, Buffers* out) {
   Bump b(base);
   Buffers& o = *out;
   const TokenizerP& t = p.tok;
@@ -200,6 +201,7 @@ std::size_t plan_buffers(std::byte* base, const Prepared& p, int max_rollout, bo
   o.geo_tok = p.has_geo && p.geo.token_input ? b.take<std::uint8_t>(voxels) : nullptr;
   o.aligned = {};
   if (p.has_aligned) plan_aligned(b, p.aligned, o.aligned);
+  o.fused_counts = p.has_aligned && fused ? b.take<std::uint16_t>(kernels::kFusedEntries) : nullptr;
 
   o.scratch_begin = b.offset();
   o.encode_bytes = o.decode_bytes = 0;

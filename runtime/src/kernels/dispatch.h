@@ -25,6 +25,7 @@ struct AlignedShape;
 struct AlignedPrior;
 struct GeoSource;
 struct AlignedFusion;
+struct FusedVotes;
 
 enum class Precision : std::uint8_t { kFp32 = 0, kBf16 = 1 };
 
@@ -124,6 +125,7 @@ struct AlignedInputsArgs {
   float* features;
   float* prior;
   float* known;
+  const FusedVotes* fused;  // nullptr: the frame-by-frame vote
 };
 using AlignedInputsFn = bool(int x0, int x1, const AlignedInputsArgs& a);
 std::span<const Impl<AlignedInputsFn>> aligned_inputs_table() noexcept;
