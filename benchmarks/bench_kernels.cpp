@@ -15,12 +15,9 @@
 //                           tokenises), 1 = predict (tokens only), 2 = predict (decoded
 //                           labels), 3 = rollout of 6 decoded steps; after 16 frames of history;
 //                           bf16 1 = Precision::kBf16.
-//   BM_AlignedInputs/<isa>/<history>/<fused>  the aligned model's history warp
-//                           (kernels::aligned_inputs) on its 60 x 60 x 36 grid, 13 classes: a
-//                           room of boxes seen from a robot moving ~1.1 voxels a frame; isa 0 =
-//                           portable, 2 = avx512; fused 1 = the vote sampled from the fused
-//                           history (kernels/history_fusion.h) instead.
-//   BM_FusedIntegrate       one frame added to and removed from the fused history.
+//   BM_AlignedInputs/<isa>/<history>  the aligned model's history warp (kernels::aligned_inputs)
+//                           on its 60 x 60 x 36 grid, 13 classes: a room of boxes seen from a
+//                           robot moving ~1.1 voxels a frame; isa 0 = portable, 2 = avx512.
 // Counters: GFLOP/s for the convs (2 x MACs), ms per call for the steps.
 #define EIGEN_DONT_PARALLELIZE 1
 #include <benchmark/benchmark.h>
@@ -38,7 +35,6 @@
 #include "kernels/conv.h"
 #include "kernels/dispatch.h"
 #include "kernels/gemm.h"
-#include "kernels/history_fusion.h"
 #include "kernels/isa.h"
 #include "kernels/reference.h"
 #include "occwm/model_graph.h"
@@ -276,64 +272,16 @@ void BM_AlignedInputs(benchmark::State& state) {
   Exec e;
   e.isa = isa;
   const AlignedPrior rule{0.8f, 0.01f, true};
-  // fused: the frames integrated into the fused history beforehand (the target grid on the
-  // world lattice at the origin, frame i's grid at -t_i), the vote sampled from it.
-  const bool fused = state.range(2) == 1;
-  std::vector<std::uint16_t> counts;
-  FusedVotes fv;
-  if (fused) {
-    counts.assign(kFusedEntries, 0);
-    for (const GeoSource& g : src) {
-      GeoWarp to_world;
-      for (int a = 0; a < 3; ++a) to_world.t[a] = -g.warp.t[a];
-      fused_integrate(counts.data(), g.labels, s, g.warp, fused_box(to_world, s), false, e);
-    }
-    fv.counts = counts.data();
-    fv.frames = history;
-  }
   for (auto _ : state) {
-    aligned_inputs(src.data(), history, s, rule, features.data(), prior.data(), known.data(), e,
-                   fused ? &fv : nullptr);
+    aligned_inputs(src.data(), history, s, rule, features.data(), prior.data(), known.data(), e);
     benchmark::DoNotOptimize(prior.data());
   }
-  state.SetLabel(std::string(isa_name(isa)) + (fused ? " fused" : ""));
+  state.SetLabel(std::string(isa_name(isa)));
 }
 BENCHMARK(BM_AlignedInputs)
-    ->ArgsProduct({{0, 2}, {1, 16, 32}, {0, 1}})
+    ->ArgsProduct({{0, 2}, {16, 32}})
     ->Unit(benchmark::kMillisecond)
     ->MinTime(0.5);
-
-// One frame in and one out of the fused history (what an observe adds): the room of boxes'
-// frame on the 60 x 60 x 36 grid, off the world lattice by (0.3, 0.6, 0.2) voxels.
-void BM_FusedIntegrate(benchmark::State& state) {
-  AlignedShape s;
-  s.nx = 60;
-  s.ny = 60;
-  s.nz = 36;
-  s.classes = 13;
-  std::vector<std::uint8_t> lab(60 * 60 * 36, 0);
-  for (int x = 10; x < 50; ++x)
-    for (int y = 5; y < 30; ++y)
-      for (int z = 0; z < 36; ++z) lab[static_cast<size_t>((x * 60 + y) * 36 + z)] = 255;
-  for (int x = 20; x < 28; ++x)
-    for (int y = 30; y < 44; ++y)
-      for (int z = 3; z < 20; ++z) lab[static_cast<size_t>((x * 60 + y) * 36 + z)] = 5;
-  GeoWarp to_grid, to_world;
-  const double off[3] = {0.3, 0.6, 0.2};
-  for (int a = 0; a < 3; ++a) {
-    to_world.t[a] = off[a];
-    to_grid.t[a] = -off[a];
-  }
-  const FusedBox box = fused_box(to_world, s);
-  std::vector<std::uint16_t> counts(kFusedEntries, 0);
-  Exec e;
-  for (auto _ : state) {
-    fused_integrate(counts.data(), lab.data(), s, to_grid, box, false, e);
-    fused_integrate(counts.data(), lab.data(), s, to_grid, box, true, e);
-    benchmark::DoNotOptimize(counts.data());
-  }
-}
-BENCHMARK(BM_FusedIntegrate)->Unit(benchmark::kMillisecond)->MinTime(0.5);
 
 #if defined(OCCWM_BENCH_STEPS)
 void BM_Step(benchmark::State& state) {

@@ -12,7 +12,6 @@ target_sources(occwm_runtime_objects PRIVATE
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/aligned.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/aligned_avx512.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/geo_history.cpp
-  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/history_fusion.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/isa.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/label_conv.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/ops.cpp
@@ -45,8 +44,7 @@ set_source_files_properties(${CMAKE_CURRENT_LIST_DIR}/src/kernels/ops_avx512.cpp
 # The aligned history warp: the AVX-512 lanes and the portable loop compute each voxel's vote in
 # the reference's double arithmetic (aligned_detail.h), equal bit for bit on any build.
 set_source_files_properties(${CMAKE_CURRENT_LIST_DIR}/src/kernels/aligned.cpp
-  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/aligned_avx512.cpp
-  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/history_fusion.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/aligned_avx512.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 
 # The reference twins of the kernels (kernels/reference.h, kernels/geo_reference.h): the plain
 # loops every optimised kernel is tested against. Tests and benchmarks link them; the shipped

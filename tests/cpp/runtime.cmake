@@ -83,7 +83,6 @@ occwm_runtime_test(test_geo_history test_geo_history.cpp)
 occwm_runtime_test(test_aligned_session test_aligned_session.cpp)
 occwm_runtime_test(test_aligned_kernels test_aligned_kernels.cpp)
 occwm_runtime_test(test_aligned_isa test_aligned_isa.cpp)
-occwm_runtime_test(test_history_fusion test_history_fusion.cpp)
 # Session snapshots: bit-for-bit resume, every refusal (reads the snapshot's FlatBuffer itself).
 occwm_runtime_test(test_snapshot test_snapshot.cpp)
 target_include_directories(test_snapshot PRIVATE ${OCCWM_GENERATED_DIR}/occwm/fbs)

@@ -24,13 +24,6 @@ enum class KernelIsa : int { kAuto = 0, kPortable = 1, kAvx2 = 2, kAvx512 = 3 };
 // "bf16").
 enum class Precision : int { kAuto = 0, kFp32 = 1, kBf16 = 2 };
 
-// How an aligned model's history vote is formed (docs/runtime.md "Fused history").
-enum class HistoryFusion : int {
-  kAuto = 0,    // the frame-by-frame vote (kFrames), the model's training inputs
-  kFrames = 1,  // every forecast warps each history frame into its grid
-  kFused = 2,   // each frame integrated once at observe into a world grid, sampled per forecast
-};
-
 // What observe does with a frame whose camera moved more than SessionParams' limits from the
 // previous observed frame (a relocalisation jump, a teleport, or frames missed across a fast
 // turn): the world model and the history vote were made for one frame's motion.
@@ -91,10 +84,6 @@ struct SessionParams {
   double pose_jump_translation_m = 1.0;
   double pose_jump_rotation_deg = 60.0;
   UnknownFramePolicy unknown_frame = UnknownFramePolicy::kSkip;
-  // An aligned model's history vote (HistoryFusion). kFused costs a 32 MiB world grid in the
-  // arena; a forecast whose history spans more than that grid (10.24 x 10.24 x 5.12 m) takes
-  // the frame-by-frame vote. Refused at creation for a model without an aligned history.
-  HistoryFusion history_fusion = HistoryFusion::kAuto;
 };
 
 }  // namespace occwm

@@ -19,21 +19,6 @@ kernels::GeoWarp geo_warp(const FramePose& from, const FramePose& to, float voxe
   return w;
 }
 
-kernels::GeoWarp world_warp(const FramePose& frame, float voxel_size, bool to_world) noexcept {
-  const auto& g = frame.grid_to_world;
-  const double vs = static_cast<double>(voxel_size);
-  kernels::GeoWarp w;
-  for (int i = 0; i < 3; ++i) {
-    for (int j = 0; j < 3; ++j) w.r[i][j] = to_world ? g[i * 4 + j] : g[j * 4 + i];
-    w.t[i] = to_world ? g[i * 4 + 3] / vs : 0.0;
-  }
-  if (!to_world) {  // -R^T t / s
-    for (int i = 0; i < 3; ++i)
-      w.t[i] = -((g[0 * 4 + i] * g[3] + g[1 * 4 + i] * g[7]) + g[2 * 4 + i] * g[11]) / vs;
-  }
-  return w;
-}
-
 float* run_separable_blocks(const std::vector<GeoBlockP>& blocks, float* h, float* next, float* u,
                             int nx, int ny, int nz, int c, long frame, const Exec& e,
                             BlockTrace* trace) noexcept {

@@ -14,8 +14,6 @@ namespace occwm::engine {
 
 // The warp from the source grid (grid_to_world `from`) to the target grid (`to`), in voxels.
 kernels::GeoWarp geo_warp(const FramePose& from, const FramePose& to, float voxel_size) noexcept;
-// A frame's grid voxel coordinates -> world voxel coordinates (to_world), or back, in double.
-kernels::GeoWarp world_warp(const FramePose& frame, float voxel_size, bool to_world) noexcept;
 
 // The separable blocks on a volume of `c` channels ([voxels][c], voxels = nx ny nz): per block
 // h = ReLU(h + pointwise(depthwise(h))), ping-ponging between h and next with u as scratch.

@@ -4,7 +4,6 @@
 #include <algorithm>
 
 #include "engine/state.h"
-#include "kernels/history_fusion.h"
 
 namespace occwm::engine {
 namespace {
@@ -169,7 +168,7 @@ long bf16_conv_inputs(const Buffers& o, const Prepared& p, bool world, int hx, i
 }  // namespace
 
 std::size_t plan_buffers(std::byte* base, const Prepared& p, int max_rollout, bool world, bool bf16,
-                         bool fused, Buffers* out) {
+                         Buffers* out) {
   Bump b(base);
   Buffers& o = *out;
   const TokenizerP& t = p.tok;
@@ -201,7 +200,6 @@ std::size_t plan_buffers(std::byte* base, const Prepared& p, int max_rollout, bo
   o.geo_tok = p.has_geo && p.geo.token_input ? b.take<std::uint8_t>(voxels) : nullptr;
   o.aligned = {};
   if (p.has_aligned) plan_aligned(b, p.aligned, o.aligned);
-  o.fused_counts = p.has_aligned && fused ? b.take<std::uint16_t>(kernels::kFusedEntries) : nullptr;
 
   o.scratch_begin = b.offset();
   o.encode_bytes = o.decode_bytes = 0;

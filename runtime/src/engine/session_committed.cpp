@@ -107,7 +107,6 @@ Status SessionState::restore_committed(const CommittedState& c) noexcept {
   hist_count_ = c.hist_count;
   hist_newest_ = c.hist_newest;
   head_valid_ = false;
-  fuse_rebuild();  // derived from the ring: the same integer counts as the observes gave
   return Status::ok();
 }
 

@@ -41,9 +41,6 @@ void check_params(const SessionParams& p) {
   if (p.unknown_frame != UnknownFramePolicy::kSkip &&
       p.unknown_frame != UnknownFramePolicy::kObserve)
     throw std::invalid_argument("SessionParams.unknown_frame is not an UnknownFramePolicy value");
-  if (p.history_fusion != HistoryFusion::kAuto && p.history_fusion != HistoryFusion::kFrames &&
-      p.history_fusion != HistoryFusion::kFused)
-    throw std::invalid_argument("SessionParams.history_fusion is not a HistoryFusion value");
 }
 
 double mib(std::size_t bytes) { return static_cast<double>(bytes) / (1024.0 * 1024.0); }
@@ -60,34 +57,6 @@ bool session_world(const Prepared& p, const SessionParams& params) {
         "a geometry head without token input forecasts without it)");
   }
   return false;
-}
-
-// Whether the session keeps the fused history (SessionParams::history_fusion).
-bool session_fused(const Prepared& p, const SessionParams& params) {
-  if (params.history_fusion == HistoryFusion::kAuto) {
-    // The environment's choice applies to the models that have the vote.
-    const char* env = std::getenv("OCCWM_HISTORY_FUSION");
-    if (env == nullptr || *env == '\0' || std::string_view(env) == "frames") return false;
-    if (std::string_view(env) != "fused") {
-      logger().warn("OCCWM_HISTORY_FUSION={} is not one of frames, fused; ignored", env);
-      return false;
-    }
-    if (!p.has_aligned) return false;
-  } else if (params.history_fusion != HistoryFusion::kFused) {
-    return false;
-  }
-  if (!p.has_aligned) {
-    throw std::invalid_argument(
-        "SessionParams.history_fusion = kFused: only an aligned model fuses its history");
-  }
-  if (p.aligned.shape.classes + 1 > kernels::kFusedCodes ||
-      p.aligned.history > kernels::kFusedMaxHistory) {
-    throw std::invalid_argument(
-        "SessionParams.history_fusion = kFused: the fused grid holds at most " +
-        std::to_string(kernels::kFusedCodes - 1) + " classes and " +
-        std::to_string(kernels::kFusedMaxHistory) + " frames");
-  }
-  return true;
 }
 
 }  // namespace
@@ -135,9 +104,9 @@ ArenaBreakdown arena_breakdown(const Model& model, const SessionParams& params) 
   check_params(params);
   Buffers b;
   ArenaBreakdown r;
-  r.total = plan_buffers(nullptr, model.prepared(), params.max_rollout,
-                         session_world(model.prepared(), params), resolve_bf16(params.precision),
-                         session_fused(model.prepared(), params), &b);
+  r.total =
+      plan_buffers(nullptr, model.prepared(), params.max_rollout,
+                   session_world(model.prepared(), params), resolve_bf16(params.precision), &b);
   r.state = b.state_end - b.state_begin;
   r.rollout = b.rollout_end - b.rollout_begin;
   r.scratch = b.scratch_end - b.scratch_begin;
@@ -169,10 +138,8 @@ SessionState::SessionState(std::shared_ptr<const Model> model, const SessionPara
         kernels::isa_name(exec_.isa));
   }
   world_ = session_world(*p_, params);
-  fused_ = session_fused(*p_, params);
   Buffers measure;
-  arena_size_ =
-      plan_buffers(nullptr, *p_, params.max_rollout, world_, exec_.bf16, fused_, &measure);
+  arena_size_ = plan_buffers(nullptr, *p_, params.max_rollout, world_, exec_.bf16, &measure);
   if (arena.empty()) {
     owned_ = std::unique_ptr<std::byte[], ArenaDelete>(
         static_cast<std::byte*>(
@@ -189,7 +156,7 @@ SessionState::SessionState(std::shared_ptr<const Model> model, const SessionPara
     arena_ = arena.data();
   }
   std::memset(arena_, 0, arena_size_);
-  plan_buffers(arena_, *p_, params.max_rollout, world_, exec_.bf16, fused_, &b_);
+  plan_buffers(arena_, *p_, params.max_rollout, world_, exec_.bf16, &b_);
   exec_.bf16_scratch = b_.bf16_inputs;
   exec_.bf16_scratch_len = b_.bf16_inputs_len;
   pool_ = std::make_unique<kernels::ThreadPool>(exec_.threads);
@@ -203,14 +170,7 @@ SessionState::SessionState(std::shared_ptr<const Model> model, const SessionPara
       mib(b_.scratch_end - b_.scratch_begin));
 }
 
-SessionState::~SessionState() {
-  if (fused_ && fused_fallbacks_ > 0) {
-    logger().info(
-        "session: fused history: {} forecast step(s) from the fused grid, {} from the frames (the "
-        "history spanned more than the grid)",
-        fused_forecasts_, fused_fallbacks_);
-  }
-}
+SessionState::~SessionState() = default;
 
 KernelIsa SessionState::isa() const noexcept { return exec_.isa; }
 
@@ -334,10 +294,7 @@ Status SessionState::observe(std::span<const std::uint8_t> labels, const FramePo
   if (world_ && p_->has_tok) encode_into(labels.data(), b_.pending_tokens);
   // The geometry head and the aligned model warp the observed frames themselves (unknown
   // voxels included).
-  if (p_->has_geo || p_->has_aligned) {
-    std::memcpy(history_push(pose), labels.data(), labels.size());
-    if (fused_) fuse_slot(hist_newest_, false);
-  }
+  if (p_->has_geo || p_->has_aligned) std::memcpy(history_push(pose), labels.data(), labels.size());
   append(pose);
   return Status::ok();
 }
@@ -516,28 +473,9 @@ void SessionState::aligned_step(const FramePose& to, const float* cond, long f) 
         b_.hist_labels + static_cast<std::size_t>(slot) * static_cast<std::size_t>(voxels_),
         geo_warp(b_.hist_pose[slot], to, a.voxel_size)};
   }
-  // The fused history, when the frames held and the forecast's grid fit its torus together;
-  // else the frame-by-frame vote.
-  kernels::FusedVotes fv;
-  const kernels::FusedVotes* fused = nullptr;
-  if (fused_ && count > 0) {
-    fv.counts = b_.fused_counts;
-    fv.grid_to_world = world_warp(to, a.voxel_size, true);
-    fv.frames = count;
-    kernels::FusedBox boxes[kMaxHistory + 1];
-    boxes[0] = kernels::fused_box(fv.grid_to_world, a.shape);
-    for (int i = 0; i < count; ++i) boxes[i + 1] = fused_box_[(hist_newest_ - i + h) % h];
-    if (kernels::fused_fits(boxes, count + 1)) {
-      fused = &fv;
-      if (fused_forecasts_ < std::numeric_limits<long>::max()) ++fused_forecasts_;
-    } else if (fused_fallbacks_ < std::numeric_limits<long>::max()) {
-      ++fused_fallbacks_;
-    }
-  }
   const AlignedBufs& ab = b_.aligned;
   auto stage = [&]() noexcept {
-    kernels::aligned_inputs(src, count, a.shape, a.prior, ab.features, ab.prior, ab.known, exec_,
-                            fused);
+    kernels::aligned_inputs(src, count, a.shape, a.prior, ab.features, ab.prior, ab.known, exec_);
     trace_map(trace_, "aligned.features", true, f,
               {ab.features, a.shape.cells_x(), a.shape.cells_y(), 0, a.shape.features(),
                a.shape.features()});
@@ -587,34 +525,11 @@ void SessionState::aligned_finish(std::uint8_t* labels, float* probs) noexcept {
 
 std::uint8_t* SessionState::history_push(const FramePose& pose) noexcept {
   const int h = history_len();
-  // A full ring overwrites its oldest frame: out of the fused history first.
-  if (fused_ && hist_count_ == h) fuse_slot((hist_newest_ + 1) % h, true);
   hist_newest_ = hist_count_ == 0 ? 0 : (hist_newest_ + 1) % h;
   if (hist_count_ < h) ++hist_count_;
   b_.hist_pose[hist_newest_] = pose;
   return b_.hist_labels +
          static_cast<std::size_t>(hist_newest_) * static_cast<std::size_t>(voxels_);
-}
-
-void SessionState::fuse_slot(int slot, bool remove) noexcept {
-  const AlignedP& a = p_->aligned;
-  const FramePose& pose = b_.hist_pose[slot];
-  if (!remove) fused_box_[slot] = kernels::fused_box(world_warp(pose, a.voxel_size, true), a.shape);
-  const kernels::FusedBox box = fused_box_[slot];
-  const std::uint8_t* labels =
-      b_.hist_labels + static_cast<std::size_t>(slot) * static_cast<std::size_t>(voxels_);
-  const kernels::GeoWarp w = world_warp(pose, a.voxel_size, false);
-  auto stage = [&]() noexcept {
-    kernels::fused_integrate(b_.fused_counts, labels, a.shape, w, box, remove, exec_);
-  };
-  pool_->run(stage);
-}
-
-void SessionState::fuse_rebuild() noexcept {
-  if (!fused_) return;
-  std::memset(b_.fused_counts, 0, kernels::kFusedEntries * sizeof(std::uint16_t));
-  const int h = history_len();
-  for (int i = 0; i < hist_count_; ++i) fuse_slot((hist_newest_ - i + h) % h, false);
 }
 
 void SessionState::geo_forecast(std::size_t step, std::span<const FramePose> poses,
@@ -741,7 +656,6 @@ void SessionState::reset() noexcept {
   hist_newest_ = 0;
   last_observe_ = ObserveOutcome::kNone;
   std::memset(arena_ + b_.state_begin, 0, b_.state_end - b_.state_begin);
-  fuse_rebuild();  // an empty history: the counts cleared
 }
 
 }  // namespace occwm::engine

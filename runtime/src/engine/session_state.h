@@ -7,7 +7,6 @@
 #include <span>
 
 #include "engine/state.h"
-#include "kernels/history_fusion.h"
 #include "kernels/thread_pool.h"
 #include "kernels/types.h"
 #include "occwm/session.h"
@@ -109,10 +108,6 @@ class SessionState {
                    float* logits) noexcept;
   // The next slot of the geometry head's history (its pose recorded); the caller fills it.
   std::uint8_t* history_push(const FramePose& pose) noexcept;
-  // The fused history (SessionParams::history_fusion): history slot `slot` integrated into the
-  // counts (its box recorded) or removed from them; the counts rebuilt from the ring.
-  void fuse_slot(int slot, bool remove) noexcept;
-  void fuse_rebuild() noexcept;
   // The geometry head's forecast of rollout step `step` at poses[step] (from the observed
   // history, or a feedback rollout's previous forecast), into geo_prev and the optional outputs.
   void geo_forecast(std::size_t step, std::span<const FramePose> poses, std::uint8_t* labels,
@@ -149,11 +144,6 @@ class SessionState {
   // slot hist_newest_.
   static constexpr int kMaxHistory = GeoHeadGraph::kMaxHistory;
   int hist_count_ = 0, hist_newest_ = 0;
-  // The fused history: on, each slot's world box, and forecasts that took the frame-by-frame
-  // vote because the history spanned more than the fused grid.
-  bool fused_ = false;
-  kernels::FusedBox fused_box_[kMaxHistory];
-  long fused_forecasts_ = 0, fused_fallbacks_ = 0;
   BlockTrace* trace_ = nullptr;
   ObserveOutcome last_observe_ = ObserveOutcome::kNone;
   FaultCounters faults_;

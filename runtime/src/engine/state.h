@@ -101,9 +101,6 @@ struct Buffers {
   // frames
   std::uint8_t* hist_labels = nullptr;
   FramePose* hist_pose = nullptr;
-  // an aligned session's fused history (SessionParams::history_fusion = kFused; derived from the
-  // ring, so outside the committed region): kernels::kFusedEntries world-grid code counts
-  std::uint16_t* fused_counts = nullptr;
   std::uint8_t* geo_prev = nullptr;        // a rollout's previous forecast (the next warp source)
   std::uint8_t* geo_tok = nullptr;         // the token model's decoded forecast (token_input only)
   std::int32_t* pending_tokens = nullptr;  // the latest observed frame's tokens
@@ -122,9 +119,8 @@ struct Buffers {
 // Lays out every buffer in an arena starting at `base` (nullptr: only measure). max_rollout as
 // in SessionParams. Returns the arena bytes.
 // world: plan the world model's state and scratch (p.has_world and SessionParams::world_model);
-// bf16: a bf16 session (plans Buffers::bf16_inputs); fused: an aligned session with the fused
-// history (plans Buffers::fused_counts).
+// bf16: a bf16 session (plans Buffers::bf16_inputs).
 std::size_t plan_buffers(std::byte* base, const Prepared& p, int max_rollout, bool world, bool bf16,
-                         bool fused, Buffers* out);
+                         Buffers* out);
 
 }  // namespace occwm::engine

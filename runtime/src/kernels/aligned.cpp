@@ -10,7 +10,6 @@
 #include "kernels/aligned_detail.h"
 #include "kernels/dispatch.h"
 #include "kernels/geo_grid.h"
-#include "kernels/history_fusion.h"
 #include "kernels/parallel.h"
 
 namespace occwm::kernels {
@@ -50,20 +49,7 @@ bool input_rows(int cx0, int cx1, const AlignedInputsArgs& a) {
                 acc[k][l] = 0.0;
                 newest[k][l] = 0.0f;
               }
-            if (a.fused != nullptr) {
-              // The vote from the fused history; the newest frame's own histogram as below.
-              fused_votes(*a.fused, s, x, y, z0, lanes, acc);
-              alignas(64) double scratch[kAlignedMaxCodes][kLanes] = {};
-              if (!kAvx512 || !avx512::aligned_votes(src, 1, s, x, y, z0, lanes, scratch, newest)) {
-                for (int l = 0; l < lanes; ++l) {
-                  double q[3];
-                  aligned_detail::source_point(src[0].warp, x + 0.5, y + 0.5, z0 + l + 0.5, q);
-                  aligned_detail::add_histogram(src[0].labels, s, q, &scratch[0][l], &newest[0][l],
-                                                kLanes);
-                }
-              }
-            } else if (!kAvx512 ||
-                       !avx512::aligned_votes(src, count, s, x, y, z0, lanes, acc, newest)) {
+            if (!kAvx512 || !avx512::aligned_votes(src, count, s, x, y, z0, lanes, acc, newest)) {
               for (int l = 0; l < lanes; ++l) {
                 const double c[3] = {x + 0.5, y + 0.5, z0 + l + 0.5};
                 for (int i = 0; i < count; ++i) {
@@ -124,11 +110,10 @@ inline void fuse_out(const AlignedFusion& f, int K, const float* h, float* l) {
 
 void aligned_inputs(const GeoSource* sources, int count, const AlignedShape& s,
                     const AlignedPrior& prior_rule, float* features, float* prior, float* known,
-                    const Exec& exec, const FusedVotes* fused) noexcept {
+                    const Exec& exec) noexcept {
   // prepare() refuses these; a session always has at least one source.
   if (count < 1 || s.classes < 2 || s.classes > kAlignedMaxClasses || s.pool < 1) return;
-  if (fused != nullptr && (fused->counts == nullptr || s.classes + 1 > kFusedCodes)) return;
-  const AlignedInputsArgs args{sources, count, &s, &prior_rule, features, prior, known, fused};
+  const AlignedInputsArgs args{sources, count, &s, &prior_rule, features, prior, known};
   parallel_ranges(
       s.cells_x(), exec.threads,
       [&](int x0, int x1) {

@@ -46,13 +46,9 @@ struct AlignedPrior {
 // times 1 / pool^2), prior (voxels x K): log(p_c(v) + eps) with p_c = vote_c(v) * (c == 0 ?
 // empty_scale : 1), divided by m(v) when prior.known and m(v) > 0, and m (voxels; nullptr: not
 // written).
-// fused (not nullptr): the vote is sampled from the fused history instead (history_fusion.h:
-// fused_votes over fused->frames == count frames); newest(v) is still the first source's own
-// histogram, and the other sources are not read.
-struct FusedVotes;
 void aligned_inputs(const GeoSource* sources, int count, const AlignedShape& s,
                     const AlignedPrior& prior_rule, float* features, float* prior, float* known,
-                    const Exec& exec, const FusedVotes* fused = nullptr) noexcept;
+                    const Exec& exec) noexcept;
 
 // The per-voxel fusion MLP of the voxel head (AlignedConfig.fusion_hidden):
 // f = w_out ReLU(w_in [decoded (K), prior (K) (, m)] + b_in) + b_out, row-major weights.

@@ -25,7 +25,6 @@ struct AlignedShape;
 struct AlignedPrior;
 struct GeoSource;
 struct AlignedFusion;
-struct FusedVotes;
 
 enum class Precision : std::uint8_t { kFp32 = 0, kBf16 = 1 };
 
@@ -125,7 +124,6 @@ struct AlignedInputsArgs {
   float* features;
   float* prior;
   float* known;
-  const FusedVotes* fused;  // nullptr: the frame-by-frame vote
 };
 using AlignedInputsFn = bool(int x0, int x1, const AlignedInputsArgs& a);
 std::span<const Impl<AlignedInputsFn>> aligned_inputs_table() noexcept;
