@@ -2,7 +2,8 @@
 //
 //   BM_Peak/<isa>           the instruction set's peak on one core: 12 (avx2) or 16 chains of
 //                           independent multiply-adds (0 = avx2 fma, 1 = avx512 fma, 2 =
-//                           AVX512_BF16 vdpbf16ps, 2 bf16 products per fp32 lane), the measured
+//                           AVX512_BF16 vdpbf16ps, 2 bf16 products per fp32 lane, 3 =
+//                           AVX512_VNNI vpdpbusd, 4 uint8 x int8 per int32 lane), the measured
 //                           peak the kernels are compared with (docs/benchmarks.md "Kernels").
 //   BM_Conv/<shape>/<impl>  one conv of the models' dominant shapes as a GEMM: impl = each
 //                           entry of the GEMM's dispatch table (kernels/dispatch.h
@@ -18,7 +19,9 @@
 //   BM_AlignedInputs/<isa>/<history>  the aligned model's history warp (kernels::aligned_inputs)
 //                           on its 60 x 60 x 36 grid, 13 classes: a room of boxes seen from a
 //                           robot moving ~1.1 voxels a frame; isa 0 = portable, 2 = avx512.
-// Counters: GFLOP/s for the convs (2 x MACs), ms per call for the steps.
+//   BM_ConvInt8/<shape>/<impl>  the same convs through the int8 GEMM's table (gemm_int8.h):
+//                           uint8 inputs, int8 weights per output channel, int32 sums.
+// Counters: GFLOP/s for the convs (2 x MACs; GOP/s for int8), ms per call for the steps.
 #define EIGEN_DONT_PARALLELIZE 1
 #include <benchmark/benchmark.h>
 
@@ -35,6 +38,7 @@
 #include "kernels/conv.h"
 #include "kernels/dispatch.h"
 #include "kernels/gemm.h"
+#include "kernels/gemm_int8.h"
 #include "kernels/isa.h"
 #include "kernels/reference.h"
 #include "occwm/model_graph.h"
@@ -119,6 +123,21 @@ __attribute__((target("avx512f,avx512bf16"))) void peak_avx512_bf16(benchmark::S
                          benchmark::Counter::kIs1000);
 }
 
+__attribute__((target("avx512f,avx512vnni"))) void peak_avx512_vnni(benchmark::State& state) {
+  __m512i acc[16];
+  for (int i = 0; i < 16; ++i) acc[i] = _mm512_set1_epi32(i);
+  const __m512i x = _mm512_set1_epi8(3);
+  for (auto _ : state) {
+    for (int r = 0; r < 1000; ++r)
+      for (int i = 0; i < 16; ++i) acc[i] = _mm512_dpbusd_epi32(acc[i], x, x);
+    benchmark::DoNotOptimize(acc);
+  }
+  // Each int32 lane takes four uint8 x int8 products and their sum: 8 ops.
+  state.counters["GOP/s"] =
+      benchmark::Counter(1000.0 * 16 * 16 * 8, benchmark::Counter::kIsIterationInvariantRate,
+                         benchmark::Counter::kIs1000);
+}
+
 void BM_Peak(benchmark::State& state) {
   switch (state.range(0)) {
     case 0:
@@ -127,12 +146,15 @@ void BM_Peak(benchmark::State& state) {
     case 1:
       if (!isa_supported(Isa::kAvx512)) return state.SkipWithError("no avx512 on this CPU");
       return peak_avx512(state);
-    default:
+    case 2:
       if (!avx512_bf16_supported()) return state.SkipWithError("no AVX512_BF16 on this CPU");
       return peak_avx512_bf16(state);
+    default:
+      if (!avx512_vnni_supported()) return state.SkipWithError("no AVX512_VNNI on this CPU");
+      return peak_avx512_vnni(state);
   }
 }
-BENCHMARK(BM_Peak)->DenseRange(0, 2)->Unit(benchmark::kMicrosecond)->MinTime(0.3);
+BENCHMARK(BM_Peak)->DenseRange(0, 3)->Unit(benchmark::kMicrosecond)->MinTime(0.3);
 
 // One conv of kShapes[shape] through `entry` of gemm_table(), or (entry null) `other`: Eigen or
 // the reference loop.
@@ -229,6 +251,74 @@ bool register_conv() {
   return true;
 }
 const bool kConvRegistered = register_conv();
+
+// The same convs through the int8 GEMM (kernels/gemm_int8.h; not yet used by the engine): the
+// input frames quantised once to uint8 maps of the same layout, one segment per (t, kx, ky) tap
+// as conv() builds them, weights int8 per output channel. GOP/s as the convs' GFLOP/s.
+void conv_int8_bench(benchmark::State& state, int shape, const Impl<GemmInt8Fn>* entry) {
+  const ConvShape& s = kShapes[shape];
+  if (!isa_supported(entry->isa) || (entry->isa == Isa::kAvx512 && !avx512_vnni_supported())) {
+    state.SkipWithError("ISA not supported on this CPU");
+    return;
+  }
+  const int pad = s.k / 2, m = s.h * s.h;
+  const long k = static_cast<long>(s.kt) * s.k * s.k * s.cin;
+  const auto w = random_vec(static_cast<size_t>(k) * s.cout, 1);
+  const auto b = random_vec(static_cast<size_t>(s.cout), 2);
+  const PackedInt8 pw = pack_int8_nk(w, s.cout, static_cast<int>(k), b);
+  const int pwid = s.h + 2 * pad;
+  std::vector<std::vector<float>> inputs;
+  std::vector<std::vector<std::uint8_t>> frames;
+  for (int t = 0; t < s.kt; ++t) {
+    inputs.push_back(random_vec(static_cast<size_t>(pwid) * pwid * s.cin, 3 + t));
+    frames.emplace_back(inputs.back().size());
+  }
+  std::vector<const std::uint8_t*> seg;
+  for (int t = 0; t < s.kt; ++t)
+    for (int dx = 0; dx < s.k; ++dx)
+      for (int dy = 0; dy < s.k; ++dy)
+        seg.push_back(frames[static_cast<size_t>(t)].data() +
+                      (static_cast<long>(dx) * pwid + dy) * s.cin);
+  std::vector<float> out(static_cast<size_t>(m) * s.cout);
+  Int8GemmCall c;
+  c.m = m;
+  c.seg = seg.data();
+  c.nseg = static_cast<int>(seg.size());
+  c.seg_len = s.cin;
+  c.a = {s.cin, s.h, 1, pwid, 0};  // output pixel (x, y) reads from padded pixel (x, y) + tap
+  c.b = &pw;
+  c.a_scale = 1.0f / 127.0f;
+  c.a_zero = 128;
+  c.out = out.data();
+  c.o = Rows::dense(s.cout);
+  const Exec exec{1, entry->isa, false};
+  for (auto _ : state) {
+    // The inputs quantised in the loop, as the bf16 conv rounds its inputs once per call.
+    for (int t = 0; t < s.kt; ++t)
+      quantize_u8(inputs[static_cast<size_t>(t)].data(),
+                  static_cast<long>(inputs[static_cast<size_t>(t)].size()), 127.0f, 128,
+                  frames[static_cast<size_t>(t)].data(), exec);
+    entry->fn(c, exec);
+    benchmark::DoNotOptimize(out.data());
+  }
+  state.counters["GOP/s"] = benchmark::Counter(2.0 * static_cast<double>(m * k * s.cout),
+                                               benchmark::Counter::kIsIterationInvariantRate,
+                                               benchmark::Counter::kIs1000);
+}
+
+bool register_conv_int8() {
+  for (int s = 0; s < static_cast<int>(std::size(kShapes)); ++s)
+    for (const Impl<GemmInt8Fn>& e : gemm_int8_table()) {
+      if (e.isa == Isa::kPortable && kShapes[s].cin * kShapes[s].cout > 64 * 64) continue;
+      benchmark::RegisterBenchmark(
+          (std::string("BM_ConvInt8/") + kShapes[s].name + "/" + e.name).c_str(), conv_int8_bench,
+          s, &e)
+          ->Unit(benchmark::kMillisecond)
+          ->MinTime(0.3);
+    }
+  return true;
+}
+const bool kConvInt8Registered = register_conv_int8();
 
 void BM_AlignedInputs(benchmark::State& state) {
   const Isa isa = state.range(0) == 2 ? Isa::kAvx512 : Isa::kPortable;

@@ -7,6 +7,8 @@ target_sources(occwm_runtime_objects PRIVATE
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/gemm_avx512.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/gemm_avx512_bf16.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/gemm_bf16_portable.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/gemm_int8.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/gemm_avx512_vnni.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/gemm_portable.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/geo.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/aligned.cpp
@@ -45,6 +47,11 @@ set_source_files_properties(${CMAKE_CURRENT_LIST_DIR}/src/kernels/ops_avx512.cpp
 # the reference's double arithmetic (aligned_detail.h), equal bit for bit on any build.
 set_source_files_properties(${CMAKE_CURRENT_LIST_DIR}/src/kernels/aligned.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/kernels/aligned_avx512.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+
+# The int8 GEMM: the VNNI kernel's fp32 epilogue and the portable loop's, the same separate
+# multiplies and adds (equal bit for bit).
+set_source_files_properties(${CMAKE_CURRENT_LIST_DIR}/src/kernels/gemm_int8.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/src/kernels/gemm_avx512_vnni.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 
 # The reference twins of the kernels (kernels/reference.h, kernels/geo_reference.h): the plain
 # loops every optimised kernel is tested against. Tests and benchmarks link them; the shipped

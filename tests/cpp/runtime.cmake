@@ -23,6 +23,7 @@ endfunction()
 
 occwm_runtime_test(test_kernels test_kernels.cpp)
 occwm_runtime_test(test_kernels_bf16 test_kernels_bf16.cpp)
+occwm_runtime_test(test_gemm_int8 test_gemm_int8.cpp)
 occwm_runtime_test(test_label_conv test_label_conv.cpp)
 occwm_runtime_test(test_kernel_table test_kernel_table.cpp)
 occwm_runtime_test(test_parity test_parity.cpp)

@@ -26,7 +26,7 @@ struct AlignedPrior;
 struct GeoSource;
 struct AlignedFusion;
 
-enum class Precision : std::uint8_t { kFp32 = 0, kBf16 = 1 };
+enum class Precision : std::uint8_t { kFp32 = 0, kBf16 = 1, kInt8 = 2 };
 
 template <class Fn>
 struct Impl {
@@ -52,6 +52,11 @@ inline void run_first(std::span<const Impl<Fn>> table, Isa isa, Precision precis
 // bf16_applies() accepts, which gemm() checks before asking for the bf16 entries).
 using GemmFn = bool(const GemmCall& call, const Exec& exec);
 std::span<const Impl<GemmFn>> gemm_table() noexcept;
+
+// gemm_int8 (gemm_int8.h): int8 entries only.
+struct Int8GemmCall;
+using GemmInt8Fn = bool(const Int8GemmCall& call, const Exec& exec);
+std::span<const Impl<GemmInt8Fn>> gemm_int8_table() noexcept;
 
 // silu_row (activation.h): x[i] = x[i] * sigmoid(x[i]), i < n.
 using SiluFn = bool(float* x, long n);
