@@ -74,6 +74,23 @@ std::vector<float> run(const Case& k, GemmInt8Fn* fn, int threads, Isa isa) {
   return out;
 }
 
+// One segment of K per dense row, the output dense.
+Int8GemmCall dense_call(int m, int n, int K, const std::uint8_t* const* seg, const PackedInt8& b,
+                        float sa, int za, float* out) {
+  Int8GemmCall c;
+  c.m = m;
+  c.seg = seg;
+  c.nseg = 1;
+  c.seg_len = K;
+  c.a = Rows::dense(K);
+  c.b = &b;
+  c.a_scale = sa;
+  c.a_zero = za;
+  c.out = out;
+  c.o = Rows::dense(n);
+  return c;
+}
+
 const Case kCases[] = {
     {37, 45, 3, 32, true, true, Act::kRelu},    {8, 32, 1, 4, false, false, Act::kNone},
     {900, 32, 49, 32, true, false, Act::kNone}, {29, 70, 2, 540, true, true, Act::kNone},
@@ -122,18 +139,7 @@ TEST(GemmInt8, RepresentedOperandsGiveTheFp32Product) {
   const PackedInt8 b = pack_int8_nk(w, n, K, {});
   const std::uint8_t* seg = q.data();
   std::vector<float> got(static_cast<std::size_t>(m) * n);
-  Int8GemmCall c;
-  c.m = m;
-  c.seg = &seg;
-  c.nseg = 1;
-  c.seg_len = K;
-  c.a = Rows::dense(K);
-  c.b = &b;
-  c.a_scale = sa;
-  c.a_zero = za;
-  c.out = got.data();
-  c.o = Rows::dense(n);
-  gemm_int8(c, Exec{});
+  gemm_int8(dense_call(m, n, K, &seg, b, sa, za, got.data()), Exec{});
   for (int i = 0; i < m; ++i)
     for (int j = 0; j < n; ++j) {
       double want = 0.0;
@@ -158,17 +164,7 @@ TEST(GemmInt8, CloseToTheFp32Gemm) {
   const PackedInt8 b = pack_int8_nk(w, n, K, {});
   const std::uint8_t* seg = q.data();
   std::vector<float> got(static_cast<std::size_t>(m) * n);
-  Int8GemmCall c;
-  c.m = m;
-  c.seg = &seg;
-  c.nseg = 1;
-  c.seg_len = K;
-  c.a = Rows::dense(K);
-  c.b = &b;
-  c.a_scale = sa;
-  c.out = got.data();
-  c.o = Rows::dense(n);
-  gemm_int8(c, Exec{});
+  gemm_int8(dense_call(m, n, K, &seg, b, sa, 0, got.data()), Exec{});
   double err = 0.0, scale = 0.0;
   for (int i = 0; i < m; ++i)
     for (int j = 0; j < n; ++j) {
@@ -221,15 +217,8 @@ TEST(GemmInt8, RefusesWhatItDoesNotTake) {
   std::vector<std::uint8_t> a(16, 1);
   const std::uint8_t* seg = a.data();
   std::vector<float> out(4, -7.0f);
-  Int8GemmCall c;
-  c.m = 2;
-  c.seg = &seg;
-  c.nseg = 1;
+  Int8GemmCall c = dense_call(2, 2, 4, &seg, b, 1.0f, 0, out.data());
   c.seg_len = 6;  // not a multiple of 4, and K != b.k
-  c.a = Rows::dense(4);
-  c.b = &b;
-  c.out = out.data();
-  c.o = Rows::dense(2);
   EXPECT_FALSE(int8_applies(c));
   gemm_int8(c, Exec{});
   EXPECT_EQ(out, std::vector<float>(4, -7.0f));

@@ -46,6 +46,14 @@ inline void run_first(std::span<const Impl<Fn>> table, Isa isa, Precision precis
       return;
 }
 
+// An entry for a kernel that takes every call of its op (the GEMMs): `Kernel` wrapped as the
+// table's bool-returning function.
+template <class Call, void (*Kernel)(const Call&, const Exec&) noexcept>
+bool takes_all(const Call& call, const Exec& exec) {
+  Kernel(call, exec);
+  return true;
+}
+
 // ---- The ops and their tables -------------------------------------------------------------
 
 // gemm (gemm.h): fp32 and bf16 entries; every entry takes every call (bf16 only those

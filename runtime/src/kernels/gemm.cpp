@@ -9,19 +9,13 @@ namespace occwm::kernels {
 
 namespace {
 
-template <void (*Kernel)(const GemmCall&, const Exec&) noexcept>
-bool takes_all(const GemmCall& call, const Exec& exec) {
-  Kernel(call, exec);
-  return true;
-}
-
 constexpr Impl<GemmFn> kGemm[] = {
-    {Isa::kAvx512, Precision::kFp32, "avx512", takes_all<gemm_avx512>},
-    {Isa::kAvx2, Precision::kFp32, "avx2", takes_all<gemm_avx2>},
-    {Isa::kPortable, Precision::kFp32, "portable", takes_all<gemm_portable>},
+    {Isa::kAvx512, Precision::kFp32, "avx512", takes_all<GemmCall, gemm_avx512>},
+    {Isa::kAvx2, Precision::kFp32, "avx2", takes_all<GemmCall, gemm_avx2>},
+    {Isa::kPortable, Precision::kFp32, "portable", takes_all<GemmCall, gemm_portable>},
     // vdpbf16ps where the CPU has AVX512_BF16 (the portable bf16 kernel where it lacks it).
-    {Isa::kAvx512, Precision::kBf16, "avx512_bf16", takes_all<gemm_avx512_bf16>},
-    {Isa::kPortable, Precision::kBf16, "bf16_portable", takes_all<gemm_bf16_portable>},
+    {Isa::kAvx512, Precision::kBf16, "avx512_bf16", takes_all<GemmCall, gemm_avx512_bf16>},
+    {Isa::kPortable, Precision::kBf16, "bf16_portable", takes_all<GemmCall, gemm_bf16_portable>},
 };
 
 }  // namespace

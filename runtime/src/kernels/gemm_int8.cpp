@@ -98,16 +98,11 @@ void int8_tile(const Int8GemmCall& c, int m0, int rows, int p) {
   }
 }
 
-template <void (*Kernel)(const Int8GemmCall&, const Exec&) noexcept>
-bool takes_all(const Int8GemmCall& call, const Exec& exec) {
-  Kernel(call, exec);
-  return true;
-}
-
 constexpr Impl<GemmInt8Fn> kGemmInt8[] = {
     // vpdpbusd where the CPU has AVX512_VNNI (the portable loop where it lacks it).
-    {Isa::kAvx512, Precision::kInt8, "avx512_vnni", takes_all<gemm_int8_avx512>},
-    {Isa::kPortable, Precision::kInt8, "int8_portable", takes_all<gemm_int8_portable>},
+    {Isa::kAvx512, Precision::kInt8, "avx512_vnni", takes_all<Int8GemmCall, gemm_int8_avx512>},
+    {Isa::kPortable, Precision::kInt8, "int8_portable",
+     takes_all<Int8GemmCall, gemm_int8_portable>},
 };
 
 }  // namespace
