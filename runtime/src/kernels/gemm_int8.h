@@ -8,7 +8,8 @@
 // qb = the weights quantised per output column, symmetric (w = sb[n] qb, qb in -127..127),
 // colsum[n] = sum_k qb[k][n]. The AVX-512 VNNI kernel (vpdpbusd: four uint8 x int8 products
 // per int32 lane) and the portable loop compute the same int32 sums and the same fp32
-// expression in the same order, so their outputs are equal bit for bit.
+// expression in the same order, so their outputs are equal bit for bit (with Act::kSilu, up to
+// the SiLU, which each runs through its ISA's silu_row).
 #pragma once
 
 #include <cstdint>
