@@ -253,8 +253,9 @@ bool register_conv() {
 const bool kConvRegistered = register_conv();
 
 // The same convs through the int8 GEMM (kernels/gemm_int8.h; not yet used by the engine): the
-// input frames quantised once to uint8 maps of the same layout, one segment per (t, kx, ky) tap
-// as conv() builds them, weights int8 per output channel. GOP/s as the convs' GFLOP/s.
+// input frames quantised to uint8 maps of the same layout in each timed call, one segment per
+// (t, kx, ky) tap as conv() builds them, weights int8 per output channel. GOP/s as the convs'
+// GFLOP/s.
 void conv_int8_bench(benchmark::State& state, int shape, const Impl<GemmInt8Fn>* entry) {
   const ConvShape& s = kShapes[shape];
   if (!isa_supported(entry->isa) || (entry->isa == Isa::kAvx512 && !avx512_vnni_supported())) {
