@@ -14,6 +14,7 @@
 #include "kernels/gemm.h"
 #include "kernels/gemm_int8.h"
 #include "kernels/isa.h"
+#include "kernels/reference.h"
 #include "test_random.h"
 
 namespace occwm::kernels {
@@ -120,7 +121,7 @@ TEST(GemmInt8, EveryEntryEqualsThePortableLoop) {
 }
 
 // Weights that are multiples of their row's scale and activations on the quantisation grid:
-// the int8 GEMM is the fp32 one up to the fp32 rounding of a few products.
+// the int8 GEMM is the reference product (ref::linear, double sums) up to fp32 rounding.
 TEST(GemmInt8, RepresentedOperandsGiveTheFp32Product) {
   const int m = 24, n = 40, K = 64;
   std::vector<float> w(static_cast<std::size_t>(n) * K), x(static_cast<std::size_t>(m) * K);
@@ -140,16 +141,9 @@ TEST(GemmInt8, RepresentedOperandsGiveTheFp32Product) {
   const std::uint8_t* seg = q.data();
   std::vector<float> got(static_cast<std::size_t>(m) * n);
   gemm_int8(dense_call(m, n, K, &seg, b, sa, za, got.data()), Exec{});
-  for (int i = 0; i < m; ++i)
-    for (int j = 0; j < n; ++j) {
-      double want = 0.0;
-      for (int kk = 0; kk < K; ++kk)
-        want += static_cast<double>(x[static_cast<std::size_t>(i) * K + kk]) *
-                static_cast<double>(w[static_cast<std::size_t>(j) * K + kk]);
-      EXPECT_NEAR(static_cast<double>(got[static_cast<std::size_t>(i) * n + j]), want,
-                  1e-5 * (1.0 + std::fabs(want)))
-          << i << "," << j;
-    }
+  const std::vector<float> want = ref::linear(x, K, w.data(), nullptr, n);
+  for (std::size_t i = 0; i < got.size(); ++i)
+    EXPECT_NEAR(got[i], want[i], 1e-5f * (1.0f + std::fabs(want[i]))) << i;
 }
 
 // Random operands: per-column int8 weights and uint8 activations quantised from fp32 land within
@@ -165,18 +159,13 @@ TEST(GemmInt8, CloseToTheFp32Gemm) {
   const std::uint8_t* seg = q.data();
   std::vector<float> got(static_cast<std::size_t>(m) * n);
   gemm_int8(dense_call(m, n, K, &seg, b, sa, 0, got.data()), Exec{});
-  double err = 0.0, scale = 0.0;
-  for (int i = 0; i < m; ++i)
-    for (int j = 0; j < n; ++j) {
-      double want = 0.0;
-      for (int kk = 0; kk < K; ++kk)
-        want += static_cast<double>(x[static_cast<std::size_t>(i) * K + kk]) *
-                static_cast<double>(w[static_cast<std::size_t>(j) * K + kk]);
-      err = std::max(
-          err, std::fabs(static_cast<double>(got[static_cast<std::size_t>(i) * n + j]) - want));
-      scale = std::max(scale, std::fabs(want));
-    }
-  EXPECT_LT(err / scale, 0.02);
+  const std::vector<float> want = ref::linear(x, K, w.data(), nullptr, n);
+  float err = 0.0f, scale = 0.0f;
+  for (std::size_t i = 0; i < got.size(); ++i) {
+    err = std::max(err, std::fabs(got[i] - want[i]));
+    scale = std::max(scale, std::fabs(want[i]));
+  }
+  EXPECT_LT(err / scale, 0.02f);
 }
 
 TEST(GemmInt8, QuantiserIsTheSameOnEveryIsaAndSaturates) {

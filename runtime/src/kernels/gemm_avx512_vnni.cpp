@@ -8,6 +8,7 @@
 #include <cstring>
 
 #include "kernels/activation.h"
+#include "kernels/gemm_driver.h"
 #include "kernels/gemm_int8.h"
 #include "kernels/parallel.h"
 
@@ -101,34 +102,9 @@ OCCWM_AVX512_VNNI void tile(const Int8GemmCall& c, int m0, int p) {
 OCCWM_AVX512_VNNI void row_blocks(const Int8GemmCall& c, int b0, int b1) {
   for (int mb = b0; mb < b1; ++mb) {
     const int m0 = mb * kVnniRows, rows = std::min(kVnniRows, c.m - m0);
-    for (int p = 0; p < c.b->panels; ++p) {
-      switch (rows) {
-        case 8:
-          tile<8>(c, m0, p);
-          break;
-        case 7:
-          tile<7>(c, m0, p);
-          break;
-        case 6:
-          tile<6>(c, m0, p);
-          break;
-        case 5:
-          tile<5>(c, m0, p);
-          break;
-        case 4:
-          tile<4>(c, m0, p);
-          break;
-        case 3:
-          tile<3>(c, m0, p);
-          break;
-        case 2:
-          tile<2>(c, m0, p);
-          break;
-        default:
-          tile<1>(c, m0, p);
-          break;
-      }
-    }
+    detail::with_rows<kVnniRows>(rows, [&](auto r) {
+      for (int p = 0; p < c.b->panels; ++p) tile<decltype(r)::value>(c, m0, p);
+    });
   }
 }
 
